@@ -1,0 +1,1 @@
+//! Pareto sets (see MODEL.md section 6).

@@ -1,0 +1,1 @@
+//! QP smoothing of the slip table (see MODEL.md section 6).
