@@ -3,5 +3,11 @@
 //! (crate documentation is completed as the pipeline stages land)
 #![forbid(unsafe_code)]
 
+pub mod error;
+pub mod integrate;
+pub mod metrics;
+pub mod model;
 pub mod pareto;
+pub mod real;
+pub mod scenario;
 pub mod smooth;

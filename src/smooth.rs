@@ -1,1 +1,1122 @@
-//! QP smoothing of the slip table (see MODEL.md section 6).
+//! QP smoothing of the slip look-up table (MODEL.md section 6).
+//!
+//! A table rule (see [`crate::pareto`]) picks a raw slip `s*_k` per speed window `k`; the
+//! raw column is noisy and may jump between neighbouring windows. This module turns it into a
+//! smooth, rate-limited column that still respects each window's NVH limit, by solving
+//!
+//! ```text
+//! minimise    J(s) = Σ_{k=0}^{K−1} w_k (s_k − s*_k)²  +  λ Σ_{k=1}^{K−2} (s_{k+1} − 2 s_k + s_{k−1})²
+//! subject to  s_min ≤ s_k ≤ s_max                       k = 0..K−1
+//!             |s_{k+1} − s_k| ≤ Δs_max                  k = 0..K−2   (when a rate limit is set)
+//!             s_k ≥ s_k^N                               for windows with an NVH bound
+//! ```
+//!
+//! with clarabel, whose standard form is
+//!
+//! ```text
+//! minimise ½ xᵀ P x + qᵀ x   subject to  A x + s = b,  s ∈ K  (here K = the nonnegative cone)
+//! ```
+//!
+//! Expanding `J` with `W = diag(w)` and the `(K−2) × K` second-difference matrix `D`
+//! (rows `[… 1 −2 1 …]`) gives `J(s) = sᵀ(W + λDᵀD)s − 2(W s*)ᵀ s + s*ᵀ W s*`, hence
+//!
+//! ```text
+//! P = 2 (W + λ DᵀD)   (upper triangle, CSC),    q = −2 W s*
+//! ```
+//!
+//! `s_k^N` is the least slip meeting the NVH limit in window `k`, typically from
+//! [`interpolate_lower_bound`]. Slips are in the table's unit (rpm at the edges, MODEL.md
+//! §"Units"); the QP itself is unit-agnostic.
+//!
+//! Invalid settings or table data are an `Err` ([`SmoothError`]); a valid problem that the
+//! solver finds infeasible is an `Ok` [`SmoothReport`] with `solved == false` and clarabel's
+//! status, because an infeasible table is an outcome to report, not a programming error.
+//! Since the only per-window bounds are lower bounds and `s ≡ s_max` meets every rate limit,
+//! the problem is feasible iff every `s_k^N ≤ s_max`; [`SmoothReport::infeasible_windows`]
+//! names the windows that break this.
+#![allow(non_snake_case)]
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use serde::{Deserialize, Serialize};
+
+/// Settings of the smoothing QP. Build with struct syntax or [`SmoothSettings::new`] plus
+/// the `with_*` methods; [`smooth_table`] calls [`SmoothSettings::validate`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SmoothSettings {
+    /// Weight `λ` of the squared second differences, in units of `w` (default `1.0`: with
+    /// unit weights, a curvature of 1 rpm costs as much as a 1 rpm deviation). Must be finite
+    /// and `≥ 0`; `0` means no smoothing beyond the constraints.
+    pub lambda: f64,
+    /// Least allowed slip `s_min`, table unit (default `0.0` rpm: fully locked, MODEL.md §2.4).
+    pub s_min: f64,
+    /// Greatest allowed slip `s_max`, table unit (default `50.0` rpm: the thesis's setpoint
+    /// range is 1–50 rpm).
+    pub s_max: f64,
+    /// Rate limit `Δs_max` between neighbouring windows, table unit per window (default
+    /// `None`: no rate limit). Must be finite and `≥ 0` when set.
+    pub max_step: Option<f64>,
+    /// Relative tolerance for reporting a constraint as active (default `1e-6`): row `i` is
+    /// active iff its slack `b_i − a_iᵀx ≤ active_tol · max(1, |b_i|)`. Must be finite, `> 0`.
+    pub active_tol: f64,
+    /// Clarabel's `tol_gap_abs`, `tol_gap_rel` and `tol_feas` (default `1e-8`, clarabel's
+    /// own default). Must be finite and `> 0`.
+    pub solver_tol: f64,
+    /// Clarabel's iteration limit (default `200`, clarabel's own default). Must be `≥ 1`.
+    pub max_iter: u32,
+}
+
+impl Default for SmoothSettings {
+    fn default() -> Self {
+        Self {
+            lambda: 1.0,
+            s_min: 0.0,
+            s_max: 50.0,
+            max_step: None,
+            active_tol: 1e-6,
+            solver_tol: 1e-8,
+            max_iter: 200,
+        }
+    }
+}
+
+impl SmoothSettings {
+    /// Defaults with the slip range `[s_min, s_max]`.
+    pub fn new(s_min: f64, s_max: f64) -> Self {
+        Self {
+            s_min,
+            s_max,
+            ..Self::default()
+        }
+    }
+
+    /// Set `λ`.
+    pub fn with_lambda(mut self, lambda: f64) -> Self {
+        self.lambda = lambda;
+        self
+    }
+
+    /// Set (or clear) the rate limit `Δs_max`.
+    pub fn with_max_step(mut self, max_step: Option<f64>) -> Self {
+        self.max_step = max_step;
+        self
+    }
+
+    /// Check every field; the error names the field, its value and the bound it breaks.
+    pub fn validate(&self) -> Result<(), SmoothError> {
+        let bad = |field: &'static str, value: f64, bound: &'static str| {
+            Err(SmoothError::BadField {
+                field,
+                value,
+                bound,
+            })
+        };
+        if !(self.lambda.is_finite() && self.lambda >= 0.0) {
+            return bad("lambda", self.lambda, "finite and >= 0");
+        }
+        if !self.s_min.is_finite() {
+            return bad("s_min", self.s_min, "finite");
+        }
+        if !self.s_max.is_finite() {
+            return bad("s_max", self.s_max, "finite");
+        }
+        if self.s_min > self.s_max {
+            return Err(SmoothError::EmptyRange {
+                s_min: self.s_min,
+                s_max: self.s_max,
+            });
+        }
+        if let Some(d) = self.max_step {
+            if !(d.is_finite() && d >= 0.0) {
+                return bad("max_step", d, "finite and >= 0");
+            }
+        }
+        if !(self.active_tol.is_finite() && self.active_tol > 0.0) {
+            return bad("active_tol", self.active_tol, "finite and > 0");
+        }
+        if !(self.solver_tol.is_finite() && self.solver_tol > 0.0) {
+            return bad("solver_tol", self.solver_tol, "finite and > 0");
+        }
+        if self.max_iter == 0 {
+            return bad("max_iter", 0.0, ">= 1");
+        }
+        Ok(())
+    }
+}
+
+/// Invalid input to [`smooth_table`] or [`interpolate_lower_bound`].
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SmoothError {
+    /// A scalar setting or argument is out of its bound.
+    #[error("{field} = {value} violates the bound: {bound}")]
+    BadField {
+        /// Field or argument name.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The bound it must satisfy.
+        bound: &'static str,
+    },
+    /// One entry of a per-window (or per-sample) array is out of its bound.
+    #[error("{field}[{index}] = {value} violates the bound: {bound}")]
+    BadEntry {
+        /// Array name.
+        field: &'static str,
+        /// Index of the entry.
+        index: usize,
+        /// The offending value.
+        value: f64,
+        /// The bound it must satisfy.
+        bound: &'static str,
+    },
+    /// `s_min > s_max`.
+    #[error("empty slip range: s_min = {s_min} > s_max = {s_max}")]
+    EmptyRange {
+        /// Least slip.
+        s_min: f64,
+        /// Greatest slip.
+        s_max: f64,
+    },
+    /// The table has no window (`K = 0`); at least one is needed.
+    #[error("empty table: K = 0 windows, need K >= 1")]
+    EmptyTable,
+    /// An array's length differs from the reference array's.
+    #[error("{field} has {len} entries, {reference} has {expected}")]
+    LengthMismatch {
+        /// The array with the wrong length.
+        field: &'static str,
+        /// Its length.
+        len: usize,
+        /// The array it must match.
+        reference: &'static str,
+        /// The reference length.
+        expected: usize,
+    },
+    /// Clarabel refused the problem or the settings (not expected after validation).
+    #[error("clarabel rejected the problem: {0}")]
+    Solver(String),
+}
+
+/// Clarabel's termination status, mirrored so reports serialise without clarabel's serde.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SmoothStatus {
+    /// The solver has not run.
+    Unsolved,
+    /// Solved to the requested accuracy.
+    Solved,
+    /// Primal infeasible: no slip column meets the constraints.
+    PrimalInfeasible,
+    /// Dual infeasible (unbounded); impossible here since `P` is positive definite.
+    DualInfeasible,
+    /// Solved to reduced accuracy.
+    AlmostSolved,
+    /// Primal infeasible, reduced accuracy.
+    AlmostPrimalInfeasible,
+    /// Dual infeasible, reduced accuracy.
+    AlmostDualInfeasible,
+    /// Iteration limit reached.
+    MaxIterations,
+    /// Time limit reached.
+    MaxTime,
+    /// Numerical error.
+    NumericalError,
+    /// No progress.
+    InsufficientProgress,
+    /// Stopped by a user callback.
+    CallbackTerminated,
+}
+
+impl From<SolverStatus> for SmoothStatus {
+    fn from(s: SolverStatus) -> Self {
+        match s {
+            SolverStatus::Unsolved => Self::Unsolved,
+            SolverStatus::Solved => Self::Solved,
+            SolverStatus::PrimalInfeasible => Self::PrimalInfeasible,
+            SolverStatus::DualInfeasible => Self::DualInfeasible,
+            SolverStatus::AlmostSolved => Self::AlmostSolved,
+            SolverStatus::AlmostPrimalInfeasible => Self::AlmostPrimalInfeasible,
+            SolverStatus::AlmostDualInfeasible => Self::AlmostDualInfeasible,
+            SolverStatus::MaxIterations => Self::MaxIterations,
+            SolverStatus::MaxTime => Self::MaxTime,
+            SolverStatus::NumericalError => Self::NumericalError,
+            SolverStatus::InsufficientProgress => Self::InsufficientProgress,
+            SolverStatus::CallbackTerminated => Self::CallbackTerminated,
+        }
+    }
+}
+
+impl SmoothStatus {
+    /// `Solved` or `AlmostSolved`: the returned slips are a (possibly reduced-accuracy)
+    /// solution. Everything else carries no usable slips.
+    pub fn has_solution(self) -> bool {
+        matches!(self, Self::Solved | Self::AlmostSolved)
+    }
+}
+
+/// Which constraints hold with equality (to `active_tol`, see [`SmoothSettings::active_tol`])
+/// at window `k`'s smoothed slip. The criterion is primal (slack), not dual, so a constraint
+/// that touches without a multiplier is still reported.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ActiveConstraints {
+    /// `s_k = s_min`.
+    pub lower: bool,
+    /// `s_k = s_max`.
+    pub upper: bool,
+    /// `s_k = s_k^N` (false for windows without an NVH bound).
+    pub nvh: bool,
+    /// `s_{k+1} − s_k = Δs_max` (false for the last window or without a rate limit).
+    pub rate_up: bool,
+    /// `s_k − s_{k+1} = Δs_max` (false for the last window or without a rate limit).
+    pub rate_down: bool,
+}
+
+/// Outcome of [`smooth_table`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SmoothReport {
+    /// Clarabel's status.
+    pub status: SmoothStatus,
+    /// `status.has_solution()`: `slips`, `active`, `objective` and `max_violation` are set.
+    pub solved: bool,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Clarabel's solve time, s.
+    pub solve_time_s: f64,
+    /// `J(s)` at the returned slips (including the constant `s*ᵀWs*`); `None` if not solved.
+    pub objective: Option<f64>,
+    /// Smoothed slips, one per window; empty if not solved (an infeasibility certificate is
+    /// not a table).
+    pub slips: Vec<f64>,
+    /// Active constraints per window; empty if not solved.
+    pub active: Vec<ActiveConstraints>,
+    /// `max_i max(0, a_iᵀx − b_i)` over all constraint rows, table unit; `None` if not solved.
+    pub max_violation: Option<f64>,
+    /// Windows whose NVH bound exceeds `s_max` (the exact cause of infeasibility, see the
+    /// module doc); empty for a feasible problem.
+    pub infeasible_windows: Vec<usize>,
+}
+
+/// Check the per-window data against each other and against `K ≥ 1`: equal lengths, finite
+/// targets, finite weights `> 0`, finite NVH bounds where present.
+pub fn validate_table(
+    targets: &[f64],
+    weights: &[f64],
+    lower_nvh: &[Option<f64>],
+) -> Result<(), SmoothError> {
+    let k = targets.len();
+    if k == 0 {
+        return Err(SmoothError::EmptyTable);
+    }
+    for (field, len) in [("weights", weights.len()), ("lower_nvh", lower_nvh.len())] {
+        if len != k {
+            return Err(SmoothError::LengthMismatch {
+                field,
+                len,
+                reference: "targets",
+                expected: k,
+            });
+        }
+    }
+    let entry = |field, index, value, bound| {
+        Err(SmoothError::BadEntry {
+            field,
+            index,
+            value,
+            bound,
+        })
+    };
+    for (i, &t) in targets.iter().enumerate() {
+        if !t.is_finite() {
+            return entry("targets", i, t, "finite");
+        }
+    }
+    for (i, &w) in weights.iter().enumerate() {
+        if !(w.is_finite() && w > 0.0) {
+            return entry("weights", i, w, "finite and > 0");
+        }
+    }
+    for (i, l) in lower_nvh.iter().enumerate() {
+        if let Some(v) = *l {
+            if !v.is_finite() {
+                return entry("lower_nvh", i, v, "finite when present");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What one row of `A x ≤ b` constrains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum RowKind {
+    /// `x_k ≤ s_max`
+    Upper,
+    /// `−x_k ≤ −s_min`
+    Lower,
+    /// `−x_k ≤ −s_k^N`
+    Nvh,
+    /// `x_{k+1} − x_k ≤ Δs_max`
+    RateUp,
+    /// `x_k − x_{k+1} ≤ Δs_max`
+    RateDown,
+}
+
+/// The QP in clarabel's form, with the meaning of every constraint row.
+struct Qp {
+    P: CscMatrix<f64>,
+    q: Vec<f64>,
+    A: CscMatrix<f64>,
+    b: Vec<f64>,
+    /// `rows[i] = (kind, k)`: row `i` of `A` belongs to window `k`.
+    rows: Vec<(RowKind, usize)>,
+}
+
+/// `(DᵀD)_{rc}` for the `(K−2) × K` second-difference matrix, `D_{j,j+i} = [1, −2, 1]_i`:
+///
+/// ```text
+/// (DᵀD)_{rc} = Σ_j D_{jr} D_{jc},   j ∈ [max(r, c) − 2, min(r, c)] ∩ [0, K − 3]
+/// ```
+fn dtd(k: usize, r: usize, c: usize) -> f64 {
+    const STENCIL: [f64; 3] = [1.0, -2.0, 1.0];
+    if k < 3 {
+        return 0.0;
+    }
+    let (lo, hi) = (r.min(c), r.max(c));
+    let j_first = hi.saturating_sub(2);
+    let j_last = lo.min(k - 3);
+    (j_first..=j_last)
+        .map(|j| STENCIL[r - j] * STENCIL[c - j])
+        .sum()
+}
+
+/// Build `P = 2(W + λDᵀD)` (upper triangle), `q = −2 W s*` and the rows of `A x ≤ b`
+/// (bounds, NVH bounds, rate limits) from validated input.
+fn build_qp(
+    targets: &[f64],
+    weights: &[f64],
+    lower_nvh: &[Option<f64>],
+    settings: &SmoothSettings,
+) -> Qp {
+    let k = targets.len();
+    let lambda = settings.lambda;
+
+    // P = 2 (W + λ DᵀD); DᵀD is pentadiagonal, so column c has rows c−2..=c above the diagonal.
+    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    for c in 0..k {
+        for r in c.saturating_sub(2)..=c {
+            let w = if r == c { weights[c] } else { 0.0 };
+            let v = 2.0 * (w + lambda * dtd(k, r, c));
+            if v != 0.0 {
+                pi.push(r);
+                pj.push(c);
+                pv.push(v);
+            }
+        }
+    }
+    let P = CscMatrix::new_from_triplets(k, k, pi, pj, pv);
+
+    // q = −2 W s*
+    let q: Vec<f64> = weights
+        .iter()
+        .zip(targets)
+        .map(|(w, t)| -2.0 * w * t)
+        .collect();
+
+    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+    let mut b = Vec::new();
+    let mut rows = Vec::new();
+    let mut push_row = |entries: &[(usize, f64)], rhs: f64, kind: RowKind, window: usize| {
+        let i = b.len();
+        for &(col, val) in entries {
+            ai.push(i);
+            aj.push(col);
+            av.push(val);
+        }
+        b.push(rhs);
+        rows.push((kind, window));
+    };
+    for w in 0..k {
+        // s_k ≤ s_max
+        push_row(&[(w, 1.0)], settings.s_max, RowKind::Upper, w);
+        // s_min ≤ s_k  ⇔  −s_k ≤ −s_min
+        push_row(&[(w, -1.0)], -settings.s_min, RowKind::Lower, w);
+        // s_k^N ≤ s_k  ⇔  −s_k ≤ −s_k^N
+        if let Some(l) = lower_nvh[w] {
+            push_row(&[(w, -1.0)], -l, RowKind::Nvh, w);
+        }
+    }
+    if let Some(d) = settings.max_step {
+        for w in 0..k.saturating_sub(1) {
+            // s_{k+1} − s_k ≤ Δs_max
+            push_row(&[(w + 1, 1.0), (w, -1.0)], d, RowKind::RateUp, w);
+            // s_k − s_{k+1} ≤ Δs_max
+            push_row(&[(w, 1.0), (w + 1, -1.0)], d, RowKind::RateDown, w);
+        }
+    }
+    let A = CscMatrix::new_from_triplets(b.len(), k, ai, aj, av);
+    Qp { P, q, A, b, rows }
+}
+
+/// What the tests and the report need from clarabel's solution.
+struct RawSolution {
+    status: SolverStatus,
+    x: Vec<f64>,
+    #[cfg_attr(not(test), allow(dead_code))]
+    z: Vec<f64>,
+    iterations: u32,
+    solve_time: f64,
+}
+
+/// Run clarabel on `qp`: `A x + s = b`, `s` in the nonnegative cone of dimension `rows`.
+fn solve_qp(qp: &Qp, settings: &SmoothSettings) -> Result<RawSolution, SmoothError> {
+    let tol = settings.solver_tol;
+    let cl_settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(settings.max_iter)
+        .tol_gap_abs(tol)
+        .tol_gap_rel(tol)
+        .tol_feas(tol)
+        .build()
+        .map_err(|e| SmoothError::Solver(e.to_string()))?;
+    let cones = [SupportedConeT::NonnegativeConeT(qp.b.len())];
+    let mut solver = DefaultSolver::new(&qp.P, &qp.q, &qp.A, &qp.b, &cones, cl_settings)
+        .map_err(|e| SmoothError::Solver(e.to_string()))?;
+    solver.solve();
+    let sol = &solver.solution;
+    Ok(RawSolution {
+        status: sol.status,
+        x: sol.x.clone(),
+        z: sol.z.clone(),
+        iterations: sol.iterations,
+        solve_time: sol.solve_time,
+    })
+}
+
+/// `J(s) = Σ w_k (s_k − s*_k)² + λ Σ_{k=1}^{K−2} (s_{k+1} − 2 s_k + s_{k−1})²`
+fn objective(s: &[f64], targets: &[f64], weights: &[f64], lambda: f64) -> f64 {
+    let fit: f64 = s
+        .iter()
+        .zip(targets)
+        .zip(weights)
+        .map(|((s, t), w)| w * (s - t) * (s - t))
+        .sum();
+    let curv: f64 = s
+        .windows(3)
+        .map(|v| (v[2] - 2.0 * v[1] + v[0]).powi(2))
+        .sum();
+    fit + lambda * curv
+}
+
+/// `(A x)_i` for every row.
+fn a_times(A: &CscMatrix<f64>, x: &[f64]) -> Vec<f64> {
+    let mut y = vec![0.0; A.m];
+    for (c, &xc) in x.iter().enumerate().take(A.n) {
+        for idx in A.colptr[c]..A.colptr[c + 1] {
+            y[A.rowval[idx]] += A.nzval[idx] * xc;
+        }
+    }
+    y
+}
+
+/// Smooth a slip column: solve the QP of the module doc with clarabel and report status,
+/// slips, active constraints and the largest constraint violation.
+///
+/// `targets[k] = s*_k`, `weights[k] = w_k > 0`, `lower_nvh[k] = Some(s_k^N)` or `None` for a
+/// window without an NVH bound. Returns `Err` only for invalid settings or data; an
+/// infeasible or unsolved problem is `Ok` with `solved == false`.
+pub fn smooth_table(
+    targets: &[f64],
+    weights: &[f64],
+    lower_nvh: &[Option<f64>],
+    settings: &SmoothSettings,
+) -> Result<SmoothReport, SmoothError> {
+    settings.validate()?;
+    validate_table(targets, weights, lower_nvh)?;
+
+    let infeasible_windows: Vec<usize> = lower_nvh
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.is_some_and(|v| v > settings.s_max))
+        .map(|(k, _)| k)
+        .collect();
+
+    let qp = build_qp(targets, weights, lower_nvh, settings);
+    let raw = solve_qp(&qp, settings)?;
+    let status = SmoothStatus::from(raw.status);
+    let mut report = SmoothReport {
+        status,
+        solved: status.has_solution(),
+        iterations: raw.iterations,
+        solve_time_s: raw.solve_time,
+        objective: None,
+        slips: Vec::new(),
+        active: Vec::new(),
+        max_violation: None,
+        infeasible_windows,
+    };
+    if !report.solved || raw.x.len() != targets.len() || raw.x.iter().any(|v| !v.is_finite()) {
+        report.solved = false;
+        return Ok(report);
+    }
+
+    // Slack of row i: b_i − a_iᵀx (≥ 0 when satisfied); active iff ≤ tol·max(1, |b_i|).
+    let ax = a_times(&qp.A, &raw.x);
+    let mut active = vec![ActiveConstraints::default(); targets.len()];
+    let mut max_violation = 0.0_f64;
+    for (&(kind, w), (&b, &axi)) in qp.rows.iter().zip(qp.b.iter().zip(&ax)) {
+        let slack = b - axi;
+        max_violation = max_violation.max(-slack);
+        let is_active = slack <= settings.active_tol * b.abs().max(1.0);
+        let a = &mut active[w];
+        match kind {
+            RowKind::Upper => a.upper |= is_active,
+            RowKind::Lower => a.lower |= is_active,
+            RowKind::Nvh => a.nvh |= is_active,
+            RowKind::RateUp => a.rate_up |= is_active,
+            RowKind::RateDown => a.rate_down |= is_active,
+        }
+    }
+    report.objective = Some(objective(&raw.x, targets, weights, settings.lambda));
+    report.max_violation = Some(max_violation);
+    report.active = active;
+    report.slips = raw.x;
+    Ok(report)
+}
+
+/// The least slip at which the NVH index meets `N ≤ n_max`, from samples `nvh[i]` at the
+/// slips `slips[i]` (strictly increasing, finite). Returns `Ok(None)` if no sample meets the
+/// limit (and for an empty grid).
+///
+/// `N` normally falls with slip, but monotonicity is not assumed: the answer is the **first**
+/// crossing. With `i` the first index where `nvh[i]` is finite and `≤ n_max`:
+/// * `i = 0`: `slips[0]` (the limit is met on the whole sampled range's start);
+/// * otherwise, linear interpolation between the last sample above the limit and `i`,
+///
+///   ```text
+///   s^N = s_{i−1} + (s_i − s_{i−1}) · (N_{i−1} − n_max) / (N_{i−1} − N_i)
+///   ```
+///
+///   which lies in `(s_{i−1}, s_i]` since `N_{i−1} > n_max ≥ N_i`;
+/// * if `nvh[i−1]` is non-finite (a failed instance), nothing can be interpolated and the
+///   answer is `slips[i]`, the least sampled slip known to meet the limit (conservative).
+///
+/// Errors: unequal lengths, a non-finite or non-increasing slip grid, or a NaN `n_max`.
+pub fn interpolate_lower_bound(
+    slips: &[f64],
+    nvh: &[f64],
+    n_max: f64,
+) -> Result<Option<f64>, SmoothError> {
+    if nvh.len() != slips.len() {
+        return Err(SmoothError::LengthMismatch {
+            field: "nvh",
+            len: nvh.len(),
+            reference: "slips",
+            expected: slips.len(),
+        });
+    }
+    if n_max.is_nan() {
+        return Err(SmoothError::BadField {
+            field: "n_max",
+            value: n_max,
+            bound: "not NaN",
+        });
+    }
+    for (i, &s) in slips.iter().enumerate() {
+        if !s.is_finite() {
+            return Err(SmoothError::BadEntry {
+                field: "slips",
+                index: i,
+                value: s,
+                bound: "finite",
+            });
+        }
+        if i > 0 && s <= slips[i - 1] {
+            return Err(SmoothError::BadEntry {
+                field: "slips",
+                index: i,
+                value: s,
+                bound: "strictly increasing",
+            });
+        }
+    }
+    let Some(i) = nvh.iter().position(|&v| v.is_finite() && v <= n_max) else {
+        return Ok(None);
+    };
+    if i == 0 || !nvh[i - 1].is_finite() {
+        return Ok(Some(slips[i]));
+    }
+    let (s0, s1, n0, n1) = (slips[i - 1], slips[i], nvh[i - 1], nvh[i]);
+    // s^N = s0 + (s1 − s0)(n0 − n_max)/(n0 − n1), with n0 > n_max ≥ n1 so the ratio is in (0, 1].
+    let ratio = ((n0 - n_max) / (n0 - n1)).clamp(0.0, 1.0);
+    Ok(Some(s0 + (s1 - s0) * ratio))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+    use proptest::prelude::*;
+
+    /// Dense `W + λDᵀD` from the definition of `D`, independent of `dtd`.
+    fn normal_matrix(weights: &[f64], lambda: f64) -> DMatrix<f64> {
+        let k = weights.len();
+        let mut d = DMatrix::zeros(k.saturating_sub(2), k);
+        for j in 0..k.saturating_sub(2) {
+            d[(j, j)] = 1.0;
+            d[(j, j + 1)] = -2.0;
+            d[(j, j + 2)] = 1.0;
+        }
+        DMatrix::from_diagonal(&DVector::from_column_slice(weights)) + d.transpose() * d * lambda
+    }
+
+    /// Closed form without active constraints: (W + λDᵀD) s = W s*.
+    fn closed_form(targets: &[f64], weights: &[f64], lambda: f64) -> Vec<f64> {
+        let m = normal_matrix(weights, lambda);
+        let rhs = DVector::from_iterator(
+            targets.len(),
+            targets.iter().zip(weights).map(|(t, w)| t * w),
+        );
+        let s = m
+            .cholesky()
+            .expect("W + λDᵀD is positive definite")
+            .solve(&rhs);
+        s.iter().copied().collect()
+    }
+
+    /// Dense symmetric P from its upper-triangular CSC.
+    fn dense_sym(P: &CscMatrix<f64>) -> DMatrix<f64> {
+        let mut m = DMatrix::zeros(P.m, P.n);
+        for c in 0..P.n {
+            for idx in P.colptr[c]..P.colptr[c + 1] {
+                let r = P.rowval[idx];
+                assert!(r <= c, "P must be upper triangular");
+                m[(r, c)] += P.nzval[idx];
+                if r != c {
+                    m[(c, r)] += P.nzval[idx];
+                }
+            }
+        }
+        m
+    }
+
+    fn dense(A: &CscMatrix<f64>) -> DMatrix<f64> {
+        let mut m = DMatrix::zeros(A.m, A.n);
+        for c in 0..A.n {
+            for idx in A.colptr[c]..A.colptr[c + 1] {
+                m[(A.rowval[idx], c)] += A.nzval[idx];
+            }
+        }
+        m
+    }
+
+    fn wide() -> SmoothSettings {
+        SmoothSettings::new(-1e4, 1e4)
+    }
+
+    /// Check primal feasibility and the KKT conditions of a solved QP:
+    /// `P x + q + Aᵀ z = 0`, `z ≥ 0`, `b − A x ≥ 0`, `z_i (b − A x)_i = 0`.
+    fn check_kkt(qp: &Qp, raw: &RawSolution) -> Result<(), TestCaseError> {
+        prop_assert_eq!(raw.status, SolverStatus::Solved);
+        let x = DVector::from_column_slice(&raw.x);
+        let z = DVector::from_column_slice(&raw.z);
+        let P = dense_sym(&qp.P);
+        let A = dense(&qp.A);
+        let q = DVector::from_column_slice(&qp.q);
+        let b = DVector::from_column_slice(&qp.b);
+        let scale = 1.0 + q.amax() + (&P * &x).amax();
+        let stat = &P * &x + &q + A.transpose() * &z;
+        prop_assert!(stat.amax() <= 1e-6 * scale, "stationarity {}", stat.amax());
+        let slack = &b - &A * &x;
+        for i in 0..b.len() {
+            prop_assert!(slack[i] >= -1e-6, "row {i} violated by {}", -slack[i]);
+            prop_assert!(z[i] >= -1e-9, "z[{i}] = {}", z[i]);
+            prop_assert!(
+                (z[i] * slack[i]).abs() <= 1e-6 * scale,
+                "complementarity row {i}: {}",
+                z[i] * slack[i]
+            );
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn dtd_matches_dense() {
+        for k in 1..8 {
+            let m = normal_matrix(&vec![0.0; k], 1.0);
+            for r in 0..k {
+                for c in 0..k {
+                    assert_eq!(dtd(k, r, c), m[(r, c)], "k={k} r={r} c={c}");
+                }
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn unconstrained_matches_normal_equations(
+            tw in prop::collection::vec((0.0f64..50.0, 0.5f64..2.0), 1..40),
+            lambda in prop_oneof![Just(0.0), 0.0f64..100.0],
+        ) {
+            let (t, w): (Vec<f64>, Vec<f64>) = tw.into_iter().unzip();
+            let settings = wide().with_lambda(lambda);
+            let rep = smooth_table(&t, &w, &vec![None; t.len()], &settings).unwrap();
+            prop_assert_eq!(rep.status, SmoothStatus::Solved);
+            prop_assert!(rep.solved);
+            let want = closed_form(&t, &w, lambda);
+            for (k, (a, b)) in rep.slips.iter().zip(&want).enumerate() {
+                prop_assert!((a - b).abs() <= 1e-7, "window {k}: {a} vs {b}");
+            }
+            prop_assert!(rep.active.iter().all(|a| *a == ActiveConstraints::default()));
+            prop_assert!(rep.max_violation.unwrap() == 0.0);
+            let j = objective(&want, &t, &w, lambda);
+            prop_assert!((rep.objective.unwrap() - j).abs() <= 1e-7 * (1.0 + j));
+        }
+
+        #[test]
+        fn constrained_solution_is_feasible_and_kkt(
+            tw in prop::collection::vec((-20.0f64..80.0, 0.5f64..2.0), 1..30),
+            nvh in prop::collection::vec(prop::option::of(0.0f64..45.0), 30),
+            lambda in 0.0f64..50.0,
+            step in prop::option::of(0.0f64..10.0),
+        ) {
+            let (t, w): (Vec<f64>, Vec<f64>) = tw.into_iter().unzip();
+            let nvh = &nvh[..t.len()];
+            let settings = SmoothSettings::new(0.0, 50.0)
+                .with_lambda(lambda)
+                .with_max_step(step);
+            let rep = smooth_table(&t, &w, nvh, &settings).unwrap();
+            prop_assert_eq!(rep.status, SmoothStatus::Solved);
+            prop_assert!(rep.infeasible_windows.is_empty());
+            let s = &rep.slips;
+            for k in 0..s.len() {
+                prop_assert!(s[k] >= -1e-6 && s[k] <= 50.0 + 1e-6);
+                if let Some(l) = nvh[k] {
+                    prop_assert!(s[k] >= l - 1e-6);
+                }
+                if let (Some(d), Some(next)) = (step, s.get(k + 1)) {
+                    prop_assert!((next - s[k]).abs() <= d + 1e-6);
+                }
+            }
+            prop_assert!(rep.max_violation.unwrap() <= 1e-6);
+
+            let qp = build_qp(&t, &w, nvh, &settings);
+            let raw = solve_qp(&qp, &settings).unwrap();
+            check_kkt(&qp, &raw)?;
+        }
+    }
+
+    #[test]
+    fn active_constraints_are_reported() {
+        // λ = 0 decouples the windows while no rate limit binds: s = [0, 12, 10, 45, 50].
+        let t = [-5.0, 10.0, 10.0, 45.0, 70.0];
+        let w = [1.0; 5];
+        let nvh = [None, Some(12.0), None, None, Some(3.0)];
+        let settings = SmoothSettings::new(0.0, 50.0)
+            .with_lambda(0.0)
+            .with_max_step(Some(40.0));
+        let rep = smooth_table(&t, &w, &nvh, &settings).unwrap();
+        assert_eq!(rep.status, SmoothStatus::Solved);
+        let want = [0.0, 12.0, 10.0, 45.0, 50.0];
+        for (a, b) in rep.slips.iter().zip(want) {
+            assert!((a - b).abs() < 1e-6, "{:?}", rep.slips);
+        }
+        let none = ActiveConstraints::default();
+        let expect = [
+            ActiveConstraints {
+                lower: true,
+                ..none
+            },
+            ActiveConstraints { nvh: true, ..none },
+            none,
+            none,
+            ActiveConstraints {
+                upper: true,
+                ..none
+            },
+        ];
+        assert_eq!(rep.active, expect);
+        let qp = build_qp(&t, &w, &nvh, &settings);
+        check_kkt(&qp, &solve_qp(&qp, &settings).unwrap()).unwrap();
+
+        // A binding rate limit splits the jump evenly (equal weights): up, then down.
+        let settings = settings.with_max_step(Some(10.0));
+        let rep = smooth_table(&[0.0, 30.0], &[1.0; 2], &[None; 2], &settings).unwrap();
+        assert!((rep.slips[0] - 10.0).abs() < 1e-6 && (rep.slips[1] - 20.0).abs() < 1e-6);
+        assert_eq!(
+            rep.active[0],
+            ActiveConstraints {
+                rate_up: true,
+                ..none
+            }
+        );
+        assert_eq!(rep.active[1], none);
+        let rep = smooth_table(&[30.0, 0.0], &[1.0; 2], &[None; 2], &settings).unwrap();
+        assert!((rep.slips[0] - 20.0).abs() < 1e-6 && (rep.slips[1] - 10.0).abs() < 1e-6);
+        assert_eq!(
+            rep.active[0],
+            ActiveConstraints {
+                rate_down: true,
+                ..none
+            }
+        );
+    }
+
+    #[test]
+    fn infeasible_table_is_reported_not_err() {
+        let t = [10.0, 20.0, 30.0];
+        let w = [1.0; 3];
+        let nvh = [None, Some(55.0), None];
+        for step in [None, Some(2.0)] {
+            let settings = SmoothSettings::new(0.0, 50.0).with_max_step(step);
+            let rep = smooth_table(&t, &w, &nvh, &settings).unwrap();
+            assert!(!rep.solved);
+            assert!(
+                matches!(
+                    rep.status,
+                    SmoothStatus::PrimalInfeasible | SmoothStatus::AlmostPrimalInfeasible
+                ),
+                "{:?}",
+                rep.status
+            );
+            assert_eq!(rep.infeasible_windows, vec![1]);
+            assert!(rep.slips.is_empty() && rep.active.is_empty());
+            assert_eq!((rep.objective, rep.max_violation), (None, None));
+        }
+    }
+
+    #[test]
+    fn one_and_two_windows() {
+        // K = 1: s = clamp(s*, max(s_min, s^N), s_max).
+        let settings = SmoothSettings::new(0.0, 50.0);
+        let rep = smooth_table(&[20.0], &[1.0], &[None], &settings).unwrap();
+        assert!((rep.slips[0] - 20.0).abs() < 1e-7);
+        let rep = smooth_table(&[20.0], &[1.0], &[Some(30.0)], &settings).unwrap();
+        assert!((rep.slips[0] - 30.0).abs() < 1e-6 && rep.active[0].nvh);
+        let rep = smooth_table(&[70.0], &[2.0], &[None], &settings).unwrap();
+        assert!((rep.slips[0] - 50.0).abs() < 1e-6 && rep.active[0].upper);
+        // K = 2: no second differences, so λ has no effect; a binding rate limit s1 − s0 = 4
+        // leaves a weighted least-squares problem in s0.
+        for lambda in [0.0, 1e3] {
+            let s = SmoothSettings::new(0.0, 50.0).with_lambda(lambda);
+            let rep = smooth_table(&[10.0, 30.0], &[1.0, 3.0], &[None, None], &s).unwrap();
+            assert!((rep.slips[0] - 10.0).abs() < 1e-7 && (rep.slips[1] - 30.0).abs() < 1e-7);
+            let s = s.with_max_step(Some(4.0));
+            let rep = smooth_table(&[10.0, 30.0], &[1.0, 3.0], &[None, None], &s).unwrap();
+            // Minimise (s0 − 10)² + 3(s0 + 4 − 30)²: s0 = (10 + 3·26)/4 = 22, s1 = 26.
+            assert!((rep.slips[0] - 22.0).abs() < 1e-6, "{:?}", rep.slips);
+            assert!((rep.slips[1] - 26.0).abs() < 1e-6, "{:?}", rep.slips);
+            assert!(rep.active[0].rate_up && !rep.active[1].rate_up);
+        }
+    }
+
+    #[test]
+    fn validation_errors_name_the_field() {
+        let ok = SmoothSettings::default();
+        let t = [1.0, 2.0];
+        let w = [1.0, 1.0];
+        let l = [None, None];
+        let err = |s: SmoothSettings| smooth_table(&t, &w, &l, &s).unwrap_err();
+        assert!(matches!(
+            err(ok.clone().with_lambda(-1.0)),
+            SmoothError::BadField {
+                field: "lambda",
+                ..
+            }
+        ));
+        assert!(matches!(
+            err(ok.clone().with_lambda(f64::NAN)),
+            SmoothError::BadField {
+                field: "lambda",
+                ..
+            }
+        ));
+        assert_eq!(
+            err(SmoothSettings::new(5.0, 1.0)),
+            SmoothError::EmptyRange {
+                s_min: 5.0,
+                s_max: 1.0
+            }
+        );
+        assert!(matches!(
+            err(SmoothSettings::new(f64::NEG_INFINITY, 1.0)),
+            SmoothError::BadField { field: "s_min", .. }
+        ));
+        assert!(matches!(
+            err(ok.clone().with_max_step(Some(-1.0))),
+            SmoothError::BadField {
+                field: "max_step",
+                ..
+            }
+        ));
+        assert!(matches!(
+            err(SmoothSettings {
+                active_tol: 0.0,
+                ..ok.clone()
+            }),
+            SmoothError::BadField {
+                field: "active_tol",
+                ..
+            }
+        ));
+        assert!(matches!(
+            err(SmoothSettings {
+                max_iter: 0,
+                ..ok.clone()
+            }),
+            SmoothError::BadField {
+                field: "max_iter",
+                ..
+            }
+        ));
+        assert_eq!(
+            smooth_table(&[], &[], &[], &ok),
+            Err(SmoothError::EmptyTable)
+        );
+        assert_eq!(
+            smooth_table(&t, &[1.0], &l, &ok),
+            Err(SmoothError::LengthMismatch {
+                field: "weights",
+                len: 1,
+                reference: "targets",
+                expected: 2
+            })
+        );
+        assert!(matches!(
+            smooth_table(&t, &w, &[None], &ok),
+            Err(SmoothError::LengthMismatch {
+                field: "lower_nvh",
+                ..
+            })
+        ));
+        for bad_w in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                smooth_table(&t, &[1.0, bad_w], &l, &ok),
+                Err(SmoothError::BadEntry {
+                    field: "weights",
+                    index: 1,
+                    ..
+                })
+            ));
+        }
+        assert!(matches!(
+            smooth_table(&[1.0, f64::NAN], &w, &l, &ok),
+            Err(SmoothError::BadEntry {
+                field: "targets",
+                index: 1,
+                ..
+            })
+        ));
+        assert!(matches!(
+            smooth_table(&t, &w, &[Some(f64::INFINITY), None], &ok),
+            Err(SmoothError::BadEntry {
+                field: "lower_nvh",
+                index: 0,
+                ..
+            })
+        ));
+        // The message names field, value and bound.
+        let msg = err(ok.clone().with_lambda(-1.0)).to_string();
+        assert!(
+            msg.contains("lambda") && msg.contains("-1") && msg.contains(">= 0"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn lower_bound_interpolation() {
+        let s = [0.0, 10.0, 20.0, 30.0];
+        // Decreasing N: crossing 0.04 between 10 (0.06) and 20 (0.02) at 15.
+        assert_eq!(
+            interpolate_lower_bound(&s, &[0.1, 0.06, 0.02, 0.01], 0.04),
+            Ok(Some(15.0))
+        );
+        // Met at the first sample; met exactly at a sample.
+        assert_eq!(
+            interpolate_lower_bound(&s, &[0.01, 0.06, 0.02, 0.01], 0.04),
+            Ok(Some(0.0))
+        );
+        assert_eq!(
+            interpolate_lower_bound(&s, &[0.1, 0.04, 0.02, 0.01], 0.04),
+            Ok(Some(10.0))
+        );
+        // Never met; empty grid.
+        assert_eq!(
+            interpolate_lower_bound(&s, &[0.1, 0.09, 0.08, 0.07], 0.04),
+            Ok(None)
+        );
+        assert_eq!(interpolate_lower_bound(&[], &[], 0.04), Ok(None));
+        // Non-monotone: the first crossing (between 0 and 10), not a later one.
+        assert_eq!(
+            interpolate_lower_bound(&s, &[0.08, 0.0, 0.08, 0.0], 0.04),
+            Ok(Some(5.0))
+        );
+        // A failed (NaN) sample before the crossing: conservative, the sample that meets.
+        assert_eq!(
+            interpolate_lower_bound(&s, &[0.1, f64::NAN, 0.02, 0.01], 0.04),
+            Ok(Some(20.0))
+        );
+        // NaN samples never meet the limit.
+        assert_eq!(interpolate_lower_bound(&s, &[f64::NAN; 4], 1.0), Ok(None));
+        // Infinite limits.
+        assert_eq!(
+            interpolate_lower_bound(&s, &[1.0; 4], f64::INFINITY),
+            Ok(Some(0.0))
+        );
+        assert_eq!(
+            interpolate_lower_bound(&s, &[1.0; 4], f64::NEG_INFINITY),
+            Ok(None)
+        );
+        // Errors.
+        assert!(matches!(
+            interpolate_lower_bound(&s, &[0.1], 0.04),
+            Err(SmoothError::LengthMismatch { field: "nvh", .. })
+        ));
+        assert!(matches!(
+            interpolate_lower_bound(&[0.0, 10.0, 10.0], &[1.0; 3], 0.04),
+            Err(SmoothError::BadEntry {
+                field: "slips",
+                index: 2,
+                ..
+            })
+        ));
+        assert!(matches!(
+            interpolate_lower_bound(&[0.0, f64::NAN], &[1.0; 2], 0.04),
+            Err(SmoothError::BadEntry {
+                field: "slips",
+                index: 1,
+                ..
+            })
+        ));
+        assert!(matches!(
+            interpolate_lower_bound(&s, &[1.0; 4], f64::NAN),
+            Err(SmoothError::BadField { field: "n_max", .. })
+        ));
+    }
+
+    proptest! {
+        #[test]
+        fn lower_bound_is_first_crossing(
+            nvh in prop::collection::vec(0.0f64..1.0, 1..20), n_max in 0.0f64..1.0
+        ) {
+            let s: Vec<f64> = (0..nvh.len()).map(|i| 5.0 * i as f64).collect();
+            let got = interpolate_lower_bound(&s, &nvh, n_max).unwrap();
+            match nvh.iter().position(|&v| v <= n_max) {
+                None => prop_assert_eq!(got, None),
+                Some(i) => {
+                    let g = got.unwrap();
+                    let lo = if i == 0 { s[0] } else { s[i - 1] };
+                    prop_assert!(g >= lo && g <= s[i]);
+                    if i > 0 {
+                        // The interpolant through the bracketing samples equals n_max at g.
+                        let t = (g - s[i - 1]) / (s[i] - s[i - 1]);
+                        let n_at = nvh[i - 1] + t * (nvh[i] - nvh[i - 1]);
+                        prop_assert!((n_at - n_max).abs() <= 1e-12);
+                    }
+                }
+            }
+        }
+    }
+}

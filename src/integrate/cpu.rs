@@ -1,0 +1,163 @@
+//! The CPU reference integrator: every instance on its own thread-pool task (rayon), the same fixed
+//! step for all (lockstep in time), in f64 — or in f32 to mirror the device's precision.
+
+use rayon::prelude::*;
+
+use crate::integrate::tableau::{rk4_finish, Rk4Work, RK4_B};
+use crate::metrics::{ig, stage_integrands, InstanceResult, InstanceStatus, RevolutionSums, WindowSums};
+use crate::model::plant::{idx, Modes, Plant};
+use crate::real::Real;
+use crate::scenario::{Instance, Schedule};
+
+const FOUR_PI: f64 = 4.0 * std::f64::consts::PI;
+const TWO_PI: f64 = 2.0 * std::f64::consts::PI;
+
+/// Integrates all instances with step `dt_s` in precision `T`, in parallel.
+pub fn run_all<T: Real>(instances: &[Instance], dt_s: f64) -> Vec<InstanceResult> {
+    instances.par_iter().map(|inst| run_instance::<T>(inst, dt_s, |_, _, _, _| {})).collect()
+}
+
+/// The state of one instance between steps (what the device keeps per invocation).
+pub struct Integration<T> {
+    pub plant: Plant<T>,
+    pub y: Vec<T>,
+    pub modes: Modes<T>,
+    pub work: Rk4Work<T>,
+    pub step: u64,
+    pub dt: T,
+    /// Energy removed by mode switches so far, J.
+    pub switch_loss: f64,
+}
+
+impl<T: Real> Integration<T> {
+    pub fn new(inst: &Instance, dt_s: f64) -> Self {
+        let plant: Plant<T> = inst.plant.cast();
+        let y: Vec<T> = inst.y0.iter().map(|&v| T::c(v)).collect();
+        let n = y.len();
+        Self {
+            plant,
+            y,
+            modes: Modes {
+                stick: inst.modes0.stick,
+                slip_dir: T::c(inst.modes0.slip_dir),
+                stator_free: inst.modes0.stator_free,
+            },
+            work: Rk4Work::new(n),
+            step: 0,
+            dt: T::c(dt_s),
+            switch_loss: 0.0,
+        }
+    }
+
+    /// Time at the current step start, s (from the step count, so f32 time does not drift).
+    pub fn time(&self) -> T {
+        T::c(self.step as f64) * self.dt
+    }
+
+    /// One RK4 step with mode switches at its start; returns the RK4-weighted integrands
+    /// `Σ_s b_s g_s` and the first stage's algebraic quantities.
+    #[inline]
+    pub fn step(&mut self, weighted: &mut [T; ig::COUNT]) -> crate::model::plant::Aux<T> {
+        let t = self.time();
+        let (aux1, loss) = self.plant.begin_step(t, &mut self.y, &mut self.modes, &mut self.work.k1);
+        self.switch_loss += loss.f64();
+        let mut g = [T::zero(); ig::COUNT];
+        stage_integrands(&self.plant, &self.y, &aux1, &mut g);
+        let b0 = T::c(RK4_B[0]);
+        for k in 0..ig::COUNT {
+            weighted[k] = b0 * g[k];
+        }
+        let plant = &self.plant;
+        let modes = self.modes;
+        rk4_finish(t, self.dt, &mut self.y, &mut self.work, |s, ts, ys, ks| {
+            let aux = plant.rhs(ts, ys, &modes, ks);
+            let mut g = [T::zero(); ig::COUNT];
+            stage_integrands(plant, ys, &aux, &mut g);
+            let b = T::c(RK4_B[s]);
+            for k in 0..ig::COUNT {
+                weighted[k] += b * g[k];
+            }
+        });
+        if self.modes.stick {
+            self.y[idx::W_C] = self.y[idx::W_P];
+        }
+        if self.y[idx::THETA] >= T::c(FOUR_PI) {
+            self.y[idx::THETA] -= T::c(FOUR_PI);
+        }
+        self.step += 1;
+        aux1
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.y.iter().all(|v| v.is_finite())
+    }
+}
+
+/// Which half of the 4π cycle θ is in: a change marks a revolution boundary.
+#[inline(always)]
+fn half_cycle<T: Real>(theta: T) -> bool {
+    theta >= T::c(TWO_PI)
+}
+
+/// Runs one instance to the end of its schedule. `observe(step, t, y, aux)` sees every step start
+/// (used by traces; a no-op otherwise).
+pub fn run_instance<T: Real>(
+    inst: &Instance,
+    dt_s: f64,
+    mut observe: impl FnMut(u64, T, &[T], &crate::model::plant::Aux<T>),
+) -> InstanceResult {
+    let mut it = Integration::<T>::new(inst, dt_s);
+    let n_windows = inst.schedule.window_count();
+    let mut windows: Vec<WindowSums<T>> = vec![WindowSums::default(); n_windows];
+    let mut rev = RevolutionSums::<T>::default();
+    let slip_req = T::c(inst.slip_req_rpm);
+    let max_steps = (inst.schedule.max_time_s() / dt_s).ceil() as u64;
+    let mut measuring = false;
+    let mut weighted = [T::zero(); ig::COUNT];
+    let status = loop {
+        if it.step >= max_steps {
+            break match inst.schedule {
+                Schedule::Ramp { .. } => InstanceStatus::Completed,
+                Schedule::Steady { .. } => InstanceStatus::StepLimit { t_s: it.time().f64() },
+            };
+        }
+        let t = it.time();
+        rev.counts.record(&it.plant, &it.y, &it.modes);
+        let before = half_cycle(it.y[idx::THETA]);
+        let aux = it.step(&mut weighted);
+        observe(it.step - 1, t, &it.y, &aux);
+        if !it.is_finite() {
+            break InstanceStatus::NonFinite { t_s: t.f64() + dt_s };
+        }
+        rev.add_step(it.dt, &weighted);
+        if half_cycle(it.y[idx::THETA]) == before {
+            continue;
+        }
+        // A revolution ended at this step.
+        match &inst.schedule {
+            Schedule::Steady { settle_s, revolutions, .. } => {
+                if measuring {
+                    windows[0].add_revolution(&rev, slip_req);
+                    if windows[0].revolutions >= *revolutions {
+                        break InstanceStatus::Completed;
+                    }
+                } else if it.time().f64() >= *settle_s {
+                    measuring = true;
+                }
+            }
+            Schedule::Ramp { windows: bounds, .. } => {
+                let n_rpm = rev.mean_speed().f64() * 30.0 / std::f64::consts::PI;
+                if let Some(k) = bounds.iter().position(|w| n_rpm >= w[0] && n_rpm < w[1]) {
+                    windows[k].add_revolution(&rev, slip_req);
+                }
+            }
+        }
+        rev = RevolutionSums::default();
+    };
+    let alpha_ref = inst.plant.alpha_ref;
+    InstanceResult {
+        status,
+        windows: windows.iter().map(|w| w.finish(inst.slip_req_rpm, alpha_ref)).collect(),
+        steps: it.step,
+    }
+}

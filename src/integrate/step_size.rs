@@ -1,0 +1,69 @@
+//! Automatic step size (MODEL 7): the smaller of a stability bound from the stiffest instance's
+//! linearised spectral radius (`|λ|max·dt ≤ 2.5`, RK4's real-axis stability limit is 2.785) and an
+//! accuracy bound (≥ 40 steps per period of the highest engine order at the highest speed).
+
+use serde::Serialize;
+
+use crate::model::engine::ORDERS;
+use crate::model::plant::{idx, Modes};
+use crate::scenario::Instance;
+
+/// `|λ|max·dt` allowed (MODEL 7).
+pub const STABILITY_PRODUCT: f64 = 2.5;
+/// Steps per period of the highest engine order (MODEL 7).
+pub const STEPS_PER_PERIOD: f64 = 40.0;
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepChoice {
+    /// The chosen step, s.
+    pub dt_s: f64,
+    pub dt_stability_s: f64,
+    pub dt_accuracy_s: f64,
+    /// Largest |λ| of the linearised driveline over the instances examined, 1/s.
+    pub lambda_max: f64,
+    /// Instances whose Jacobian was examined.
+    pub examined: usize,
+}
+
+/// Spectral radius of the Jacobian at the initial state, taken with the clutch stuck and the damper
+/// pushed into hard-stop contact by p_95 (so the contact stiffness and damping are included).
+pub fn spectral_radius(inst: &Instance) -> f64 {
+    let plant = &inst.plant;
+    let mut y0 = inst.y0.clone();
+    let sign = if y0[idx::PHI] >= 0.0 { 1.0 } else { -1.0 };
+    y0[idx::PHI] = sign * (plant.damper.phi2 + 1.83 / plant.damper.damping_ramp);
+    y0[idx::W_C] = y0[idx::W_P];
+    let modes = Modes { stick: true, slip_dir: 1.0, stator_free: inst.modes0.stator_free };
+    let n = y0.len();
+    let mut jac = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+    for j in 0..n {
+        let h = 1e-6 * y0[j].abs().max(1e-3);
+        let mut y = y0.clone();
+        y[j] = y0[j] + h;
+        plant.rhs(0.0, &y, &modes, &mut fp);
+        y[j] = y0[j] - h;
+        plant.rhs(0.0, &y, &modes, &mut fm);
+        for i in 0..n {
+            jac[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
+        }
+    }
+    jac.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max)
+}
+
+/// Chooses the step for a batch. With more than `max_examined` instances an evenly spaced subset is
+/// examined (first and last included); the rest share its stiffest value.
+pub fn choose_step(instances: &[Instance], max_examined: usize) -> StepChoice {
+    let n = instances.len();
+    let picks: Vec<usize> = if n <= max_examined.max(2) {
+        (0..n).collect()
+    } else {
+        (0..max_examined).map(|k| k * (n - 1) / (max_examined - 1)).collect()
+    };
+    let lambda_max = picks.iter().map(|&k| spectral_radius(&instances[k])).fold(0.0, f64::max);
+    let n_max_rpm = instances.iter().map(|i| i.max_speed_rpm).fold(0.0, f64::max);
+    let f_max = ORDERS[ORDERS.len() - 1] * n_max_rpm / 60.0;
+    let dt_accuracy_s = 1.0 / (STEPS_PER_PERIOD * f_max);
+    let dt_stability_s = STABILITY_PRODUCT / lambda_max;
+    StepChoice { dt_s: dt_accuracy_s.min(dt_stability_s), dt_stability_s, dt_accuracy_s, lambda_max, examined: picks.len() }
+}

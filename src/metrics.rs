@@ -1,0 +1,349 @@
+//! On-line measurements (MODEL 5): integrands evaluated at every RK4 stage, summed per crank
+//! revolution, then per window with compensated summation. Nothing stores a trajectory.
+//!
+//! A revolution (θ advancing by 2π from a multiple of 2π) is the unit of measurement: the order
+//! analysis and the per-revolution slip error are defined over whole revolutions, and a ramp assigns
+//! each revolution to the engine-speed window that contains its mean speed `Θ_rev/T_rev`.
+//! Mirrored in `shaders/driveline.wgsl` (`stage_integrands`, `close_revolution`).
+
+use serde::Serialize;
+
+use crate::model::plant::{idx, Aux, Modes, Plant};
+use crate::real::{Kahan, Real};
+
+/// Integrand indices. Each is accumulated as `∫ g dt` by the RK4 weights of the stages.
+pub mod ig {
+    /// 1 → elapsed time.
+    pub const TIME: usize = 0;
+    /// ω_p → crank angle Θ.
+    pub const ANGLE: usize = 1;
+    /// T_eo ω_p with T_eo = T_e − J_e ω̇_p → engine output energy.
+    pub const E_ENGINE: usize = 2;
+    /// T_ss ω_d → side-shaft energy.
+    pub const E_SIDE_SHAFT: usize = 3;
+    /// α_p, α_p², α_d, α_d².
+    pub const A_P: usize = 4;
+    pub const A_P2: usize = 5;
+    pub const A_D: usize = 6;
+    pub const A_D2: usize = 7;
+    /// ω_x ω_p for x = engine, transmission input, differential, rim → ∫ω_x dθ (mean removal).
+    pub const W_DTH: usize = 8;
+    /// ω_p cos 2θ, ω_p sin 2θ → ∫e^{−j2θ}dθ (mean removal).
+    pub const C0: usize = 12;
+    pub const S0: usize = 13;
+    /// ω_x ω_p cos 2θ, ω_x ω_p sin 2θ for the four locations (pairs).
+    pub const CS: usize = 14;
+    /// u, ω_p − ω_t, τ_p, T_lu, T_m, |Q| P_L.
+    pub const U: usize = 22;
+    pub const SLIP: usize = 23;
+    pub const TAU_P: usize = 24;
+    pub const T_LU: usize = 25;
+    pub const T_M: usize = 26;
+    pub const LOSS: usize = 27;
+    pub const COUNT: usize = 28;
+}
+
+/// Measurement locations of the order analysis (thesis fig. 4.5/4.6).
+pub const LOCATIONS: [&str; 4] = ["engine", "input", "differential", "rim"];
+
+/// The integrands at one stage.
+#[inline(always)]
+pub fn stage_integrands<T: Real>(plant: &Plant<T>, y: &[T], aux: &Aux<T>, out: &mut [T; ig::COUNT]) {
+    let w_p = y[idx::W_P];
+    let t_eo = aux.t_e - plant.engine.inertia * aux.alpha_p;
+    let speeds = [w_p, y[idx::W_T], aux.w_d, y[plant.layout.rim()]];
+    out[ig::TIME] = T::one();
+    out[ig::ANGLE] = w_p;
+    out[ig::E_ENGINE] = t_eo * w_p;
+    out[ig::E_SIDE_SHAFT] = aux.t_ss * aux.w_d;
+    out[ig::A_P] = aux.alpha_p;
+    out[ig::A_P2] = aux.alpha_p * aux.alpha_p;
+    out[ig::A_D] = aux.alpha_d;
+    out[ig::A_D2] = aux.alpha_d * aux.alpha_d;
+    let wc = w_p * aux.cos2;
+    let ws = w_p * aux.sin2;
+    out[ig::C0] = wc;
+    out[ig::S0] = ws;
+    for (k, &w) in speeds.iter().enumerate() {
+        out[ig::W_DTH + k] = w * w_p;
+        out[ig::CS + 2 * k] = w * wc;
+        out[ig::CS + 2 * k + 1] = w * ws;
+    }
+    out[ig::U] = aux.u;
+    out[ig::SLIP] = w_p - y[idx::W_T];
+    out[ig::TAU_P] = aux.tau[0];
+    out[ig::T_LU] = aux.t_lu;
+    out[ig::T_M] = aux.t_m;
+    out[ig::LOSS] = y[idx::Q].abs() * aux.pressure_loss;
+}
+
+/// Step counts in each mode, taken at step starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ModeCounts {
+    pub steps: u64,
+    pub stick: u64,
+    pub stator_free: u64,
+    pub stage2: u64,
+    pub end_stop: u64,
+}
+
+impl ModeCounts {
+    pub fn record<T: Real>(&mut self, plant: &Plant<T>, y: &[T], m: &Modes<T>) {
+        let phi = y[idx::PHI].abs();
+        self.steps += 1;
+        self.stick += u64::from(m.stick);
+        self.stator_free += u64::from(m.stator_free);
+        self.stage2 += u64::from(phi > plant.damper.phi1);
+        self.end_stop += u64::from(phi > plant.damper.phi2);
+    }
+    fn add(&mut self, o: &ModeCounts) {
+        self.steps += o.steps;
+        self.stick += o.stick;
+        self.stator_free += o.stator_free;
+        self.stage2 += o.stage2;
+        self.end_stop += o.end_stop;
+    }
+}
+
+/// Sums over the revolution in progress (short: plain sums suffice; the window sums are compensated).
+#[derive(Clone, Debug)]
+pub struct RevolutionSums<T> {
+    pub sums: [T; ig::COUNT],
+    pub counts: ModeCounts,
+}
+
+impl<T: Real> Default for RevolutionSums<T> {
+    fn default() -> Self {
+        Self { sums: [T::zero(); ig::COUNT], counts: ModeCounts::default() }
+    }
+}
+
+impl<T: Real> RevolutionSums<T> {
+    /// Adds one step's quadrature `dt·Σ_s b_s g_s`.
+    #[inline(always)]
+    pub fn add_step(&mut self, dt: T, weighted: &[T; ig::COUNT]) {
+        for k in 0..ig::COUNT {
+            self.sums[k] += dt * weighted[k];
+        }
+    }
+    /// Mean engine speed over the revolution, rad/s.
+    pub fn mean_speed(&self) -> T {
+        self.sums[ig::ANGLE] / self.sums[ig::TIME]
+    }
+}
+
+/// Compensated sums over a window of whole revolutions, plus the per-revolution slip statistics.
+#[derive(Clone, Debug)]
+pub struct WindowSums<T> {
+    pub sums: [Kahan<T>; ig::COUNT],
+    pub counts: ModeCounts,
+    pub revolutions: u32,
+    /// Per-revolution mean slip error e_r = mean(ω_p − ω_t)_r − s_req, rpm: Σe, Σe², max |e|.
+    pub err_sum: T,
+    pub err_sq: T,
+    pub err_max: T,
+}
+
+impl<T: Real> Default for WindowSums<T> {
+    fn default() -> Self {
+        Self {
+            sums: [Kahan::default(); ig::COUNT],
+            counts: ModeCounts::default(),
+            revolutions: 0,
+            err_sum: T::zero(),
+            err_sq: T::zero(),
+            err_max: T::zero(),
+        }
+    }
+}
+
+const RAD_S_TO_RPM: f64 = 30.0 / std::f64::consts::PI;
+
+impl<T: Real> WindowSums<T> {
+    /// Closes one revolution into this window.
+    pub fn add_revolution(&mut self, rev: &RevolutionSums<T>, slip_req_rpm: T) {
+        for k in 0..ig::COUNT {
+            self.sums[k].add(rev.sums[k]);
+        }
+        self.counts.add(&rev.counts);
+        self.revolutions += 1;
+        let e = rev.sums[ig::SLIP] / rev.sums[ig::TIME] * T::c(RAD_S_TO_RPM) - slip_req_rpm;
+        self.err_sum += e;
+        self.err_sq += e * e;
+        self.err_max = self.err_max.max(e.abs());
+    }
+
+    /// The window's metrics (MODEL 5), or `None` for a window no revolution fell into.
+    pub fn finish(&self, slip_req_rpm: f64, alpha_ref: f64) -> Option<WindowMetrics> {
+        if self.revolutions == 0 {
+            return None;
+        }
+        let s = |k: usize| self.sums[k].sum.f64();
+        let time = s(ig::TIME);
+        let theta = s(ig::ANGLE);
+        let mean = |k: usize| s(k) / time;
+        let rms_dev = |k: usize, k2: usize| (mean(k2) - mean(k) * mean(k)).max(0.0).sqrt();
+        let (e_eng, e_ss) = (s(ig::E_ENGINE), s(ig::E_SIDE_SHAFT));
+        let rms_p = rms_dev(ig::A_P, ig::A_P2);
+        let rms_d = rms_dev(ig::A_D, ig::A_D2);
+        // X_2 = (2/Θ)∫(ω_x − ω̄_x) e^{−j2θ} dθ, ω̄_x = ∫ω_x dθ / Θ; level re 1 deg/s.
+        let (c0, s0) = (s(ig::C0), s(ig::S0));
+        let level = |k: usize| {
+            let w_mean = s(ig::W_DTH + k) / theta;
+            let re = s(ig::CS + 2 * k) - w_mean * c0;
+            let im = s(ig::CS + 2 * k + 1) - w_mean * s0;
+            let amp = 2.0 / theta * (re * re + im * im).sqrt();
+            20.0 * (amp.to_degrees()).log10()
+        };
+        let levels = [level(0), level(1), level(2), level(3)];
+        let n = self.revolutions as f64;
+        let err_mean = self.err_sum.f64() / n;
+        let steps = self.counts.steps.max(1) as f64;
+        Some(WindowMetrics {
+            revolutions: self.revolutions,
+            duration_s: time,
+            mean_speed_rpm: theta / time * RAD_S_TO_RPM,
+            fuel_index: e_eng / e_ss,
+            loss_power_w: (e_eng - e_ss) / time,
+            converter_loss_w: mean(ig::LOSS),
+            nvh_index: rms_d / rms_p,
+            nvh_abs: rms_d / alpha_ref,
+            alpha_engine_rms: rms_p,
+            alpha_diff_rms: rms_d,
+            level_engine_db: levels[0],
+            level_input_db: levels[1],
+            level_diff_db: levels[2],
+            level_rim_db: levels[3],
+            isolation_input_db: levels[0] - levels[1],
+            isolation_diff_db: levels[0] - levels[2],
+            isolation_rim_db: levels[0] - levels[3],
+            slip_mean_rpm: mean(ig::SLIP) * RAD_S_TO_RPM,
+            slip_req_rpm,
+            slip_err_mean_rpm: err_mean,
+            slip_err_rms_rpm: (self.err_sq.f64() / n).sqrt(),
+            slip_err_max_rpm: self.err_max.f64(),
+            u_mean: mean(ig::U),
+            engine_torque_mean: mean(ig::T_M),
+            pump_torque_mean: -mean(ig::TAU_P),
+            lockup_torque_mean: mean(ig::T_LU),
+            stick_fraction: self.counts.stick as f64 / steps,
+            stator_free_fraction: self.counts.stator_free as f64 / steps,
+            stage2_fraction: self.counts.stage2 as f64 / steps,
+            end_stop_fraction: self.counts.end_stop as f64 / steps,
+        })
+    }
+}
+
+/// Metrics of one instance over one window (MODEL 5). Units in the names; levels in dB re 1 deg/s.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct WindowMetrics {
+    pub revolutions: u32,
+    pub duration_s: f64,
+    pub mean_speed_rpm: f64,
+    /// F = ∫T_eo ω_p dt / ∫T_ss ω_d dt (signed energies; 1 = lossless).
+    pub fuel_index: f64,
+    /// P_eo − P_ss, W.
+    pub loss_power_w: f64,
+    /// Mean converter dissipation |Q|·P_L, W.
+    pub converter_loss_w: f64,
+    /// N = rms(α_d − ᾱ_d) / rms(α_p − ᾱ_p).
+    pub nvh_index: f64,
+    /// N_abs = rms(α_d − ᾱ_d) / α_ref.
+    pub nvh_abs: f64,
+    pub alpha_engine_rms: f64,
+    pub alpha_diff_rms: f64,
+    pub level_engine_db: f64,
+    pub level_input_db: f64,
+    pub level_diff_db: f64,
+    pub level_rim_db: f64,
+    pub isolation_input_db: f64,
+    pub isolation_diff_db: f64,
+    pub isolation_rim_db: f64,
+    pub slip_mean_rpm: f64,
+    pub slip_req_rpm: f64,
+    /// Per-revolution mean slip minus setpoint: mean, rms and max |·| over the window's revolutions.
+    pub slip_err_mean_rpm: f64,
+    pub slip_err_rms_rpm: f64,
+    pub slip_err_max_rpm: f64,
+    pub u_mean: f64,
+    pub engine_torque_mean: f64,
+    /// Mean torque the pump takes from the engine rotor, −τ̄_p, N m.
+    pub pump_torque_mean: f64,
+    /// Mean torque through the lock-up clutch, N m.
+    pub lockup_torque_mean: f64,
+    pub stick_fraction: f64,
+    pub stator_free_fraction: f64,
+    /// Fraction of steps with |φ| > φ_1 (stage 2 engaged) and |φ| > φ_2 (hard stop).
+    pub stage2_fraction: f64,
+    pub end_stop_fraction: f64,
+}
+
+impl WindowMetrics {
+    /// Column names and values in a fixed order (CSV export).
+    pub fn columns(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("revolutions", self.revolutions as f64),
+            ("duration_s", self.duration_s),
+            ("mean_speed_rpm", self.mean_speed_rpm),
+            ("fuel_index", self.fuel_index),
+            ("loss_power_w", self.loss_power_w),
+            ("converter_loss_w", self.converter_loss_w),
+            ("nvh_index", self.nvh_index),
+            ("nvh_abs", self.nvh_abs),
+            ("alpha_engine_rms", self.alpha_engine_rms),
+            ("alpha_diff_rms", self.alpha_diff_rms),
+            ("level_engine_db", self.level_engine_db),
+            ("level_input_db", self.level_input_db),
+            ("level_diff_db", self.level_diff_db),
+            ("level_rim_db", self.level_rim_db),
+            ("isolation_input_db", self.isolation_input_db),
+            ("isolation_diff_db", self.isolation_diff_db),
+            ("isolation_rim_db", self.isolation_rim_db),
+            ("slip_mean_rpm", self.slip_mean_rpm),
+            ("slip_req_rpm", self.slip_req_rpm),
+            ("slip_err_mean_rpm", self.slip_err_mean_rpm),
+            ("slip_err_rms_rpm", self.slip_err_rms_rpm),
+            ("slip_err_max_rpm", self.slip_err_max_rpm),
+            ("u_mean", self.u_mean),
+            ("engine_torque_mean", self.engine_torque_mean),
+            ("pump_torque_mean", self.pump_torque_mean),
+            ("lockup_torque_mean", self.lockup_torque_mean),
+            ("stick_fraction", self.stick_fraction),
+            ("stator_free_fraction", self.stator_free_fraction),
+            ("stage2_fraction", self.stage2_fraction),
+            ("end_stop_fraction", self.end_stop_fraction),
+        ]
+    }
+}
+
+/// How an instance ended. A numerical failure is an outcome, recorded and counted, never dropped.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum InstanceStatus {
+    Completed,
+    /// A state became NaN or infinite at time `t_s`; metrics of windows closed before it are kept.
+    NonFinite { t_s: f64 },
+    /// The run hit its time limit before its windows were filled.
+    StepLimit { t_s: f64 },
+    /// No equilibrium to start from (e.g. the load exceeds full-load torque).
+    Infeasible { reason: String },
+}
+
+impl InstanceStatus {
+    pub fn label(&self) -> &'static str {
+        match self {
+            Self::Completed => "completed",
+            Self::NonFinite { .. } => "non_finite",
+            Self::StepLimit { .. } => "step_limit",
+            Self::Infeasible { .. } => "infeasible",
+        }
+    }
+}
+
+/// The outcome of one instance: its status and one entry per window (`None`: no revolution in it).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct InstanceResult {
+    pub status: InstanceStatus,
+    pub windows: Vec<Option<WindowMetrics>>,
+    pub steps: u64,
+}

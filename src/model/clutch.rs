@@ -1,0 +1,40 @@
+//! Lock-up clutch: tanh friction with a Karnopp stick mode (MODEL 2.4).
+//! Mirrored in `shaders/driveline.wgsl` (`lockup_slip_torque`).
+
+use crate::model::params::ClutchParams;
+use crate::real::Real;
+
+#[derive(Clone, Copy, Debug)]
+pub struct LockupClutch<T> {
+    /// T_lu,max, N m.
+    pub capacity: T,
+    /// dV, rad/s.
+    pub dv: T,
+    /// J_c, kg m².
+    pub plate_inertia: T,
+}
+
+impl LockupClutch<f64> {
+    pub fn from_params(p: &ClutchParams) -> Self {
+        Self { capacity: p.capacity, dv: p.dv_rpm * std::f64::consts::PI / 30.0, plate_inertia: p.plate_inertia }
+    }
+    pub fn cast<T: Real>(&self) -> LockupClutch<T> {
+        LockupClutch { capacity: T::c(self.capacity), dv: T::c(self.dv), plate_inertia: T::c(self.plate_inertia) }
+    }
+}
+
+impl<T: Real> LockupClutch<T> {
+    /// Slip-mode friction `T_lu = d·u·T_lu,max·tanh(2·max(d·s, 2dV)/dV)` with slip `s = ω_p − ω_c` and the
+    /// slip direction `d = ±1` latched at breakaway. The floor `2dV` keeps the law off its stiff
+    /// near-zero branch; sticking is handled as a mode at step boundaries.
+    #[inline(always)]
+    pub fn slip_torque(&self, u: T, slip: T, dir: T) -> T {
+        let x = (dir * slip).max(T::c(2.0) * self.dv);
+        dir * u * self.capacity * (T::c(2.0) * x / self.dv).tanh()
+    }
+
+    /// The bare law `u·T_lu,max·tanh(2s/dV)` (thesis eq. 2.1), used only to cross-check the stick mode.
+    pub fn bare_torque(&self, u: T, slip: T) -> T {
+        u * self.capacity * (T::c(2.0) * slip / self.dv).tanh()
+    }
+}

@@ -1,0 +1,140 @@
+//! ECCC slip controller (MODEL 3) and the mean-speed governor of the scenarios (MODEL 4).
+//! Mirrored in `shaders/driveline.wgsl` (`eccc_command`, `governor_torque`).
+
+use crate::model::params::{ControlLaw, ControllerParams, GovernorParams};
+use crate::real::Real;
+
+const RAD_S_TO_RPM: f64 = 30.0 / std::f64::consts::PI;
+
+/// How the command is formed; `Locked` is `s_req = 0` of any feedback law (controller off, u = 1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Law {
+    RpmError,
+    NormalisedError,
+    Fixed,
+    Locked,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Eccc<T> {
+    pub law: Law,
+    /// s_req, rpm.
+    pub slip_req_rpm: T,
+    pub k_ff: T,
+    pub kp: T,
+    pub ki: T,
+    /// 1/τ_f, 1/s.
+    pub inv_tau_f: T,
+    /// 1/T_lu,max, 1/(N m) (feed-forward normalisation).
+    pub inv_capacity: T,
+    /// u of the fixed law.
+    pub command: T,
+}
+
+impl Eccc<f64> {
+    pub fn from_params(p: &ControllerParams, capacity: f64) -> Self {
+        let (k_ff, kp, ki) = p.resolved_gains();
+        let law = match p.law {
+            ControlLaw::Fixed => Law::Fixed,
+            _ if p.slip_rpm == 0.0 => Law::Locked,
+            ControlLaw::Default => Law::RpmError,
+            ControlLaw::Thesis => Law::NormalisedError,
+        };
+        Self {
+            law,
+            slip_req_rpm: p.slip_rpm,
+            k_ff,
+            kp,
+            ki,
+            inv_tau_f: 1.0 / p.filter_tau,
+            inv_capacity: 1.0 / capacity,
+            command: p.command,
+        }
+    }
+    pub fn cast<T: Real>(&self) -> Eccc<T> {
+        Eccc {
+            law: self.law,
+            slip_req_rpm: T::c(self.slip_req_rpm),
+            k_ff: T::c(self.k_ff),
+            kp: T::c(self.kp),
+            ki: T::c(self.ki),
+            inv_tau_f: T::c(self.inv_tau_f),
+            inv_capacity: T::c(self.inv_capacity),
+            command: T::c(self.command),
+        }
+    }
+}
+
+impl<T: Real> Eccc<T> {
+    /// Command and integrator rate from the filtered speeds ω̄_p, ω̄_t (rad/s), the integrator x_I and
+    /// the engine's mean torque T_m:
+    /// `u = sat[0,1](k_ff·T_m/T_lu,max + x_I + K_P e)`, `ẋ_I = K_I e`, with `e = s̄ − s_req` in rpm
+    /// (default law) or `e = s̄/s_req − 1` (thesis law, sign corrected), `s̄ = ω̄_p − ω̄_t`; no
+    /// integration while saturated in the direction of the error (anti-windup).
+    #[inline(always)]
+    pub fn command(&self, w_p_filt: T, w_t_filt: T, x_i: T, t_m: T) -> (T, T) {
+        let slip_rpm = (w_p_filt - w_t_filt) * T::c(RAD_S_TO_RPM);
+        let e = match self.law {
+            Law::Locked => return (T::one(), T::zero()),
+            Law::Fixed => return (self.command, T::zero()),
+            Law::RpmError => slip_rpm - self.slip_req_rpm,
+            Law::NormalisedError => slip_rpm / self.slip_req_rpm - T::one(),
+        };
+        let raw = self.k_ff * t_m * self.inv_capacity + x_i + self.kp * e;
+        let u = raw.max(T::zero()).min(T::one());
+        let wound = (raw >= T::one() && e > T::zero()) || (raw <= T::zero() && e < T::zero());
+        (u, if wound { T::zero() } else { self.ki * e })
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Governor<T> {
+    pub kp: T,
+    pub ki: T,
+    /// 1/τ_g, 1/s.
+    pub inv_tau: T,
+}
+
+impl Governor<f64> {
+    pub fn from_params(p: &GovernorParams) -> Self {
+        Self { kp: p.kp, ki: p.ki, inv_tau: 1.0 / p.tau }
+    }
+    pub fn cast<T: Real>(&self) -> Governor<T> {
+        Governor { kp: T::c(self.kp), ki: T::c(self.ki), inv_tau: T::c(self.inv_tau) }
+    }
+}
+
+impl<T: Real> Governor<T> {
+    /// Mean engine torque `T_m = clamp(x_g + K_g,P (ω_ref − ω̄_g), 0, T_wot)` and `ẋ_g = K_g,I (ω_ref − ω̄_g)`,
+    /// no integration while clamped in the direction of the error.
+    #[inline(always)]
+    pub fn torque(&self, x_g: T, w_filt: T, w_ref: T, t_wot: T) -> (T, T) {
+        let e = w_ref - w_filt;
+        let raw = x_g + self.kp * e;
+        let t_m = raw.max(T::zero()).min(t_wot);
+        let wound = (raw >= t_wot && e > T::zero()) || (raw <= T::zero() && e < T::zero());
+        (t_m, if wound { T::zero() } else { self.ki * e })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slipping_too_much_closes_the_clutch_and_saturation_stops_the_integrator() {
+        let p = ControllerParams { slip_rpm: 20.0, ..Default::default() };
+        let c = Eccc::from_params(&p, 400.0);
+        let rpm = std::f64::consts::PI / 30.0;
+        // 30 rpm measured vs 20 requested: e = +10 rpm, integrator rises.
+        let (u, dx) = c.command(100.0 + 30.0 * rpm, 100.0, 0.1, 150.0);
+        assert!((u - (150.0 / 400.0 + 0.1)).abs() < 1e-12);
+        assert!((dx - 0.015 * 10.0).abs() < 1e-9);
+        // Saturated at 1 with positive error: no wind-up.
+        let (u, dx) = c.command(100.0 + 30.0 * rpm, 100.0, 0.9, 150.0);
+        assert_eq!((u, dx), (1.0, 0.0));
+        // Locked: s_req = 0.
+        let c0 = Eccc::from_params(&ControllerParams::default(), 400.0);
+        assert_eq!(c0.command(110.0, 100.0, 0.0, 0.0), (1.0, 0.0));
+    }
+}

@@ -1,0 +1,217 @@
+//! The steady operating point a run starts from (MODEL 4, "steady"): the computed equilibrium without
+//! pulsation, so that settling takes seconds rather than tens of seconds.
+//!
+//! At equilibrium every rotor turns at constant speed: the chain speeds follow the ratios, the tyre
+//! slip balances the road load, the converter is in its steady state for the slip (MODEL 2.2/2.3), the
+//! plate turns with the turbine hub, the damper carries `T_d0 = T_hub − τ_t`, the clutch carries the same
+//! and the engine delivers `T_m = T_lu − τ_p`. With `load = torque` the grade is solved so that `T_m`
+//! equals the target.
+
+use crate::error::SetupError;
+use crate::model::chain::{Chain, Vehicle};
+use crate::model::clutch::LockupClutch;
+use crate::model::control::{Eccc, Law};
+use crate::model::converter::{Converter, SteadyConverter};
+use crate::model::damper::Damper;
+use crate::model::params::{DrivelineParams, LoadSpec};
+use crate::model::plant::{idx, Layout, Modes};
+
+/// The equilibrium state and the quantities it was built from.
+#[derive(Clone, Debug)]
+pub struct Equilibrium {
+    pub y: Vec<f64>,
+    pub modes: Modes<f64>,
+    /// sin χ of the road.
+    pub grade_sin: f64,
+    /// Mean engine torque T_m, N m.
+    pub engine_torque: f64,
+    /// Damper (and clutch) torque T_d0, N m.
+    pub damper_torque: f64,
+    /// Clutch command u at equilibrium.
+    pub command: f64,
+    /// Slip ω_p − ω_t, rad/s.
+    pub slip: f64,
+    pub converter: SteadyConverter,
+}
+
+/// How the load is fixed for [`equilibrium`].
+#[derive(Clone, Copy, Debug)]
+pub enum Load {
+    EngineTorque(f64),
+    Grade(f64),
+}
+
+impl Load {
+    pub fn of(p: &DrivelineParams) -> Self {
+        match p.operating.load {
+            LoadSpec::Torque => Load::EngineTorque(p.operating.torque),
+            LoadSpec::Grade => Load::Grade(p.operating.grade_sin),
+        }
+    }
+}
+
+struct Pieces {
+    conv: Converter<f64>,
+    clutch: LockupClutch<f64>,
+    damper: Damper<f64>,
+    chain: Chain<f64>,
+    controller: Eccc<f64>,
+}
+
+/// Everything at engine speed `w_p` and slip `s` for grade `grade`, or `None` if the converter has no
+/// forward steady state there.
+fn balance(p: &DrivelineParams, k: &Pieces, w_p: f64, slip: f64, grade: f64) -> Option<(Vec<f64>, f64, f64, f64, SteadyConverter)> {
+    let w_t = w_p - slip;
+    let conv = k.conv.steady_state(w_p, w_t)?;
+    let veh = Vehicle::from_params(&p.vehicle, p.wheels.radius, grade);
+    let ratio = k.chain.total_ratio();
+    let w_rim = w_t / ratio;
+    let v = veh.steady_speed(w_rim);
+    let t_ss = if p.vehicle.rigid_tyres { veh.wheel_radius * veh.road_force(v) } else { veh.tyre_torque(w_rim, v) };
+    // Connection torques from the rim back to the hub: T_{j−1} = T_j / i_j.
+    let n = k.chain.connections.len();
+    let mut t_conn = vec![0.0; n];
+    t_conn[n - 1] = t_ss;
+    for j in (0..n - 1).rev() {
+        t_conn[j] = t_conn[j + 1] / k.chain.connections[j + 1].ratio;
+    }
+    let t_hub = t_conn[0] / k.chain.connections[0].ratio;
+    let t_d = t_hub - conv.tau[1];
+    let t_m = t_d - conv.tau[0];
+    // State vector.
+    let layout = Layout { connections: n };
+    let mut y = vec![0.0; layout.len()];
+    y[idx::THETA] = 0.0;
+    y[idx::W_P] = w_p;
+    y[idx::W_C] = if slip == 0.0 { w_p } else { w_t };
+    y[idx::PHI] = k.damper.static_twist(t_d);
+    y[idx::W_T] = w_t;
+    y[idx::W_S] = conv.w_s;
+    y[idx::Q] = conv.q;
+    let mut w = w_t;
+    for j in 0..n {
+        let c = &k.chain.connections[j];
+        w /= c.ratio;
+        y[layout.twist(j)] = c.static_twist(t_conn[j]);
+        y[layout.rotor_speed(j + 1)] = w;
+    }
+    y[layout.vehicle_speed()] = v;
+    y[layout.w_p_filtered()] = w_p;
+    y[layout.w_t_filtered()] = w_t;
+    y[layout.governor_lag1()] = w_p;
+    y[layout.governor_lag2()] = w_p;
+    y[layout.governor_integrator()] = t_m;
+    Some((y, t_m, t_d, v, conv))
+}
+
+/// Clutch command that carries `t_d` at slip `s` in the slip-mode law (MODEL 2.4).
+fn command_for(clutch: &LockupClutch<f64>, t_d: f64, slip: f64) -> f64 {
+    let x = slip.max(2.0 * clutch.dv);
+    t_d / (clutch.capacity * (2.0 * x / clutch.dv).tanh())
+}
+
+/// Bisection for the root of an increasing function on [lo, hi].
+fn bisect(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> Option<f64>) -> Option<f64> {
+    let (flo, fhi) = (f(lo)?, f(hi)?);
+    if flo > 0.0 || fhi < 0.0 {
+        return None;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid)? < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
+/// The equilibrium at mean engine speed `speed_rpm` under `load`.
+pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Equilibrium, SetupError> {
+    let k = Pieces {
+        conv: Converter::from_params(&p.converter),
+        clutch: LockupClutch::from_params(&p.clutch),
+        damper: Damper::from_params(&p.damper),
+        chain: Chain::from_params(p),
+        controller: Eccc::from_params(&p.controller, p.clutch.capacity),
+    };
+    let w_p = speed_rpm * std::f64::consts::PI / 30.0;
+    let where_ = format!("{speed_rpm} rpm");
+
+    // The slip at equilibrium for a given grade: set by the controller, or (fixed command) by the
+    // balance of friction + turbine torque against the load.
+    let slip_for = |grade: f64| -> Option<f64> {
+        match k.controller.law {
+            Law::Locked => Some(0.0),
+            Law::RpmError | Law::NormalisedError => Some(k.controller.slip_req_rpm * std::f64::consts::PI / 30.0),
+            Law::Fixed => {
+                let u = k.controller.command;
+                let (_, _, t_d_locked, _, _) = balance(p, &k, w_p, 0.0, grade)?;
+                if t_d_locked.abs() <= u * k.clutch.capacity {
+                    return Some(0.0);
+                }
+                // Friction at slip s plus what the converter carries must equal the hub load.
+                bisect(1e-9, w_p * 0.999, |s| {
+                    let (_, _, t_d, _, _) = balance(p, &k, w_p, s, grade)?;
+                    Some(k.clutch.slip_torque(u, s, 1.0) - t_d)
+                })
+            }
+        }
+    };
+    let solve_at = |grade: f64| -> Option<(Vec<f64>, f64, f64, f64, SteadyConverter, f64)> {
+        let s = slip_for(grade)?;
+        let (y, t_m, t_d, v, conv) = balance(p, &k, w_p, s, grade)?;
+        Some((y, t_m, t_d, v, conv, s))
+    };
+    let grade = match load {
+        Load::Grade(g) => g,
+        Load::EngineTorque(target) => bisect(-0.45, 0.45, |g| solve_at(g).map(|r| r.1 - target)).ok_or_else(|| {
+            SetupError::NoEquilibrium(format!(
+                "no road grade in (−0.45, 0.45) gives a mean engine torque of {target} N m at {where_}"
+            ))
+        })?,
+    };
+    let (mut y, t_m, t_d, _v, conv, slip) = solve_at(grade).ok_or_else(|| {
+        SetupError::NoEquilibrium(format!("the converter has no forward steady state at {where_} (grade {grade})"))
+    })?;
+    let t_wot = p.wot_torque_at(speed_rpm);
+    if t_m > t_wot + 1e-9 || t_m < 0.0 {
+        return Err(SetupError::NoEquilibrium(format!(
+            "the load needs a mean engine torque of {t_m:.1} N m at {where_}, outside [0, {t_wot:.1}] (full load)"
+        )));
+    }
+    let stick = slip == 0.0;
+    let command = match k.controller.law {
+        Law::Locked => 1.0,
+        Law::Fixed => k.controller.command,
+        _ => command_for(&k.clutch, t_d, slip),
+    };
+    if stick && t_d.abs() > command * k.clutch.capacity {
+        return Err(SetupError::NoEquilibrium(format!(
+            "the damper torque {t_d:.1} N m at {where_} exceeds the clutch capacity {:.1} N m",
+            command * k.clutch.capacity
+        )));
+    }
+    if !stick && !(0.0..=1.0).contains(&command) {
+        return Err(SetupError::NoEquilibrium(format!(
+            "holding {:.1} rpm slip at {where_} needs clutch command {command:.3}, outside [0, 1]",
+            slip * 30.0 / std::f64::consts::PI
+        )));
+    }
+    // Integrator: u(0) carries T_d0 (MODEL 3): x_I(0) = u_0 − k_ff T_m0/T_lu,max.
+    let layout = Layout { connections: k.chain.connections.len() };
+    if matches!(k.controller.law, Law::RpmError | Law::NormalisedError) {
+        y[layout.slip_integrator()] = command - k.controller.k_ff * t_m * k.controller.inv_capacity;
+    }
+    Ok(Equilibrium {
+        y,
+        modes: Modes { stick, slip_dir: 1.0, stator_free: conv.stator_free },
+        grade_sin: grade,
+        engine_torque: t_m,
+        damper_torque: t_d,
+        command,
+        slip,
+        converter: conv,
+    })
+}

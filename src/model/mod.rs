@@ -1,0 +1,12 @@
+//! The driveline model of MODEL.md: readable parameters, components, the assembled plant and its
+//! equilibrium.
+
+pub mod chain;
+pub mod clutch;
+pub mod control;
+pub mod converter;
+pub mod damper;
+pub mod engine;
+pub mod equilibrium;
+pub mod params;
+pub mod plant;

@@ -1,0 +1,427 @@
+//! The assembled driveline of MODEL section 1: state layout, right-hand side and mode switches.
+//!
+//! [`Plant`] is the compiled, SI, integrator-precision form of [`DrivelineParams`] plus the scenario's
+//! inputs (speed reference, grade). The RHS is written once, generic over [`Real`], and mirrored
+//! one-to-one in `shaders/driveline.wgsl` (`driveline_rhs`, `begin_step`).
+//!
+//! Coupled rotors (MODEL 2.1, 2.2): the engine rotor `J_ep = J_e + I_p` is the pump row and the turbine
+//! hub `J_0 = I_t + J_in` the turbine row of the converter block; with the clutch stuck the plate joins
+//! the pump row (`J_ep + J_c`). The four blocks (stick × stator mode) are factored once here.
+
+use crate::model::chain::{Chain, Vehicle};
+use crate::model::clutch::LockupClutch;
+use crate::model::control::{Eccc, Governor};
+use crate::model::converter::{Converter, FactoredBlock};
+use crate::model::damper::Damper;
+use crate::model::engine::Engine;
+use crate::model::params::DrivelineParams;
+use crate::real::Real;
+
+/// Indices of the state vector (MODEL 1): crank phase, engine rotor, plate, damper twist, turbine hub,
+/// stator, torus flow; then one (twist, output speed) pair per chain connection; then vehicle speed,
+/// the controller's two filters and integrator, the governor's two lags and integrator.
+pub mod idx {
+    pub const THETA: usize = 0;
+    pub const W_P: usize = 1;
+    pub const W_C: usize = 2;
+    pub const PHI: usize = 3;
+    pub const W_T: usize = 4;
+    pub const W_S: usize = 5;
+    pub const Q: usize = 6;
+    /// First chain entry: connection j has its twist at `CHAIN + 2j` and its output rotor's speed at
+    /// `CHAIN + 2j + 1` (rotor j + 1; rotor 0 is the turbine hub at `W_T`).
+    pub const CHAIN: usize = 7;
+}
+
+/// Positions after the chain, which depend on its length.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Layout {
+    pub connections: usize,
+}
+
+impl Layout {
+    pub fn twist(&self, j: usize) -> usize {
+        idx::CHAIN + 2 * j
+    }
+    /// Speed of rotor `r` (0 = turbine hub).
+    pub fn rotor_speed(&self, r: usize) -> usize {
+        if r == 0 {
+            idx::W_T
+        } else {
+            idx::CHAIN + 2 * (r - 1) + 1
+        }
+    }
+    pub fn vehicle_speed(&self) -> usize {
+        idx::CHAIN + 2 * self.connections
+    }
+    pub fn w_p_filtered(&self) -> usize {
+        self.vehicle_speed() + 1
+    }
+    pub fn w_t_filtered(&self) -> usize {
+        self.vehicle_speed() + 2
+    }
+    pub fn slip_integrator(&self) -> usize {
+        self.vehicle_speed() + 3
+    }
+    pub fn governor_lag1(&self) -> usize {
+        self.vehicle_speed() + 4
+    }
+    pub fn governor_lag2(&self) -> usize {
+        self.vehicle_speed() + 5
+    }
+    pub fn governor_integrator(&self) -> usize {
+        self.vehicle_speed() + 6
+    }
+    pub fn len(&self) -> usize {
+        self.vehicle_speed() + 7
+    }
+    pub fn rim(&self) -> usize {
+        self.rotor_speed(self.connections)
+    }
+    /// Names of the states, for traces and diagnostics.
+    pub fn names(&self) -> Vec<String> {
+        let mut n: Vec<String> =
+            ["theta", "w_p", "w_c", "phi", "w_t", "w_s", "Q"].iter().map(|s| s.to_string()).collect();
+        for j in 0..self.connections {
+            n.push(format!("twist_{j}"));
+            n.push(format!("w_rotor{}", j + 1));
+        }
+        for s in ["v", "w_p_filt", "w_t_filt", "x_i", "gov_lag1", "gov_lag2", "x_g"] {
+            n.push(s.to_string());
+        }
+        n
+    }
+}
+
+/// Per-instance discrete modes, switched only at step boundaries (MODEL 2.3, 2.4, 7).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Modes<T> {
+    /// Lock-up clutch stuck (plate part of the engine rotor).
+    pub stick: bool,
+    /// Slip direction d = ±1 latched at breakaway.
+    pub slip_dir: T,
+    /// Stator freewheeling.
+    pub stator_free: bool,
+}
+
+/// The engine speed reference of the governor: `ω_ref(t) = ω_0 + rate·min(t, t_ramp)` (rad/s).
+#[derive(Clone, Copy, Debug)]
+pub struct SpeedReference<T> {
+    pub w0: T,
+    pub rate: T,
+    pub t_ramp: T,
+}
+
+impl<T: Real> SpeedReference<T> {
+    #[inline(always)]
+    pub fn at(&self, t: T) -> T {
+        self.w0 + self.rate * t.min(self.t_ramp)
+    }
+}
+
+/// Algebraic quantities of one RHS evaluation, used by mode switches, metrics and traces.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Aux<T> {
+    /// Combustion torque T_e, N m.
+    pub t_e: T,
+    /// Mean engine torque T_m (governor output), N m.
+    pub t_m: T,
+    /// Clutch command u.
+    pub u: T,
+    /// Torque through the lock-up clutch, N m (slip: the friction law; stick: the joint torque T_req).
+    pub t_lu: T,
+    /// Damper torque T_d, N m.
+    pub t_d: T,
+    /// Fluid torques on pump, turbine, stator, N m.
+    pub tau: [T; 3],
+    /// Torque of both side shafts T_ss, N m.
+    pub t_ss: T,
+    /// Engine rotor acceleration ω̇_p, rad/s².
+    pub alpha_p: T,
+    /// Differential acceleration, rad/s².
+    pub alpha_d: T,
+    /// Differential speed ω_d, rad/s.
+    pub w_d: T,
+    /// sin 2θ, cos 2θ.
+    pub sin2: T,
+    pub cos2: T,
+    /// Reaction a locked stator must supply, `T_s,ext = ρS_s Q̇ − τ_s`, N m (0 when free).
+    pub stator_reaction: T,
+    /// Pressure loss P_L, Pa.
+    pub pressure_loss: T,
+    /// Torus flow rate derivative Q̇, m³/s².
+    pub q_dot: T,
+}
+
+/// The compiled driveline of one instance.
+#[derive(Clone, Debug)]
+pub struct Plant<T> {
+    pub engine: Engine<T>,
+    pub converter: Converter<T>,
+    pub clutch: LockupClutch<T>,
+    pub damper: Damper<T>,
+    pub chain: Chain<T>,
+    pub vehicle: Vehicle<T>,
+    pub controller: Eccc<T>,
+    pub governor: Governor<T>,
+    pub speed_ref: SpeedReference<T>,
+    /// J_ep = J_e + I_p, kg m².
+    pub j_ep: T,
+    /// Converter blocks factored per mode, index `2·stick + stator_free`.
+    pub blocks: [FactoredBlock<T>; 4],
+    pub layout: Layout,
+    /// α_ref of N_abs, rad/s².
+    pub alpha_ref: T,
+}
+
+impl Plant<f64> {
+    /// Compiles validated parameters with the scenario's speed reference and grade (sin χ).
+    pub fn compile(p: &DrivelineParams, speed_ref: SpeedReference<f64>, grade_sin: f64) -> Self {
+        let converter = Converter::from_params(&p.converter);
+        let clutch = LockupClutch::from_params(&p.clutch);
+        let chain = Chain::from_params(p);
+        let j_ep = p.engine.inertia + p.converter.i_pump;
+        let j_0 = chain.inertia[0];
+        let block = |stick: bool| {
+            converter.block([j_ep + if stick { clutch.plate_inertia } else { 0.0 }, j_0, p.converter.i_stator])
+        };
+        let factor = |stick: bool, free: bool| {
+            block(stick).factor(free).expect("validated inertias give a positive-definite converter block")
+        };
+        let layout = Layout { connections: chain.connections.len() };
+        Self {
+            engine: Engine::from_params(&p.engine),
+            converter,
+            clutch,
+            damper: Damper::from_params(&p.damper),
+            vehicle: Vehicle::from_params(&p.vehicle, p.wheels.radius, grade_sin),
+            controller: Eccc::from_params(&p.controller, p.clutch.capacity),
+            governor: Governor::from_params(&p.governor),
+            speed_ref,
+            j_ep,
+            blocks: [factor(false, false), factor(false, true), factor(true, false), factor(true, true)],
+            layout,
+            chain,
+            alpha_ref: p.metrics.alpha_ref,
+        }
+    }
+
+    /// The same plant in another precision (the CPU f32 mirror of the device).
+    pub fn cast<T: Real>(&self) -> Plant<T> {
+        let fb = |b: &FactoredBlock<f64>| FactoredBlock {
+            inv_d: b.inv_d.map(T::c),
+            b: b.b.map(T::c),
+            inv_schur: T::c(b.inv_schur),
+            stator_free: b.stator_free,
+        };
+        Plant {
+            engine: self.engine.cast(),
+            converter: self.converter.cast(),
+            clutch: self.clutch.cast(),
+            damper: self.damper.cast(),
+            chain: self.chain.cast(),
+            vehicle: self.vehicle.cast(),
+            controller: self.controller.cast(),
+            governor: self.governor.cast(),
+            speed_ref: SpeedReference {
+                w0: T::c(self.speed_ref.w0),
+                rate: T::c(self.speed_ref.rate),
+                t_ramp: T::c(self.speed_ref.t_ramp),
+            },
+            j_ep: T::c(self.j_ep),
+            blocks: [fb(&self.blocks[0]), fb(&self.blocks[1]), fb(&self.blocks[2]), fb(&self.blocks[3])],
+            layout: self.layout,
+            alpha_ref: T::c(self.alpha_ref),
+        }
+    }
+}
+
+impl<T: Real> Plant<T> {
+    /// Right-hand side `ẏ = f(t, y)` for fixed modes; returns the algebraic quantities.
+    pub fn rhs(&self, t: T, y: &[T], m: &Modes<T>, dy: &mut [T]) -> Aux<T> {
+        let l = &self.layout;
+        let w_p = y[idx::W_P];
+        let w_c = if m.stick { w_p } else { y[idx::W_C] };
+        let w_t = y[idx::W_T];
+        let w_s = if m.stator_free { y[idx::W_S] } else { T::zero() };
+        let q = y[idx::Q];
+
+        // Governor (MODEL 4): two lags on ω_p, PI on the lagged speed. The full-load clamp uses the
+        // lagged (mean) speed: the full-load curve is a mean-value map.
+        let g = &self.governor;
+        let (lag1, lag2) = (y[l.governor_lag1()], y[l.governor_lag2()]);
+        let (t_m, dx_g) =
+            g.torque(y[l.governor_integrator()], lag2, self.speed_ref.at(t), self.engine.wot(lag2));
+        dy[l.governor_lag1()] = (w_p - lag1) * g.inv_tau;
+        dy[l.governor_lag2()] = (lag1 - lag2) * g.inv_tau;
+        dy[l.governor_integrator()] = dx_g;
+
+        // Engine (MODEL 2.1).
+        let (t_e, sin2, cos2) = self.engine.torque(y[idx::THETA], w_p, t_m);
+
+        // Slip controller (MODEL 3).
+        let c = &self.controller;
+        let (w_pf, w_tf) = (y[l.w_p_filtered()], y[l.w_t_filtered()]);
+        let (u, dx_i) = c.command(w_pf, w_tf, y[l.slip_integrator()], t_m);
+        dy[l.w_p_filtered()] = (w_p - w_pf) * c.inv_tau_f;
+        dy[l.w_t_filtered()] = (w_t - w_tf) * c.inv_tau_f;
+        dy[l.slip_integrator()] = dx_i;
+
+        // Damper (MODEL 2.5) and lock-up clutch (MODEL 2.4).
+        let phi_dot = w_c - w_t;
+        let t_d = self.damper.torque(y[idx::PHI], phi_dot);
+        let t_slip = if m.stick { T::zero() } else { self.clutch.slip_torque(u, w_p - w_c, m.slip_dir) };
+
+        // Converter fluid (MODEL 2.2).
+        let flow = self.converter.flow(w_p, w_t, w_s, q);
+
+        // Chain (MODEL 2.6, 2.7): connection torques, then each rotor's external torque.
+        let ch = &self.chain;
+        let n = l.connections;
+        let mut t_conn_prev = T::zero(); // torque of the connection feeding the current rotor
+        let mut hub_load = T::zero();
+        let mut t_ss = T::zero();
+        let mut alpha_d = T::zero();
+        let mut w_d = T::zero();
+        for j in 0..n {
+            let con = &ch.connections[j];
+            let w_in = y[l.rotor_speed(j)];
+            let w_out = y[l.rotor_speed(j + 1)];
+            let rate = w_in / con.ratio - w_out;
+            let t_j = con.torque(y[l.twist(j)], rate);
+            dy[l.twist(j)] = rate;
+            if j == 0 {
+                hub_load = t_j / con.ratio;
+            } else {
+                // Rotor j (j ≥ 1) is driven by connection j − 1 and loaded by connection j.
+                let a = (t_conn_prev - t_j / con.ratio) / ch.inertia[j];
+                dy[l.rotor_speed(j)] = a;
+                if j == ch.diff_rotor {
+                    alpha_d = a / ch.diff_factor;
+                    w_d = w_in / ch.diff_factor;
+                }
+            }
+            if j == n - 1 {
+                t_ss = t_j;
+            }
+            t_conn_prev = t_j;
+        }
+        // Rim and vehicle.
+        let veh = &self.vehicle;
+        let w_rim = y[l.rim()];
+        let v = y[l.vehicle_speed()];
+        if veh.rigid_tyres {
+            let a_rim = (t_ss - veh.wheel_radius * veh.road_force(veh.wheel_radius * w_rim)) / ch.inertia[n];
+            dy[l.rim()] = a_rim;
+            dy[l.vehicle_speed()] = veh.wheel_radius * a_rim;
+        } else {
+            let t_tyre = veh.tyre_torque(w_rim, v);
+            dy[l.rim()] = (t_ss - t_tyre) / ch.inertia[n];
+            dy[l.vehicle_speed()] = (t_tyre / veh.wheel_radius - veh.road_force(v)) / veh.mass;
+        }
+
+        // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (MODEL 2.1–2.3).
+        let pump_ext = if m.stick { t_e - t_d } else { t_e - t_slip };
+        let block = &self.blocks[2 * usize::from(m.stick) + usize::from(m.stator_free)];
+        let [a_p, a_t, a_s, q_dot] = block.solve([
+            pump_ext + flow.tau[0],
+            t_d - hub_load + flow.tau[1],
+            flow.tau[2],
+            flow.flow_rhs,
+        ]);
+        dy[idx::THETA] = w_p;
+        dy[idx::W_P] = a_p;
+        dy[idx::W_C] = if m.stick { a_p } else { (t_slip - t_d) / self.clutch.plate_inertia };
+        dy[idx::PHI] = phi_dot;
+        dy[idx::W_T] = a_t;
+        dy[idx::W_S] = a_s;
+        dy[idx::Q] = q_dot;
+        if ch.diff_rotor == 0 {
+            alpha_d = a_t / ch.diff_factor;
+            w_d = w_t / ch.diff_factor;
+        }
+
+        let t_lu = if m.stick { t_d + self.clutch.plate_inertia * a_p } else { t_slip };
+        let stator_reaction =
+            if m.stator_free { T::zero() } else { block.b[2] * q_dot - flow.tau[2] };
+        Aux {
+            t_e,
+            t_m,
+            u,
+            t_lu,
+            t_d,
+            tau: flow.tau,
+            t_ss,
+            alpha_p: a_p,
+            alpha_d,
+            w_d,
+            sin2,
+            cos2,
+            stator_reaction,
+            pressure_loss: flow.pressure_loss,
+            q_dot,
+        }
+    }
+
+    /// Mode switches at a step boundary (MODEL 2.3, 2.4), then the first RK4 stage `k1 = f(t, y)` in
+    /// the final modes:
+    /// 1. a free stator whose speed fell to 0 locks;
+    /// 2. a slipping clutch whose slip changed sign (`d·s ≤ 0`) merges plate and engine rotor
+    ///    (`ω = (J_ep ω_p + J_c ω_c)/(J_ep + J_c)`) and tentatively sticks;
+    /// 3. a stuck clutch whose joint torque `T_req = T_d + J_c ω̇_p` exceeds `u·T_lu,max` slips with
+    ///    `d = sgn T_req`;
+    /// 4. a locked stator whose reaction `ρS_s Q̇ − τ_s` would be negative frees.
+    ///
+    /// Returns the evaluation's algebraic quantities and the energy the switches removed (J), which the
+    /// energy balance books as dissipation.
+    pub fn begin_step(&self, t: T, y: &mut [T], m: &mut Modes<T>, k1: &mut [T]) -> (Aux<T>, T) {
+        let mut switch_loss = T::zero();
+        if m.stator_free && y[idx::W_S] <= T::zero() {
+            m.stator_free = false;
+            switch_loss += T::c(0.5) * self.converter_stator_inertia() * y[idx::W_S] * y[idx::W_S];
+            y[idx::W_S] = T::zero();
+        }
+        let slip = y[idx::W_P] - y[idx::W_C];
+        if !m.stick && m.slip_dir * slip <= T::zero() {
+            if self.can_transmit(t, y) {
+                let (jp, jc) = (self.j_ep, self.clutch.plate_inertia);
+                let w = (jp * y[idx::W_P] + jc * y[idx::W_C]) / (jp + jc);
+                switch_loss += T::c(0.5) * jp * jc / (jp + jc) * slip * slip;
+                y[idx::W_P] = w;
+                y[idx::W_C] = w;
+                m.stick = true;
+            } else if slip != T::zero() {
+                // An open clutch carries nothing: the direction simply follows the slip.
+                m.slip_dir = slip.signum();
+            }
+        }
+        let mut aux = self.rhs(t, y, m, k1);
+        for _ in 0..2 {
+            if m.stick && aux.t_lu.abs() > aux.u * self.clutch.capacity {
+                m.stick = false;
+                m.slip_dir = if aux.t_lu >= T::zero() { T::one() } else { -T::one() };
+            } else if !m.stator_free && aux.stator_reaction < T::zero() {
+                m.stator_free = true;
+                y[idx::W_S] = T::zero();
+            } else {
+                break;
+            }
+            aux = self.rhs(t, y, m, k1);
+        }
+        (aux, switch_loss)
+    }
+
+    /// Whether the clutch command is positive now (an open clutch never sticks).
+    fn can_transmit(&self, t: T, y: &[T]) -> bool {
+        let l = &self.layout;
+        let lag2 = y[l.governor_lag2()];
+        let (t_m, _) =
+            self.governor.torque(y[l.governor_integrator()], lag2, self.speed_ref.at(t), self.engine.wot(lag2));
+        let (u, _) = self.controller.command(y[l.w_p_filtered()], y[l.w_t_filtered()], y[l.slip_integrator()], t_m);
+        u > T::zero()
+    }
+
+    fn converter_stator_inertia(&self) -> T {
+        T::one() / self.blocks[1].inv_d[2]
+    }
+}

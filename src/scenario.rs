@@ -1,0 +1,161 @@
+//! Scenarios (MODEL 4): what a run does with a driveline instance, and the prepared [`Instance`] the
+//! integrators take. `steady` and `ramp` integrate the full driveline; `jig` and `characteristic`
+//! exercise the converter alone (see [`crate::jig`] and [`crate::model::converter::characteristic`]).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::SetupError;
+use crate::model::equilibrium::{equilibrium, Equilibrium, Load};
+use crate::model::params::DrivelineParams;
+use crate::model::plant::{Modes, Plant, SpeedReference};
+
+const RPM: f64 = std::f64::consts::PI / 30.0;
+
+/// Steady cruise at the operating point's mean speed and load (MODEL 4 "steady").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SteadySettings {
+    /// Settling time before measuring, s. Default 4 (the 7.7 Hz shuffle decays at ≈ 1 s⁻¹).
+    pub settle_s: f64,
+    /// Measurement window, whole crank revolutions. Default 40.
+    pub window_revs: u32,
+}
+
+impl Default for SteadySettings {
+    fn default() -> Self {
+        Self { settle_s: 4.0, window_revs: 40 }
+    }
+}
+
+/// The thesis run: the governor's reference rises linearly (MODEL 4 "ramp").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RampSettings {
+    /// Start speed, rpm (the run starts at the equilibrium there). Default 900.
+    pub from_rpm: f64,
+    /// End speed, rpm. Default 1600.
+    pub to_rpm: f64,
+    /// Ramp duration, s. Default 14.
+    pub duration_s: f64,
+    /// Time the reference is held at `to_rpm` after the ramp, s. Default 1.
+    pub hold_s: f64,
+    /// Width of the engine-speed windows, rpm; windows tile [from_rpm, to_rpm). Default 10.
+    pub window_rpm: f64,
+}
+
+impl Default for RampSettings {
+    fn default() -> Self {
+        Self { from_rpm: 900.0, to_rpm: 1600.0, duration_s: 14.0, hold_s: 1.0, window_rpm: 10.0 }
+    }
+}
+
+impl RampSettings {
+    /// The windows as `[lo, hi)` in rpm.
+    pub fn windows_rpm(&self) -> Vec<[f64; 2]> {
+        let n = ((self.to_rpm - self.from_rpm) / self.window_rpm).round().max(1.0) as usize;
+        (0..n).map(|k| [self.from_rpm + k as f64 * self.window_rpm, self.from_rpm + (k + 1) as f64 * self.window_rpm]).collect()
+    }
+}
+
+/// A driveline scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scenario {
+    Steady(SteadySettings),
+    Ramp(RampSettings),
+}
+
+/// When and where revolutions are measured.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Schedule {
+    /// Measure `revolutions` whole revolutions starting at the first revolution boundary after `settle_s`.
+    Steady { settle_s: f64, revolutions: u32, max_time_s: f64 },
+    /// Assign every revolution to the window containing its mean speed; stop at `end_s`.
+    Ramp { windows: Vec<[f64; 2]>, end_s: f64 },
+}
+
+impl Schedule {
+    pub fn window_count(&self) -> usize {
+        match self {
+            Schedule::Steady { .. } => 1,
+            Schedule::Ramp { windows, .. } => windows.len(),
+        }
+    }
+    /// Upper bound on the simulated time, s.
+    pub fn max_time_s(&self) -> f64 {
+        match self {
+            Schedule::Steady { max_time_s, .. } => *max_time_s,
+            Schedule::Ramp { end_s, .. } => *end_s,
+        }
+    }
+}
+
+/// One prepared instance: compiled plant, initial state and schedule.
+#[derive(Clone, Debug)]
+pub struct Instance {
+    pub plant: Plant<f64>,
+    pub y0: Vec<f64>,
+    pub modes0: Modes<f64>,
+    pub schedule: Schedule,
+    pub slip_req_rpm: f64,
+    /// Highest mean engine speed of the run, rpm (for the accuracy rule of the step size).
+    pub max_speed_rpm: f64,
+    pub equilibrium: Equilibrium,
+}
+
+impl Instance {
+    /// Validates the parameters, finds the starting equilibrium and compiles the plant.
+    pub fn prepare(p: &DrivelineParams, scenario: &Scenario) -> Result<Self, SetupError> {
+        p.validate()?;
+        let slip_req_rpm = p.controller.slip_rpm;
+        match scenario {
+            Scenario::Steady(s) => {
+                if s.window_revs == 0 || !(s.settle_s >= 0.0) {
+                    return Err(SetupError::Settings("steady needs settle_s ≥ 0 and window_revs ≥ 1".into()));
+                }
+                let speed = p.operating.speed_rpm;
+                let eq = equilibrium(p, speed, Load::of(p))?;
+                let w = speed * RPM;
+                let plant = Plant::compile(p, SpeedReference { w0: w, rate: 0.0, t_ramp: 0.0 }, eq.grade_sin);
+                // Generous limit: settle plus twice the nominal window duration.
+                let window_time = s.window_revs as f64 * 2.0 * std::f64::consts::PI / w;
+                Ok(Self {
+                    plant,
+                    y0: eq.y.clone(),
+                    modes0: eq.modes,
+                    schedule: Schedule::Steady {
+                        settle_s: s.settle_s,
+                        revolutions: s.window_revs,
+                        max_time_s: s.settle_s + 2.0 * window_time + 1.0,
+                    },
+                    slip_req_rpm,
+                    max_speed_rpm: speed,
+                    equilibrium: eq,
+                })
+            }
+            Scenario::Ramp(r) => {
+                if !(r.to_rpm > r.from_rpm) || !(r.duration_s > 0.0) || !(r.window_rpm > 0.0) || !(r.hold_s >= 0.0) {
+                    return Err(SetupError::Settings(
+                        "ramp needs to_rpm > from_rpm, duration_s > 0, window_rpm > 0, hold_s ≥ 0".into(),
+                    ));
+                }
+                let eq = equilibrium(p, r.from_rpm, Load::Grade(p.operating.grade_sin))?;
+                let speed_ref = SpeedReference {
+                    w0: r.from_rpm * RPM,
+                    rate: (r.to_rpm - r.from_rpm) * RPM / r.duration_s,
+                    t_ramp: r.duration_s,
+                };
+                let plant = Plant::compile(p, speed_ref, eq.grade_sin);
+                Ok(Self {
+                    plant,
+                    y0: eq.y.clone(),
+                    modes0: eq.modes,
+                    schedule: Schedule::Ramp { windows: r.windows_rpm(), end_s: r.duration_s + r.hold_s },
+                    slip_req_rpm,
+                    max_speed_rpm: r.to_rpm,
+                    equilibrium: eq,
+                })
+            }
+        }
+    }
+}
