@@ -5,6 +5,7 @@
 
 pub mod error;
 pub mod integrate;
+pub mod jig;
 pub mod metrics;
 pub mod model;
 pub mod pareto;

@@ -30,6 +30,11 @@ enum Command {
         #[arg(long, default_value_t = 1e-4)]
         dt: f64,
     },
+    /// Run the converter test jig (thesis 3.1) and print sampled CSV.
+    Jig {
+        #[arg(long, default_value_t = 1000)]
+        every: u64,
+    },
 }
 
 /// Applies `path=value` overrides; values parse as JSON (numbers, booleans) or else as strings.
@@ -57,9 +62,25 @@ fn run() -> Result<ExitCode> {
             let mut p = DrivelineParams::default();
             apply_overrides(&mut p, &set)?;
             let inst = Instance::prepare(&p, &scenario_named(&scenario)?).context("preparing the instance")?;
+            let eq = &inst.equilibrium;
+            eprintln!(
+                "equilibrium: T_m {:.2} N m, T_d {:.2} N m, u {:.4}, slip {:.3} rpm, grade {:.5}, stator free {}, stick {}",
+                eq.engine_torque, eq.damper_torque, eq.command, eq.slip * 30.0 / std::f64::consts::PI, eq.grade_sin,
+                eq.converter.stator_free, eq.modes.stick
+            );
             let r = cpu::run_instance::<f64>(&inst, dt, |_, _, _, _| {});
             println!("{}", serde_json::to_string_pretty(&r)?);
             Ok(if matches!(r.status, sweep::metrics::InstanceStatus::Completed) { ExitCode::SUCCESS } else { ExitCode::from(2) })
+        }
+        Command::Jig { every } => {
+            let s = sweep::jig::JigSettings { sample_every: every, ..Default::default() };
+            let run = sweep::jig::run_jig(&DrivelineParams::default().converter, &s, (5.0, 30.0));
+            println!("t,T_in,w_p,w_t,w_s,Q,tau_p,tau_t,tau_s,stator_clutch,free,SR,TR");
+            for x in &run.samples {
+                println!("{:.3},{},{:.3},{:.3},{:.3},{:.5},{:.2},{:.2},{:.2},{:.2},{},{:.3},{:.3}", x.t_s, x.input_torque, x.w_pump, x.w_turbine, x.w_stator, x.flow, x.tau[0], x.tau[1], x.tau[2], x.stator_clutch_torque, x.stator_free, x.speed_ratio(), x.torque_ratio());
+            }
+            eprintln!("{:?} residual {:e}", run.energy, run.energy.relative_residual());
+            Ok(ExitCode::SUCCESS)
         }
     }
 }

@@ -1,1 +1,5 @@
+//! Integration tests, built as one binary (`autotests = false`).
+//! Run with `cargo test --release` (the physics cases integrate ~10⁵ RK4 steps each).
 
+mod cases;
+mod physics;

@@ -209,7 +209,7 @@ mod tests {
 
     #[test]
     fn dead_zone_and_contact_damping() {
-        let c = Connection { stiffness: 100.0, damping: 2.0, ratio: 1.0, half_backlash: 0.01 };
+        let c = Connection::<f64> { stiffness: 100.0, damping: 2.0, ratio: 1.0, half_backlash: 0.01 };
         assert_eq!(c.torque(0.005, 5.0), 0.0);
         assert!((c.torque(0.02, 1.0) - (100.0 * 0.01 + 2.0)).abs() < 1e-12);
         assert!((c.torque(-0.02, -1.0) + (100.0 * 0.01 + 2.0)).abs() < 1e-12);

@@ -1,7 +1,7 @@
 //! Lock-up clutch: tanh friction with a Karnopp stick mode (MODEL 2.4).
 //! Mirrored in `shaders/driveline.wgsl` (`lockup_slip_torque`).
 
-use crate::model::params::ClutchParams;
+use crate::model::params::{ClutchParams, FrictionLaw};
 use crate::real::Real;
 
 #[derive(Clone, Copy, Debug)]
@@ -12,14 +12,26 @@ pub struct LockupClutch<T> {
     pub dv: T,
     /// J_c, kg m².
     pub plate_inertia: T,
+    /// The bare tanh law without stick mode (reference only).
+    pub bare_tanh: bool,
 }
 
 impl LockupClutch<f64> {
     pub fn from_params(p: &ClutchParams) -> Self {
-        Self { capacity: p.capacity, dv: p.dv_rpm * std::f64::consts::PI / 30.0, plate_inertia: p.plate_inertia }
+        Self {
+            capacity: p.capacity,
+            dv: p.dv_rpm * std::f64::consts::PI / 30.0,
+            plate_inertia: p.plate_inertia,
+            bare_tanh: p.friction_law == FrictionLaw::Tanh,
+        }
     }
     pub fn cast<T: Real>(&self) -> LockupClutch<T> {
-        LockupClutch { capacity: T::c(self.capacity), dv: T::c(self.dv), plate_inertia: T::c(self.plate_inertia) }
+        LockupClutch {
+            capacity: T::c(self.capacity),
+            dv: T::c(self.dv),
+            plate_inertia: T::c(self.plate_inertia),
+            bare_tanh: self.bare_tanh,
+        }
     }
 }
 
@@ -29,6 +41,9 @@ impl<T: Real> LockupClutch<T> {
     /// near-zero branch; sticking is handled as a mode at step boundaries.
     #[inline(always)]
     pub fn slip_torque(&self, u: T, slip: T, dir: T) -> T {
+        if self.bare_tanh {
+            return self.bare_torque(u, slip);
+        }
         let x = (dir * slip).max(T::c(2.0) * self.dv);
         dir * u * self.capacity * (T::c(2.0) * x / self.dv).tanh()
     }

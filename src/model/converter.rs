@@ -266,15 +266,26 @@ impl Converter<f64> {
         if w_t == w_p {
             return Some(SteadyConverter { q: 0.0, w_s: w_t, stator_free: true, tau: [0.0; 3] });
         }
-        let q = self.steady_flow(w_p, w_t, false)?;
-        let f = self.flow(w_p, w_t, 0.0, q);
-        if -f.tau[2] >= 0.0 {
-            return Some(SteadyConverter { q, w_s: 0.0, stator_free: false, tau: f.tau });
+        // Near coupling a locked stator may have no forward steady state at all (the shock loss at the
+        // stator inlet exceeds the pump head): then the stator is free.
+        if let Some(q) = self.steady_flow(w_p, w_t, false) {
+            let f = self.flow(w_p, w_t, 0.0, q);
+            if -f.tau[2] >= 0.0 {
+                return Some(SteadyConverter { q, w_s: 0.0, stator_free: false, tau: f.tau });
+            }
         }
-        let q = self.steady_flow(w_p, w_t, true)?;
-        let w_s = self.free_stator_speed(w_t, q);
-        let f = self.flow(w_p, w_t, w_s, q);
-        (w_s >= 0.0).then_some(SteadyConverter { q, w_s, stator_free: true, tau: f.tau })
+        match self.steady_flow(w_p, w_t, true) {
+            Some(q) => {
+                let w_s = self.free_stator_speed(w_t, q);
+                let f = self.flow(w_p, w_t, w_s, q);
+                (w_s >= 0.0).then_some(SteadyConverter { q, w_s, stator_free: true, tau: f.tau })
+            }
+            // Within about 1 rpm of coupling the free stator's incidence loss exceeds the head at every
+            // Q > 0, so the torque-free stator speed gives no root; the converter then carries
+            // (next to) nothing, and the limit state Q = 0 is what a run starts from (it settles).
+            None if w_t >= 0.99 * w_p => Some(SteadyConverter { q: 0.0, w_s: w_t, stator_free: true, tau: [0.0; 3] }),
+            None => None,
+        }
     }
 }
 

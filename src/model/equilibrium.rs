@@ -104,27 +104,33 @@ fn balance(p: &DrivelineParams, k: &Pieces, w_p: f64, slip: f64, grade: f64) -> 
     Some((y, t_m, t_d, v, conv))
 }
 
-/// Clutch command that carries `t_d` at slip `s` in the slip-mode law (MODEL 2.4).
+/// Clutch command that carries `t_d` at slip `s` in the slip-mode law (MODEL 2.4):
+/// `u = T_d0 / (T_lu,max·tanh(2·max(s, 2dV)/dV))`.
 fn command_for(clutch: &LockupClutch<f64>, t_d: f64, slip: f64) -> f64 {
-    let x = slip.max(2.0 * clutch.dv);
-    t_d / (clutch.capacity * (2.0 * x / clutch.dv).tanh())
+    t_d / clutch.slip_torque(1.0, slip, 1.0)
 }
 
-/// Bisection for the root of an increasing function on [lo, hi].
+/// Bisection for the root of an increasing function on [lo, hi]. `None` (no steady state there, as
+/// for a load the converter cannot carry) counts as lying above the root; `f(lo)` must exist.
 fn bisect(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> Option<f64>) -> Option<f64> {
-    let (flo, fhi) = (f(lo)?, f(hi)?);
-    if flo > 0.0 || fhi < 0.0 {
+    let above = |x: f64| f(x).is_none_or(|v| v >= 0.0);
+    if above(lo) || !above(hi) {
         return None;
     }
     for _ in 0..100 {
         let mid = 0.5 * (lo + hi);
-        if f(mid)? < 0.0 {
-            lo = mid;
-        } else {
+        if above(mid) {
             hi = mid;
+        } else {
+            lo = mid;
         }
     }
-    Some(0.5 * (lo + hi))
+    // Return the side that has a steady state.
+    if f(hi).is_some() {
+        Some(hi)
+    } else {
+        Some(lo)
+    }
 }
 
 /// The equilibrium at mean engine speed `speed_rpm` under `load`.
@@ -152,7 +158,8 @@ pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Eq
                     return Some(0.0);
                 }
                 // Friction at slip s plus what the converter carries must equal the hub load.
-                bisect(1e-9, w_p * 0.999, |s| {
+                // From 1e-4 rad/s (0.001 rpm): below it the converter's head is lost in rounding.
+                bisect(1e-4, w_p * 0.999, |s| {
                     let (_, _, t_d, _, _) = balance(p, &k, w_p, s, grade)?;
                     Some(k.clutch.slip_torque(u, s, 1.0) - t_d)
                 })
@@ -166,22 +173,35 @@ pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Eq
     };
     let grade = match load {
         Load::Grade(g) => g,
-        Load::EngineTorque(target) => bisect(-0.45, 0.45, |g| solve_at(g).map(|r| r.1 - target)).ok_or_else(|| {
+        Load::EngineTorque(target) => {
+            // The lowest grade with a forward steady state below the target brackets the root (an open
+            // converter has none for a negative load).
+            let f = |g: f64| solve_at(g).map(|r| r.1 - target);
+            let lo = (0..=18).map(|k| -0.45 + 0.05 * k as f64).find(|&g| f(g).is_some_and(|v| v < 0.0));
+            lo.and_then(|lo| bisect(lo, 0.45, f)).ok_or_else(|| {
             SetupError::NoEquilibrium(format!(
                 "no road grade in (−0.45, 0.45) gives a mean engine torque of {target} N m at {where_}"
             ))
-        })?,
+            })?
+        }
     };
     let (mut y, t_m, t_d, _v, conv, slip) = solve_at(grade).ok_or_else(|| {
         SetupError::NoEquilibrium(format!("the converter has no forward steady state at {where_} (grade {grade})"))
     })?;
+    if let Load::EngineTorque(target) = load {
+        if (t_m - target).abs() > 1e-6 * target.abs().max(1.0) {
+            return Err(SetupError::NoEquilibrium(format!(
+                "no road grade gives a mean engine torque of {target} N m at {where_} (closest: {t_m:.2} N m)"
+            )));
+        }
+    }
     let t_wot = p.wot_torque_at(speed_rpm);
     if t_m > t_wot + 1e-9 || t_m < 0.0 {
         return Err(SetupError::NoEquilibrium(format!(
             "the load needs a mean engine torque of {t_m:.1} N m at {where_}, outside [0, {t_wot:.1}] (full load)"
         )));
     }
-    let stick = slip == 0.0;
+    let stick = slip == 0.0 && !k.clutch.bare_tanh;
     let command = match k.controller.law {
         Law::Locked => 1.0,
         Law::Fixed => k.controller.command,
@@ -215,3 +235,4 @@ pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Eq
         converter: conv,
     })
 }
+

@@ -154,11 +154,22 @@ pub struct ClutchParams {
     pub dv_rpm: f64,
     /// Clutch plate inertia J_c, kg m². Default 0.012 (E).
     pub plate_inertia: f64,
+    /// Friction law: `karnopp` (tanh slip law plus stick mode, MODEL 2.4) or `tanh` (the bare thesis
+    /// law eq. 2.1, no stick mode: stiff near zero slip, needs dt ≈ 2e-6 s; kept as a reference).
+    pub friction_law: FrictionLaw,
+}
+
+/// Lock-up clutch friction law (MODEL 2.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionLaw {
+    Karnopp,
+    Tanh,
 }
 
 impl Default for ClutchParams {
     fn default() -> Self {
-        Self { capacity: 400.0, dv_rpm: 1.0, plate_inertia: 0.012 }
+        Self { capacity: 400.0, dv_rpm: 1.0, plate_inertia: 0.012, friction_law: FrictionLaw::Karnopp }
     }
 }
 

@@ -382,7 +382,7 @@ impl<T: Real> Plant<T> {
             y[idx::W_S] = T::zero();
         }
         let slip = y[idx::W_P] - y[idx::W_C];
-        if !m.stick && m.slip_dir * slip <= T::zero() {
+        if !self.clutch.bare_tanh && !m.stick && m.slip_dir * slip <= T::zero() {
             if self.can_transmit(t, y) {
                 let (jp, jc) = (self.j_ep, self.clutch.plate_inertia);
                 let w = (jp * y[idx::W_P] + jc * y[idx::W_C]) / (jp + jc);
