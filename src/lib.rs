@@ -4,6 +4,8 @@
 #![forbid(unsafe_code)]
 
 pub mod error;
+pub mod export;
+pub mod grid;
 pub mod integrate;
 pub mod jig;
 pub mod metrics;
@@ -12,3 +14,4 @@ pub mod pareto;
 pub mod real;
 pub mod scenario;
 pub mod smooth;
+pub mod trace;

@@ -279,6 +279,17 @@ pub struct WindowMetrics {
 }
 
 impl WindowMetrics {
+    /// The column names of [`WindowMetrics::columns`].
+    pub fn columns_names() -> Vec<&'static str> {
+        let dummy = WindowSums::<f64>::default();
+        let mut d = dummy.clone();
+        d.revolutions = 1;
+        d.counts.steps = 1;
+        d.sums[ig::TIME].sum = 1.0;
+        d.sums[ig::ANGLE].sum = 1.0;
+        d.finish(0.0, 1.0).expect("one revolution").columns().into_iter().map(|(n, _)| n).collect()
+    }
+
     /// Column names and values in a fixed order (CSV export).
     pub fn columns(&self) -> Vec<(&'static str, f64)> {
         vec![

@@ -14,7 +14,7 @@ pub fn steady_1250(slip_rpm: f64) -> DrivelineParams {
 
 pub fn run_steady(p: &DrivelineParams, dt: f64) -> InstanceResult {
     let inst = Instance::prepare(p, &Scenario::Steady(SteadySettings::default())).expect("equilibrium");
-    cpu::run_instance::<f64>(&inst, dt, |_, _, _, _| {})
+    cpu::run_instance::<f64>(&inst, dt, |_| {})
 }
 
 pub fn steady_window(p: &DrivelineParams, dt: f64) -> WindowMetrics {
@@ -31,5 +31,5 @@ pub fn ramp(slip_rpm: f64) -> (Vec<[f64; 2]>, InstanceResult) {
     p.operating.grade_sin = 0.0;
     let settings = RampSettings::default();
     let inst = Instance::prepare(&p, &Scenario::Ramp(settings.clone())).expect("equilibrium at 900 rpm");
-    (settings.windows_rpm(), cpu::run_instance::<f64>(&inst, 1e-4, |_, _, _, _| {}))
+    (settings.windows_rpm(), cpu::run_instance::<f64>(&inst, 1e-4, |_| {}))
 }

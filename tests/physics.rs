@@ -333,8 +333,8 @@ fn f32_and_f64_cpu_runs_agree() {
     // Same instance in both precisions: f32 carries ~7 digits; over 6e4 steps with Kahan-summed
     // accumulators F agrees to ~1e-4 and the rms-based N to ~1 %.
     let inst = Instance::prepare(&steady_1250(20.0), &Scenario::Steady(SteadySettings::default())).unwrap();
-    let a = cpu::run_instance::<f64>(&inst, 1e-4, |_, _, _, _| {});
-    let b = cpu::run_instance::<f32>(&inst, 1e-4, |_, _, _, _| {});
+    let a = cpu::run_instance::<f64>(&inst, 1e-4, |_| {});
+    let b = cpu::run_instance::<f32>(&inst, 1e-4, |_| {});
     let (a, b) = (a.windows[0].clone().unwrap(), b.windows[0].clone().unwrap());
     assert!((a.fuel_index - b.fuel_index).abs() < 1e-4, "F {} vs {}", a.fuel_index, b.fuel_index);
     assert!((a.nvh_index / b.nvh_index - 1.0).abs() < 0.01, "N {} vs {}", a.nvh_index, b.nvh_index);

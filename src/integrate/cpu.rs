@@ -14,7 +14,7 @@ const TWO_PI: f64 = 2.0 * std::f64::consts::PI;
 
 /// Integrates all instances with step `dt_s` in precision `T`, in parallel.
 pub fn run_all<T: Real>(instances: &[Instance], dt_s: f64) -> Vec<InstanceResult> {
-    instances.par_iter().map(|inst| run_instance::<T>(inst, dt_s, |_, _, _, _| {})).collect()
+    instances.par_iter().map(|inst| run_instance::<T>(inst, dt_s, |_| {})).collect()
 }
 
 /// The state of one instance between steps (what the device keeps per invocation).
@@ -99,13 +99,9 @@ fn half_cycle<T: Real>(theta: T) -> bool {
     theta >= T::c(TWO_PI)
 }
 
-/// Runs one instance to the end of its schedule. `observe(step, t, y, aux)` sees every step start
+/// Runs one instance to the end of its schedule. `observe` sees the integration after every step
 /// (used by traces; a no-op otherwise).
-pub fn run_instance<T: Real>(
-    inst: &Instance,
-    dt_s: f64,
-    mut observe: impl FnMut(u64, T, &[T], &crate::model::plant::Aux<T>),
-) -> InstanceResult {
+pub fn run_instance<T: Real>(inst: &Instance, dt_s: f64, mut observe: impl FnMut(&Integration<T>)) -> InstanceResult {
     let mut it = Integration::<T>::new(inst, dt_s);
     let n_windows = inst.schedule.window_count();
     let mut windows: Vec<WindowSums<T>> = vec![WindowSums::default(); n_windows];
@@ -124,8 +120,8 @@ pub fn run_instance<T: Real>(
         let t = it.time();
         rev.counts.record(&it.plant, &it.y, &it.modes);
         let before = half_cycle(it.y[idx::THETA]);
-        let aux = it.step(&mut weighted);
-        observe(it.step - 1, t, &it.y, &aux);
+        it.step(&mut weighted);
+        observe(&it);
         if !it.is_finite() {
             break InstanceStatus::NonFinite { t_s: t.f64() + dt_s };
         }
