@@ -251,14 +251,14 @@ pub enum Infeasible {
 }
 
 /// Lexicographic minimum of `key` over the finite items passing `keep`; ties keep the first.
-fn lex_min<'a, T: Objectives>(
-    items: &'a [T],
+fn lex_min<T: Objectives>(
+    items: &[T],
     keep: impl Fn(&T) -> bool,
     key: impl Fn(&T) -> (f64, f64),
-) -> Option<&'a T> {
+) -> Option<&T> {
     let mut best: Option<&T> = None;
     for it in items {
-        if !(it.f().is_finite() && it.n().is_finite()) || !keep(it) {
+        if !(it.f().is_finite() && it.n().is_finite() && keep(it)) {
             continue;
         }
         let better = match best {
@@ -343,7 +343,8 @@ pub struct Knee<'a, T> {
 ///   front): the knee is `A`, the least-F extreme.
 ///
 /// On a front the normalisation equals min–max scaling of each objective. For raw points the
-/// maximiser of `d` is never dominated (a dominating point has strictly larger `d`). Items
+/// maximiser of `d` is never dominated (in exact arithmetic a dominating point has strictly
+/// larger `d`). Items
 /// with a non-finite coordinate are ignored; no finite item gives
 /// [`Infeasible::NoFinitePoints`].
 pub fn knee<T: Objectives>(items: &[T]) -> Result<Knee<'_, T>, Infeasible> {

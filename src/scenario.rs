@@ -70,15 +70,30 @@ pub enum Scenario {
 pub enum Schedule {
     /// Measure `revolutions` whole revolutions starting at the first revolution boundary after `settle_s`.
     Steady { settle_s: f64, revolutions: u32, max_time_s: f64 },
-    /// Assign every revolution to the window containing its mean speed; stop at `end_s`.
-    Ramp { windows: Vec<[f64; 2]>, end_s: f64 },
+    /// Assign every revolution to the window `k = ⌊(n_rev − lo)/width⌋` (0 ≤ k < count) that contains
+    /// its mean speed n_rev; stop at `end_s`.
+    Ramp { lo_rpm: f64, width_rpm: f64, count: usize, end_s: f64 },
 }
 
 impl Schedule {
     pub fn window_count(&self) -> usize {
         match self {
             Schedule::Steady { .. } => 1,
-            Schedule::Ramp { windows, .. } => windows.len(),
+            Schedule::Ramp { count, .. } => *count,
+        }
+    }
+    /// Steps of `dt_s` the run may take at most.
+    pub fn max_steps(&self, dt_s: f64) -> u64 {
+        (self.max_time_s() / dt_s).ceil() as u64
+    }
+    /// The window a revolution of mean speed `n_rpm` belongs to.
+    pub fn window_of(&self, n_rpm: f64) -> Option<usize> {
+        match self {
+            Schedule::Steady { .. } => Some(0),
+            Schedule::Ramp { lo_rpm, width_rpm, count, .. } => {
+                let k = ((n_rpm - lo_rpm) / width_rpm).floor();
+                (k >= 0.0 && k < *count as f64).then_some(k as usize)
+            }
         }
     }
     /// Upper bound on the simulated time, s.
@@ -150,7 +165,12 @@ impl Instance {
                     plant,
                     y0: eq.y.clone(),
                     modes0: eq.modes,
-                    schedule: Schedule::Ramp { windows: r.windows_rpm(), end_s: r.duration_s + r.hold_s },
+                    schedule: Schedule::Ramp {
+                        lo_rpm: r.from_rpm,
+                        width_rpm: r.window_rpm,
+                        count: r.windows_rpm().len(),
+                        end_s: r.duration_s + r.hold_s,
+                    },
                     slip_req_rpm,
                     max_speed_rpm: r.to_rpm,
                     equilibrium: eq,

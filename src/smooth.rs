@@ -14,7 +14,7 @@
 //! with clarabel, whose standard form is
 //!
 //! ```text
-//! minimise ½ xᵀ P x + qᵀ x   subject to  A x + s = b,  s ∈ K  (here K = the nonnegative cone)
+//! minimise ½ xᵀ P x + qᵀ x   subject to  A x + σ = b,  σ ∈ 𝒦 = {0}^{m_eq} × ℝ₊^{m − m_eq}
 //! ```
 //!
 //! Expanding `J` with `W = diag(w)` and the `(K−2) × K` second-difference matrix `D`
@@ -24,13 +24,25 @@
 //! P = 2 (W + λ DᵀD)   (upper triangle, CSC),    q = −2 W s*
 //! ```
 //!
-//! Clarabel stops when the duality gap is below `tol_gap_abs`, or below `tol_gap_rel` times
-//! `max(1, |½xᵀPx + qᵀx|)`. With the `q` above that objective is `J − s*ᵀWs*`, so the relative
-//! gap is measured against the dropped constant `s*ᵀWs*` (about `K·w·s*²`, ~10⁵ rpm² for a
-//! 70-window table at 40 rpm) rather than against `J`. Clarabel's default `1e-8` then leaves
-//! slips loose by up to ~1e-4 rpm at active constraints; the default here is
-//! [`SmoothSettings::gap_tol`] `= 1e-12`, which clarabel reaches in a few more iterations
-//! (checked on 2000 random tables of 1–70 windows: all `Solved`, +20 % iterations).
+//! and one inequality row `a_iᵀs ≤ b_i` per bound and rate limit. Equalities appear only
+//! where the feasible set has no interior (see `build_qp`).
+//!
+//! # Numerics
+//!
+//! * **Gap tolerance.** Clarabel stops when the duality gap is below `tol_gap_abs`, or below
+//!   `tol_gap_rel · max(1, |½xᵀPx + qᵀx|)`. That objective is `J − s*ᵀWs*`, so the relative
+//!   gap is measured against the dropped constant `s*ᵀWs*` (~10⁵ rpm² for 70 windows at
+//!   40 rpm), not against `J`; clarabel's default `1e-8` left slips loose by up to ~1e-4 rpm
+//!   at active constraints. The default [`SmoothSettings::gap_tol`] is `1e-12`.
+//! * **Objective scaling.** Clarabel is given `σP`, `σq` with `σ = 1 / max|P_ij|` (the
+//!   multipliers are unscaled on return), and its equilibration is off: `A` has entries ±1.
+//!   Unscaled, `λ = 1000` tables stalled at `MaxIterations` with equilibration on and off.
+//! * **No empty interiors.** Degenerate constraints are rewritten (see `build_qp`).
+//!
+//! Checked on 20 000 random tables (K = 1–100, w = 0.01–100, λ = 0–1e5, Δs_max = 0–10 or
+//! none, NVH bounds including `s_min` and `s_max`; bounds `[0, 50]`, then ±1e3 and ±1e4):
+//! 19 999 and 19 997 `Solved`, the rest `AlmostSolved`, largest violation 1.4e-10, about
+//! 13–16 iterations on average.
 //!
 //! `s_k^N` is the least slip meeting the NVH limit in window `k`, typically from
 //! [`interpolate_lower_bound`]. Slips are in the table's unit (rpm at the edges, MODEL.md
@@ -67,8 +79,9 @@ pub struct SmoothSettings {
     /// Rate limit `Δs_max` between neighbouring windows, table unit per window (default
     /// `None`: no rate limit). Must be finite and `≥ 0` when set.
     pub max_step: Option<f64>,
-    /// Relative tolerance for reporting a constraint as active (default `1e-6`): row `i` is
-    /// active iff its slack `b_i − a_iᵀx ≤ active_tol · max(1, |b_i|)`. Must be finite, `> 0`.
+    /// Relative tolerance for reporting a constraint as active (default `1e-6`): a constraint
+    /// `value ≤ bound` is active iff `bound − value ≤ active_tol · max(1, |bound|)`. Must be
+    /// finite and `> 0`.
     pub active_tol: f64,
     /// Clarabel's `tol_gap_abs` and `tol_gap_rel` (default `1e-12`, tighter than clarabel's
     /// `1e-8` because the gap is relative to `s*ᵀWs*`, see the module doc). Finite, `> 0`.
@@ -446,9 +459,9 @@ fn build_qp(
 
     // P = 2 (W + λ DᵀD); DᵀD is pentadiagonal, so column c has rows c−2..=c above the diagonal.
     let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-    for c in 0..k {
+    for (c, &w_c) in weights.iter().enumerate() {
         for r in c.saturating_sub(2)..=c {
-            let w = if r == c { weights[c] } else { 0.0 };
+            let w = if r == c { w_c } else { 0.0 };
             let v = 2.0 * (w + lambda * dtd(k, r, c));
             if v != 0.0 {
                 pi.push(r);
@@ -522,7 +535,7 @@ struct RawSolution {
     status: SolverStatus,
     /// Primal solution `s` (meaningful only when solved).
     x: Vec<f64>,
-    /// Multipliers of the rows of `A`, `z ≥ 0`.
+    /// Multipliers of the rows of `A` (free on equality rows, `≥ 0` on inequality rows).
     #[cfg_attr(not(test), allow(dead_code))]
     z: Vec<f64>,
     iterations: u32,
@@ -964,6 +977,74 @@ mod tests {
     }
 
     #[test]
+    fn degenerate_constraints_are_solved() {
+        let w = [1.0; 3];
+        let check = |t: &[f64], nvh: &[Option<f64>], settings: &SmoothSettings, want: &[f64]| {
+            let rep = smooth_table(t, &w, nvh, settings).unwrap();
+            assert_eq!(rep.status, SmoothStatus::Solved, "{t:?} {nvh:?}");
+            for (a, b) in rep.slips.iter().zip(want) {
+                assert!((a - b).abs() < 1e-6, "{:?} vs {want:?}", rep.slips);
+            }
+            let qp = build_qp(t, &w, nvh, settings);
+            check_kkt(&qp, &solve_qp(&qp, settings).unwrap(), t, &w).unwrap();
+            rep
+        };
+        let flat = SmoothSettings::new(0.0, 50.0)
+            .with_lambda(0.0)
+            .with_max_step(Some(0.0));
+        // Δs_max = 0: a constant column at the weighted mean; both rate limits active.
+        let rep = check(&[10.0, 20.0, 30.0], &[None; 3], &flat, &[20.0; 3]);
+        assert!(rep.active[0].rate_up && rep.active[0].rate_down);
+        // Δs_max = 0 and one window forced to s_max: every window at s_max.
+        let rep = check(
+            &[10.0, 20.0, 30.0],
+            &[None, Some(50.0), None],
+            &flat,
+            &[50.0; 3],
+        );
+        assert!(rep.active.iter().all(|a| a.upper));
+        assert!(rep.active[1].nvh && !rep.active[0].nvh);
+        // s_k^N = s_max with a rate limit: the neighbours follow to within Δs_max.
+        let step = flat.clone().with_max_step(Some(5.0));
+        check(
+            &[10.0, 20.0, 30.0],
+            &[None, Some(50.0), None],
+            &step,
+            &[45.0, 50.0, 45.0],
+        );
+        // s_k^N = s_min coincides with the lower bound.
+        let rep = check(
+            &[-5.0, 20.0, 30.0],
+            &[Some(0.0), None, None],
+            &step,
+            &[10.0, 15.0, 20.0],
+        );
+        assert!(!rep.active[0].nvh && rep.active[0].rate_up && rep.active[1].rate_up);
+        let rep = check(
+            &[-5.0, 20.0, 30.0],
+            &[Some(0.0), None, None],
+            &wide().with_lambda(0.0),
+            &[0.0, 20.0, 30.0],
+        );
+        assert!(rep.active[0].nvh && !rep.active[0].lower);
+        let bounded = SmoothSettings::new(0.0, 50.0).with_lambda(0.0);
+        let rep = check(
+            &[-5.0, 20.0, 30.0],
+            &[Some(0.0), None, None],
+            &bounded,
+            &[0.0, 20.0, 30.0],
+        );
+        assert!(rep.active[0].nvh && rep.active[0].lower);
+        // s_min = s_max: everything fixed.
+        check(
+            &[10.0, 20.0, 30.0],
+            &[None; 3],
+            &SmoothSettings::new(7.0, 7.0),
+            &[7.0; 3],
+        );
+    }
+
+    #[test]
     fn infeasible_table_is_reported_not_err() {
         let t = [10.0, 20.0, 30.0];
         let w = [1.0; 3];
@@ -1217,43 +1298,5 @@ mod tests {
                 }
             }
         }
-    }
-}
-#[cfg(test)]
-mod dbg_tmp {
-    use super::*;
-    struct R(u64);
-    impl R {
-        fn u(&mut self) -> f64 { self.0 ^= self.0 << 13; self.0 ^= self.0 >> 7; self.0 ^= self.0 << 17; (self.0 >> 11) as f64 / (1u64 << 53) as f64 }
-        fn r(&mut self, a: f64, b: f64) -> f64 { a + (b - a) * self.u() }
-    }
-    #[test]
-    fn dbg_case() {
-        let mut rng = R(0x9E3779B97F4A7C15);
-        let mut counts = std::collections::BTreeMap::new();
-        let mut worst_kkt = 0.0f64;
-        let mut its = 0u64;
-        for _ in 0..20000 {
-            let k = 1 + (rng.u() * 100.0) as usize;
-            let t: Vec<f64> = (0..k).map(|_| rng.r(-20.0, 80.0)).collect();
-            let w: Vec<f64> = (0..k).map(|_| 10f64.powf(rng.r(-2.0, 2.0))).collect();
-            let nvh: Vec<Option<f64>> = (0..k).map(|_| { let u = rng.u(); if u < 0.05 { Some(50.0) } else if u < 0.1 { Some(0.0) } else if u < 0.4 { Some(rng.r(0.0, 50.0)) } else { None } }).collect();
-            let lambda = [0.0, 1.0, 100.0, 1e3, 1e5][(rng.u() * 5.0) as usize];
-            let u = rng.u();
-            let step = if u < 0.1 { Some(0.0) } else if u < 0.6 { Some(rng.r(0.0, 10.0)) } else { None };
-            let settings = SmoothSettings::new(0.0, 50.0).with_lambda(lambda).with_max_step(step);
-            let qp = build_qp(&t, &w, &nvh, &settings);
-            let raw = solve_qp(&qp, &settings).unwrap();
-            its += raw.iterations as u64;
-            *counts.entry(format!("{:?}", raw.status)).or_insert(0) += 1;
-            if raw.status == SolverStatus::Solved {
-                let (act, viol) = activity(&raw.x, &nvh, &settings);
-                let _ = act;
-                worst_kkt = worst_kkt.max(viol);
-            } else if raw.status != SolverStatus::AlmostSolved {
-                println!("fail K {k} lam {lambda} step {step:?} {:?}", raw.status);
-            }
-        }
-        println!("{counts:?} worst violation {worst_kkt:e} iters {its}");
     }
 }

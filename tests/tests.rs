@@ -2,4 +2,5 @@
 //! Run with `cargo test --release` (the physics cases integrate ~10⁵ RK4 steps each).
 
 mod cases;
+mod gpu_vs_cpu;
 mod physics;

@@ -107,7 +107,7 @@ pub fn run_instance<T: Real>(inst: &Instance, dt_s: f64, mut observe: impl FnMut
     let mut windows: Vec<WindowSums<T>> = vec![WindowSums::default(); n_windows];
     let mut rev = RevolutionSums::<T>::default();
     let slip_req = T::c(inst.slip_req_rpm);
-    let max_steps = (inst.schedule.max_time_s() / dt_s).ceil() as u64;
+    let max_steps = inst.schedule.max_steps(dt_s);
     let mut measuring = false;
     let mut weighted = [T::zero(); ig::COUNT];
     let status = loop {
@@ -141,9 +141,9 @@ pub fn run_instance<T: Real>(inst: &Instance, dt_s: f64, mut observe: impl FnMut
                     measuring = true;
                 }
             }
-            Schedule::Ramp { windows: bounds, .. } => {
+            Schedule::Ramp { .. } => {
                 let n_rpm = rev.mean_speed().f64() * 30.0 / std::f64::consts::PI;
-                if let Some(k) = bounds.iter().position(|w| n_rpm >= w[0] && n_rpm < w[1]) {
+                if let Some(k) = inst.schedule.window_of(n_rpm) {
                     windows[k].add_revolution(&rev, slip_req);
                 }
             }

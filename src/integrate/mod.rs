@@ -2,6 +2,7 @@
 //! instances and a backend choice and returns one [`InstanceResult`] per instance, in order.
 
 pub mod cpu;
+pub mod gpu;
 pub mod step_size;
 pub mod tableau;
 
@@ -60,13 +61,27 @@ pub enum IntegrateError {
     Device(String),
 }
 
-/// Integrates all `instances` with step `dt_s` on the chosen backend.
+/// Integrates all `instances` with step `dt_s` on the chosen backend. `Auto` takes a hardware adapter
+/// if present, else a software one, else the CPU reference, and says which in [`BackendInfo`].
 pub fn integrate(instances: &[Instance], dt_s: f64, backend: Backend) -> Result<(Vec<InstanceResult>, BackendInfo), IntegrateError> {
-    match backend {
-        Backend::Gpu => Err(IntegrateError::NoAdapter("the GPU backend is not built yet (issue 3)".into())),
-        Backend::Auto | Backend::Cpu => Ok((
+    let cpu = || {
+        (
             cpu::run_all::<f64>(instances, dt_s),
             BackendInfo { kind: "cpu-f64".into(), description: format!("rayon, {} threads", rayon::current_num_threads()) },
-        )),
+        )
+    };
+    match backend {
+        Backend::Cpu => Ok(cpu()),
+        Backend::Gpu | Backend::Auto => match gpu::GpuContext::new(gpu::AdapterChoice::PreferHardware) {
+            Ok(mut ctx) => {
+                let (results, _) = gpu::run(&mut ctx, instances, dt_s)?;
+                Ok((results, BackendInfo { kind: "gpu-f32".into(), description: ctx.describe() }))
+            }
+            Err(e) if backend == Backend::Auto => {
+                eprintln!("backend auto: {e}; using the CPU reference");
+                Ok(cpu())
+            }
+            Err(e) => Err(e),
+        },
     }
 }

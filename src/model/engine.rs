@@ -18,8 +18,9 @@ pub struct Engine<T> {
     pub oscillating_inertia: T,
     /// a_2, a_4, a_6.
     pub amplitude: [T; 3],
-    /// ψ_2, ψ_4, ψ_6, rad.
-    pub phase: [T; 3],
+    /// cos ψ_k and sin ψ_k of the phases ψ_2, ψ_4, ψ_6 (precomputed once).
+    pub phase_cos: [T; 3],
+    pub phase_sin: [T; 3],
     /// Full-load curve: speeds (rad/s) and torques (N m); entries past `wot_len` repeat the last point.
     pub wot_speed: [T; WOT_POINTS],
     pub wot_torque: [T; WOT_POINTS],
@@ -44,7 +45,8 @@ impl Engine<f64> {
             friction_torque: p.friction_torque,
             oscillating_inertia: p.oscillating_inertia,
             amplitude: p.order_amplitude,
-            phase: p.order_phase_deg.map(f64::to_radians),
+            phase_cos: p.order_phase_deg.map(|d| d.to_radians().cos()),
+            phase_sin: p.order_phase_deg.map(|d| d.to_radians().sin()),
             wot_speed,
             wot_torque,
             wot_len: n,
@@ -57,7 +59,8 @@ impl Engine<f64> {
             friction_torque: T::c(self.friction_torque),
             oscillating_inertia: T::c(self.oscillating_inertia),
             amplitude: self.amplitude.map(T::c),
-            phase: self.phase.map(T::c),
+            phase_cos: self.phase_cos.map(T::c),
+            phase_sin: self.phase_sin.map(T::c),
             wot_speed: self.wot_speed.map(T::c),
             wot_torque: self.wot_torque.map(T::c),
             wot_len: self.wot_len,
@@ -78,10 +81,9 @@ impl<T: Real> Engine<T> {
         let s6 = s4 * c2 + c4 * s2;
         let c6 = c4 * c2 - s4 * s2;
         let [a2, a4, a6] = self.amplitude;
-        let [p2, p4, p6] = self.phase;
-        let pulse = a2 * (s2 * p2.cos() - c2 * p2.sin())
-            + a4 * (s4 * p4.cos() - c4 * p4.sin())
-            + a6 * (s6 * p6.cos() - c6 * p6.sin());
+        let [cp2, cp4, cp6] = self.phase_cos;
+        let [sp2, sp4, sp6] = self.phase_sin;
+        let pulse = a2 * (s2 * cp2 - c2 * sp2) + a4 * (s4 * cp4 - c4 * sp4) + a6 * (s6 * cp6 - c6 * sp6);
         let t_e = t_m + (t_m + self.friction_torque) * pulse - self.oscillating_inertia * w_p * w_p * s2;
         (t_e, s2, c2)
     }

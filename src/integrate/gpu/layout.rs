@@ -1,0 +1,354 @@
+//! Device layout: one list of parameter fields yields both the flat f32 parameter block of each
+//! instance and the WGSL constants (`P_*`) prepended to `shaders/driveline.wgsl`, so the two sides
+//! cannot drift apart. The state block (`S_*`), the state indices (`I_*`) and the integrand indices
+//! (`IG_*`) are generated the same way from the Rust definitions.
+//!
+//! Everything on the device is a flat `array<f32>` (or `array<u32>` for counters): no structs, so no
+//! WGSL alignment rules to mirror.
+
+use crate::metrics::{ig, WindowSums};
+use crate::model::engine::WOT_POINTS;
+use crate::model::plant::{idx, Layout, Plant};
+use crate::real::Kahan;
+use crate::scenario::{Instance, Schedule};
+
+/// Threads per workgroup (`WORKGROUP_SIZE` in the shader header).
+pub const WORKGROUP_SIZE: u32 = 64;
+/// Mode counts kept per revolution and window (ModeCounts: steps, stick, stator_free, stage2, end_stop).
+pub const MODE_COUNTS: usize = 5;
+/// u32 counters per instance: step, status, measuring, executed-this-dispatch.
+pub const CONTROL_STRIDE: usize = 4;
+
+/// The named parameter fields of one instance, in device order.
+pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)> {
+    let p: Plant<f32> = inst.plant.cast();
+    let e = &p.engine;
+    let c = &p.converter;
+    let cl = &p.clutch;
+    let d = &p.damper;
+    let v = &p.vehicle;
+    let ct = &p.controller;
+    let g = &p.governor;
+    let law = match ct.law {
+        crate::model::control::Law::RpmError => 0.0,
+        crate::model::control::Law::NormalisedError => 1.0,
+        crate::model::control::Law::Fixed => 2.0,
+        crate::model::control::Law::Locked => 3.0,
+    };
+    let (sched, settle, revs, win_lo, win_w, n_win) = match &inst.schedule {
+        Schedule::Steady { settle_s, revolutions, .. } => (0.0, *settle_s, *revolutions as f64, 0.0, 1.0, 1.0),
+        Schedule::Ramp { lo_rpm, width_rpm, count, .. } => {
+            let rpm = std::f64::consts::PI / 30.0;
+            (1.0, 0.0, 0.0, lo_rpm * rpm, width_rpm * rpm, *count as f64)
+        }
+    };
+    let max_steps = inst.schedule.max_steps(dt_s);
+    let f = |x: f64| vec![x as f32];
+    let one = |x: f32| vec![x];
+    let mut conn = Vec::new();
+    for k in &p.chain.connections {
+        conn.extend([k.stiffness, k.damping, k.ratio, k.half_backlash]);
+    }
+    let mut blocks = Vec::new();
+    for b in &p.blocks {
+        blocks.extend([b.inv_d[0], b.inv_d[1], b.inv_d[2], b.b[0], b.b[1], b.b[2], b.inv_schur]);
+    }
+    vec![
+        ("J_E", one(e.inertia)),
+        ("T_F", one(e.friction_torque)),
+        ("J_OSC", one(e.oscillating_inertia)),
+        ("A2", one(e.amplitude[0])),
+        ("A4", one(e.amplitude[1])),
+        ("A6", one(e.amplitude[2])),
+        ("CPSI2", one(e.phase_cos[0])),
+        ("CPSI4", one(e.phase_cos[1])),
+        ("CPSI6", one(e.phase_cos[2])),
+        ("SPSI2", one(e.phase_sin[0])),
+        ("SPSI4", one(e.phase_sin[1])),
+        ("SPSI6", one(e.phase_sin[2])),
+        ("WOT_W", e.wot_speed.to_vec()),
+        ("WOT_T", e.wot_torque.to_vec()),
+        ("WOT_LEN", one(e.wot_len as f32)),
+        ("RHO", one(c.rho)),
+        ("RP", one(c.r[0])),
+        ("RT", one(c.r[1])),
+        ("RS", one(c.r[2])),
+        ("INV_AREA", one(c.inv_area)),
+        ("TAN_P", one(c.tan_exit[0])),
+        ("TAN_T", one(c.tan_exit[1])),
+        ("TAN_S", one(c.tan_exit[2])),
+        ("TAN_PI", one(c.tan_inlet[0])),
+        ("TAN_TI", one(c.tan_inlet[1])),
+        ("TAN_SI", one(c.tan_inlet[2])),
+        ("SHOCK_P", one(c.shock[0])),
+        ("SHOCK_T", one(c.shock[1])),
+        ("SHOCK_S", one(c.shock[2])),
+        ("FRICTION", one(c.friction)),
+        ("BLOCKS", blocks),
+        ("J_EP", one(p.j_ep)),
+        ("CAP", one(cl.capacity)),
+        ("DV", one(cl.dv)),
+        ("J_C", one(cl.plate_inertia)),
+        ("BARE_TANH", one(if cl.bare_tanh { 1.0 } else { 0.0 })),
+        ("K1", one(d.k1)),
+        ("C1", one(d.c1)),
+        ("PHI1", one(d.phi1)),
+        ("K2", one(d.k2)),
+        ("C2", one(d.c2)),
+        ("PHI2", one(d.phi2)),
+        ("K_STOP", one(d.k_stop)),
+        ("C_STOP", one(d.c_stop)),
+        ("DAMP_RAMP", one(d.damping_ramp)),
+        ("CONN", conn),
+        ("INERTIA", p.chain.inertia.clone()),
+        ("DIFF_ROTOR", one(p.chain.diff_rotor as f32)),
+        ("DIFF_FACTOR", one(p.chain.diff_factor)),
+        ("MASS", one(v.mass)),
+        ("RW", one(v.wheel_radius)),
+        ("DRAG", one(v.drag)),
+        ("ROLL0", one(v.rolling0)),
+        ("ROLL1", one(v.rolling1)),
+        ("GRADE_F", one(v.grade_force)),
+        ("TYRE", one(v.tyre_coeff)),
+        ("RIGID_TYRES", one(if v.rigid_tyres { 1.0 } else { 0.0 })),
+        ("LAW", one(law)),
+        ("SLIP_REQ_RPM", one(ct.slip_req_rpm)),
+        ("K_FF", one(ct.k_ff)),
+        ("KP", one(ct.kp)),
+        ("KI", one(ct.ki)),
+        ("INV_TAU_F", one(ct.inv_tau_f)),
+        ("INV_CAP", one(ct.inv_capacity)),
+        ("COMMAND", one(ct.command)),
+        ("G_KP", one(g.kp)),
+        ("G_KI", one(g.ki)),
+        ("G_INV_TAU", one(g.inv_tau)),
+        ("W0", one(p.speed_ref.w0)),
+        ("RATE", one(p.speed_ref.rate)),
+        ("T_RAMP", one(p.speed_ref.t_ramp)),
+        ("SCHED", f(sched)),
+        ("SETTLE", f(settle)),
+        ("REVS", f(revs)),
+        ("MAX_STEPS", f(max_steps as f64)),
+        ("WIN_LO", f(win_lo)),
+        ("WIN_WIDTH", f(win_w)),
+        ("N_WIN_USED", f(n_win)),
+    ]
+}
+
+/// The device layout shared by every instance of a batch.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct DeviceLayout {
+    pub connections: usize,
+    pub windows: usize,
+    /// Parameter names with their offsets and lengths.
+    pub params: Vec<(&'static str, usize, usize)>,
+    pub param_stride: usize,
+}
+
+impl DeviceLayout {
+    pub fn of(inst: &Instance) -> Self {
+        let mut params = Vec::new();
+        let mut off = 0;
+        for (name, vals) in param_fields(inst, 1e-4) {
+            params.push((name, off, vals.len()));
+            off += vals.len();
+        }
+        Self { connections: inst.plant.layout.connections, windows: inst.schedule.window_count(), params, param_stride: off }
+    }
+    pub fn states(&self) -> usize {
+        Layout { connections: self.connections }.len()
+    }
+    /// Floats per window: Kahan pairs of the integrands, mode counts, revolutions, Σe, Σe², max|e|.
+    pub fn window_stride(&self) -> usize {
+        2 * ig::COUNT + MODE_COUNTS + 4
+    }
+    pub fn s_modes(&self) -> usize {
+        self.states()
+    }
+    pub fn s_rev(&self) -> usize {
+        self.s_modes() + 3
+    }
+    pub fn s_rev_counts(&self) -> usize {
+        self.s_rev() + ig::COUNT
+    }
+    pub fn s_win(&self) -> usize {
+        self.s_rev_counts() + MODE_COUNTS
+    }
+    pub fn state_stride(&self) -> usize {
+        self.s_win() + self.windows * self.window_stride()
+    }
+    /// Device bytes per instance (parameters + state + counters).
+    pub fn bytes_per_instance(&self) -> usize {
+        4 * (self.param_stride + self.state_stride() + CONTROL_STRIDE)
+    }
+
+    /// Loop iterations one RK4 step can execute in the shader (an upper bound): Mesa's software
+    /// drivers stop a shader after 65,535 loop iterations per invocation, counted across all loops.
+    pub fn loop_iterations_per_step(&self) -> usize {
+        let n = self.states();
+        let rhs = self.connections + WOT_POINTS; // chain loop + full-load interpolation
+        let rhs_calls = 3 + 3; // begin_step (≤ 3) + stages 2–4
+        1 + 2 * ig::COUNT + 6 * n + 2 + 4 * 4 + rhs_calls * rhs + n + 2 * (ig::COUNT + MODE_COUNTS) + 2 * ig::COUNT
+    }
+
+    /// The WGSL header: sizes and every offset.
+    pub fn wgsl_header(&self) -> String {
+        let l = Layout { connections: self.connections };
+        let mut h = String::from("// Generated by src/integrate/gpu/layout.rs — do not edit.\n");
+        let mut c = |name: &str, v: usize| h.push_str(&format!("const {name}: u32 = {v}u;\n"));
+        c("N_CONN", self.connections);
+        c("N_STATES", self.states());
+        c("N_WIN", self.windows);
+        c("N_IG", ig::COUNT);
+        c("WORKGROUP_SIZE", WORKGROUP_SIZE as usize);
+        c("WOT_POINTS", WOT_POINTS);
+        c("P_STRIDE", self.param_stride);
+        c("S_STRIDE", self.state_stride());
+        c("C_STRIDE", CONTROL_STRIDE);
+        for (name, off, _) in &self.params {
+            c(&format!("P_{name}"), *off);
+        }
+        c("S_Y", 0);
+        c("S_MODES", self.s_modes());
+        c("S_REV", self.s_rev());
+        c("S_REV_COUNTS", self.s_rev_counts());
+        c("S_WIN", self.s_win());
+        c("S_WIN_STRIDE", self.window_stride());
+        c("W_COUNTS", 2 * ig::COUNT);
+        c("W_REVS", 2 * ig::COUNT + MODE_COUNTS);
+        c("W_ERR_SUM", 2 * ig::COUNT + MODE_COUNTS + 1);
+        c("W_ERR_SQ", 2 * ig::COUNT + MODE_COUNTS + 2);
+        c("W_ERR_MAX", 2 * ig::COUNT + MODE_COUNTS + 3);
+        for (name, v) in [
+            ("I_THETA", idx::THETA),
+            ("I_W_P", idx::W_P),
+            ("I_W_C", idx::W_C),
+            ("I_PHI", idx::PHI),
+            ("I_W_T", idx::W_T),
+            ("I_W_S", idx::W_S),
+            ("I_Q", idx::Q),
+            ("I_CHAIN", idx::CHAIN),
+            ("I_V", l.vehicle_speed()),
+            ("I_RIM", l.rim()),
+            ("I_WPF", l.w_p_filtered()),
+            ("I_WTF", l.w_t_filtered()),
+            ("I_XI", l.slip_integrator()),
+            ("I_GOV1", l.governor_lag1()),
+            ("I_GOV2", l.governor_lag2()),
+            ("I_XG", l.governor_integrator()),
+            ("IG_TIME", ig::TIME),
+            ("IG_ANGLE", ig::ANGLE),
+            ("IG_E_ENGINE", ig::E_ENGINE),
+            ("IG_E_SIDE_SHAFT", ig::E_SIDE_SHAFT),
+            ("IG_A_P", ig::A_P),
+            ("IG_A_P2", ig::A_P2),
+            ("IG_A_D", ig::A_D),
+            ("IG_A_D2", ig::A_D2),
+            ("IG_W_DTH", ig::W_DTH),
+            ("IG_C0", ig::C0),
+            ("IG_S0", ig::S0),
+            ("IG_CS", ig::CS),
+            ("IG_U", ig::U),
+            ("IG_SLIP", ig::SLIP),
+            ("IG_TAU_P", ig::TAU_P),
+            ("IG_T_LU", ig::T_LU),
+            ("IG_T_M", ig::T_M),
+            ("IG_LOSS", ig::LOSS),
+        ] {
+            c(name, v);
+        }
+        h
+    }
+
+    /// The full shader source: header + `shaders/driveline.wgsl`.
+    pub fn shader_source(&self) -> String {
+        format!("{}\n{}", self.wgsl_header(), include_str!("../../../shaders/driveline.wgsl"))
+    }
+
+    /// Initial device state of one instance.
+    pub fn initial_state(&self, inst: &Instance) -> Vec<f32> {
+        let mut s = vec![0.0f32; self.state_stride()];
+        for (k, &v) in inst.y0.iter().enumerate() {
+            s[k] = v as f32;
+        }
+        s[self.s_modes()] = if inst.modes0.stick { 1.0 } else { 0.0 };
+        s[self.s_modes() + 1] = inst.modes0.slip_dir as f32;
+        s[self.s_modes() + 2] = if inst.modes0.stator_free { 1.0 } else { 0.0 };
+        s
+    }
+
+    /// The window sums of one instance read back from its state block.
+    pub fn window_sums(&self, state: &[f32]) -> Vec<WindowSums<f32>> {
+        (0..self.windows)
+            .map(|w| {
+                let b = self.s_win() + w * self.window_stride();
+                let mut ws = WindowSums::<f32>::default();
+                for k in 0..ig::COUNT {
+                    ws.sums[k] = Kahan { sum: state[b + 2 * k], compensation: state[b + 2 * k + 1] };
+                }
+                let cnt = |i: usize| state[b + 2 * ig::COUNT + i] as u64;
+                ws.counts.steps = cnt(0);
+                ws.counts.stick = cnt(1);
+                ws.counts.stator_free = cnt(2);
+                ws.counts.stage2 = cnt(3);
+                ws.counts.end_stop = cnt(4);
+                let t = 2 * ig::COUNT + MODE_COUNTS;
+                ws.revolutions = state[b + t] as u32;
+                ws.err_sum = state[b + t + 1];
+                ws.err_sq = state[b + t + 2];
+                ws.err_max = state[b + t + 3];
+                ws
+            })
+            .collect()
+    }
+}
+
+/// Packs the parameter blocks of a batch; every instance must share `layout`.
+pub fn pack_params(layout: &DeviceLayout, instances: &[Instance], dt_s: f64) -> Vec<f32> {
+    let mut out = Vec::with_capacity(layout.param_stride * instances.len());
+    for inst in instances {
+        for (_, vals) in param_fields(inst, dt_s) {
+            out.extend(vals);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::DrivelineParams;
+    use crate::scenario::{Scenario, SteadySettings};
+
+    fn inst() -> Instance {
+        let mut p = DrivelineParams::default();
+        p.controller.slip_rpm = 20.0;
+        Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap()
+    }
+
+    /// The shader, with its generated header, parses and validates with naga (CPU only, no adapter).
+    #[test]
+    fn shader_validates_with_naga() {
+        let l = DeviceLayout::of(&inst());
+        let src = l.shader_source();
+        let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+        assert!(module.entry_points.iter().any(|e| e.name == "integrate"));
+    }
+
+    #[test]
+    fn packed_blocks_have_the_layout_stride() {
+        let i = inst();
+        let l = DeviceLayout::of(&i);
+        let packed = pack_params(&l, &[i.clone(), i], 1e-4);
+        assert_eq!(packed.len(), 2 * l.param_stride);
+        // Spot-check named offsets against the plant.
+        let off = |n: &str| l.params.iter().find(|p| p.0 == n).unwrap().1;
+        assert_eq!(packed[off("CAP")], 400.0);
+        assert_eq!(packed[l.param_stride + off("SLIP_REQ_RPM")], 20.0);
+        assert_eq!(l.params.iter().find(|p| p.0 == "CONN").unwrap().2, 4 * l.connections);
+        assert!(l.loop_iterations_per_step() < 1000);
+    }
+}

@@ -1,0 +1,251 @@
+//! The device path: the driveline in WGSL (`shaders/driveline.wgsl`), one invocation per instance,
+//! all instances of a batch stepping in lockstep with the same dt.
+//!
+//! State stays on the device between dispatches; each dispatch advances a chunk of steps (short
+//! enough for driver watchdogs and for Mesa's 65,535-loop-iteration limit on software adapters), and
+//! after each one the host reads two counters back: how many running invocations executed fewer steps
+//! than asked (must be 0: a silently truncated shader loop fails loudly) and how many are still running.
+//! Only the accumulators come back at the end: memory is O(instances × windows), never O(steps).
+
+pub mod context;
+pub mod layout;
+
+use bytemuck::{Pod, Zeroable};
+use wgpu::util::DeviceExt;
+
+use crate::integrate::IntegrateError;
+use crate::metrics::{InstanceResult, InstanceStatus};
+use crate::scenario::Instance;
+pub use context::{AdapterChoice, GpuContext};
+use layout::{pack_params, DeviceLayout, CONTROL_STRIDE, WORKGROUP_SIZE};
+
+/// The dispatch uniform (`struct Job` in the shader).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuJob {
+    pub n_instances: u32,
+    pub steps: u32,
+    pub dt: f32,
+    pub _pad: u32,
+}
+
+/// Status codes written by the shader (`STATUS_*`).
+const STATUS_COMPLETED: u32 = 1;
+const STATUS_NON_FINITE: u32 = 2;
+const STATUS_STEP_LIMIT: u32 = 3;
+
+/// Per-stage wall times of a GPU run, s.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct GpuTimings {
+    pub upload_s: f64,
+    pub dispatch_s: f64,
+    pub readback_s: f64,
+    pub dispatches: u64,
+    pub batches: u64,
+}
+
+/// Steps per dispatch for a layout on this adapter.
+pub fn steps_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout) -> u32 {
+    if ctx.is_software() {
+        // Mesa's software drivers stop a shader after 65,535 loop iterations; keep a margin.
+        (60_000 / layout.loop_iterations_per_step()).clamp(1, 8192) as u32
+    } else {
+        2048
+    }
+}
+
+/// Integrates `instances` on the device, splitting into batches that fit the adapter's limits.
+pub fn run(ctx: &mut GpuContext, instances: &[Instance], dt_s: f64) -> Result<(Vec<InstanceResult>, GpuTimings), IntegrateError> {
+    let mut results: Vec<Option<InstanceResult>> = vec![None; instances.len()];
+    let mut timings = GpuTimings::default();
+    // Group by device layout (chain length, window count): one pipeline each.
+    let mut groups: Vec<(DeviceLayout, Vec<usize>)> = Vec::new();
+    for (k, inst) in instances.iter().enumerate() {
+        let l = DeviceLayout::of(inst);
+        match groups.iter_mut().find(|g| g.0 == l) {
+            Some(g) => g.1.push(k),
+            None => groups.push((l, vec![k])),
+        }
+    }
+    for (layout, members) in groups {
+        let per_instance = layout.state_stride().max(layout.param_stride) as u64 * 4;
+        let limit = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
+        let max_groups = ctx.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
+        let mut batch = ((limit / per_instance).min(max_groups) as usize).max(1);
+        let mut start = 0;
+        while start < members.len() {
+            let end = (start + batch).min(members.len());
+            let idx = &members[start..end];
+            let batch_instances: Vec<Instance> = idx.iter().map(|&k| instances[k].clone()).collect();
+            match run_batch(ctx, &layout, &batch_instances, dt_s, &mut timings) {
+                Ok(rs) => {
+                    for (&k, r) in idx.iter().zip(rs) {
+                        results[k] = Some(r);
+                    }
+                    start = end;
+                }
+                Err(BatchError::OutOfMemory(msg)) if batch > 1 => {
+                    batch = (end - start).div_ceil(2);
+                    eprintln!("gpu: a batch of {} instances did not fit ({msg}); retrying with {batch}", end - start);
+                }
+                Err(BatchError::OutOfMemory(msg)) => return Err(IntegrateError::Device(msg)),
+                Err(BatchError::Fatal(e)) => return Err(e),
+            }
+        }
+    }
+    Ok((results.into_iter().map(|r| r.expect("every instance ran")).collect(), timings))
+}
+
+enum BatchError {
+    OutOfMemory(String),
+    Fatal(IntegrateError),
+}
+
+impl From<IntegrateError> for BatchError {
+    fn from(e: IntegrateError) -> Self {
+        BatchError::Fatal(e)
+    }
+}
+
+fn read_buffer(ctx: &GpuContext, buf: &wgpu::Buffer) -> Result<Vec<u8>, IntegrateError> {
+    let slice = buf.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    ctx.wait()?;
+    rx.recv()
+        .map_err(|_| IntegrateError::Device("map callback never ran".into()))?
+        .map_err(|e| IntegrateError::Device(format!("map_async: {e}")))?;
+    let bytes = slice.get_mapped_range().map_err(|e| IntegrateError::Device(format!("mapped range: {e:?}")))?.to_vec();
+    buf.unmap();
+    Ok(bytes)
+}
+
+fn run_batch(
+    ctx: &mut GpuContext,
+    layout: &DeviceLayout,
+    instances: &[Instance],
+    dt_s: f64,
+    timings: &mut GpuTimings,
+) -> Result<Vec<InstanceResult>, BatchError> {
+    let t0 = std::time::Instant::now();
+    let n = instances.len();
+    let steps = steps_per_dispatch(ctx, layout);
+    let (pipeline, bgl) = ctx.pipeline(layout)?.clone();
+    let device = &ctx.device;
+
+    let scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+    let params = pack_params(layout, instances, dt_s);
+    let mut state = Vec::with_capacity(n * layout.state_stride());
+    for inst in instances {
+        state.extend(layout.initial_state(inst));
+    }
+    let control = vec![0u32; n * CONTROL_STRIDE];
+    let usage_rw = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+    let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("params"),
+        contents: bytemuck::cast_slice(&params),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let state_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("state"),
+        contents: bytemuck::cast_slice(&state),
+        usage: usage_rw,
+    });
+    let control_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("control"),
+        contents: bytemuck::cast_slice(&control),
+        usage: usage_rw,
+    });
+    let check_buf = device.create_buffer(&wgpu::BufferDescriptor { label: Some("check"), size: 8, usage: usage_rw, mapped_at_creation: false });
+    let job = GpuJob { n_instances: n as u32, steps, dt: dt_s as f32, _pad: 0 };
+    let job_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("job"),
+        contents: bytemuck::bytes_of(&job),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    let readback = |size: u64, label| {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    };
+    let check_read = readback(8, "check readback");
+    let state_read = readback((state.len() * 4) as u64, "state readback");
+    let control_read = readback((control.len() * 4) as u64, "control readback");
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(BatchError::OutOfMemory(e.to_string()));
+    }
+    let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("driveline"),
+        layout: &bgl,
+        entries: &[
+            wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 1, resource: state_buf.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 2, resource: control_buf.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 3, resource: check_buf.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 4, resource: job_buf.as_entire_binding() },
+        ],
+    });
+    timings.upload_s += t0.elapsed().as_secs_f64();
+    timings.batches += 1;
+
+    let t1 = std::time::Instant::now();
+    let max_steps = instances.iter().map(|i| i.schedule.max_steps(dt_s)).max().unwrap_or(0);
+    let max_dispatches = max_steps.div_ceil(steps as u64) + 2;
+    let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
+    for d in 0..max_dispatches {
+        ctx.queue.write_buffer(&check_buf, 0, bytemuck::cast_slice(&[0u32, 0u32]));
+        let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("integrate"), timestamp_writes: None });
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(groups, 1, 1);
+        }
+        enc.copy_buffer_to_buffer(&check_buf, 0, &check_read, 0, 8);
+        ctx.queue.submit([enc.finish()]);
+        let c = read_buffer(ctx, &check_read)?;
+        let words: &[u32] = bytemuck::cast_slice(&c);
+        timings.dispatches += 1;
+        if words[0] > 0 {
+            return Err(BatchError::Fatal(IntegrateError::Device(format!(
+                "dispatch {d}: {} running invocations executed fewer than {steps} steps — the driver cut the shader's loops short",
+                words[0]
+            ))));
+        }
+        if words[1] == 0 {
+            break;
+        }
+    }
+    timings.dispatch_s += t1.elapsed().as_secs_f64();
+
+    let t2 = std::time::Instant::now();
+    let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
+    enc.copy_buffer_to_buffer(&state_buf, 0, &state_read, 0, (state.len() * 4) as u64);
+    enc.copy_buffer_to_buffer(&control_buf, 0, &control_read, 0, (control.len() * 4) as u64);
+    ctx.queue.submit([enc.finish()]);
+    let state_bytes = read_buffer(ctx, &state_read)?;
+    let control_bytes = read_buffer(ctx, &control_read)?;
+    let state: &[f32] = bytemuck::cast_slice(&state_bytes);
+    let control: &[u32] = bytemuck::cast_slice(&control_bytes);
+    let mut out = Vec::with_capacity(n);
+    for (k, inst) in instances.iter().enumerate() {
+        let c = &control[k * CONTROL_STRIDE..(k + 1) * CONTROL_STRIDE];
+        let t = c[0] as f64 * dt_s;
+        let status = match c[1] {
+            STATUS_COMPLETED => InstanceStatus::Completed,
+            STATUS_NON_FINITE => InstanceStatus::NonFinite { t_s: t },
+            STATUS_STEP_LIMIT => InstanceStatus::StepLimit { t_s: t },
+            other => return Err(BatchError::Fatal(IntegrateError::Device(format!("instance {k} ended with status {other}")))),
+        };
+        let s = &state[k * layout.state_stride()..(k + 1) * layout.state_stride()];
+        let windows = layout.window_sums(s).iter().map(|w| w.finish(inst.slip_req_rpm, inst.plant.alpha_ref)).collect();
+        out.push(InstanceResult { status, windows, steps: c[0] as u64 });
+    }
+    timings.readback_s += t2.elapsed().as_secs_f64();
+    Ok(out)
+}
