@@ -7,7 +7,9 @@
 //
 // The host prepends a generated header (src/integrate/gpu/layout.rs) with:
 //   N_CONN, N_STATES, N_WIN, N_IG, WORKGROUP_SIZE, P_STRIDE, S_STRIDE, C_STRIDE, WOT_POINTS,
-//   the parameter offsets P_*, the state offsets S_*, the state indices I_*.
+//   the parameter offsets P_*, the state offsets S_*, the state indices I_*, and unrolled helpers
+//   (load_params, load_y/store_y, the RK4 stage copies, all_finite, wot_torque, block_coeff,
+//   chain_rhs): every loop inside a step is unrolled there, so private arrays are indexed by constants.
 // Every parameter lives at params[instance * P_STRIDE + P_NAME].
 //
 // Bindings:
@@ -22,7 +24,9 @@ struct Job {
     n_instances: u32,
     steps: u32,
     dt: f32,
-    _pad: u32,
+    // Always 1.0, but unknown to the compiler: multiplying by it keeps compensated sums from being
+    // algebraically simplified away.
+    one: f32,
 }
 
 @group(0) @binding(0) var<storage, read> params: array<f32>;
@@ -44,10 +48,11 @@ const RAD_S_TO_RPM: f32 = 9.549296585513721;
 const RK4_B0: f32 = 0.16666666666666666;
 const RK4_B1: f32 = 0.3333333333333333;
 
-var<private> pbase: u32;
+// The instance's parameters, copied once per dispatch (load_params): constant-index reads after that.
+var<private> prm: array<f32, P_STRIDE>;
 
 fn P(k: u32) -> f32 {
-    return params[pbase + k];
+    return prm[k];
 }
 
 struct Modes {
@@ -67,6 +72,7 @@ struct Aux {
     tau_s: f32,
     t_ss: f32,
     alpha_p: f32,
+    w_ref: f32,
     alpha_d: f32,
     w_d: f32,
     sin2: f32,
@@ -83,29 +89,19 @@ var<private> k2: array<f32, N_STATES>;
 var<private> k3: array<f32, N_STATES>;
 var<private> k4: array<f32, N_STATES>;
 var<private> dy: array<f32, N_STATES>;
+// Compensation of the RK4 state update (Rk4Work::carry), persisted in the state block.
+var<private> carry: array<f32, N_STATES>;
 var<private> weighted: array<f32, N_IG>;
+// The revolution in progress (sums and mode counts), kept in private memory during a dispatch and
+// stored back at its end: per-step accumulation never touches the storage buffer.
+var<private> rev: array<f32, N_IG>;
+var<private> rev_counts: array<f32, 5>;
 
 fn sgn(x: f32) -> f32 {
     return select(-1.0, 1.0, x >= 0.0);
 }
 
-// MODEL 2.1: full-load torque, linear interpolation held at the ends (Engine::wot).
-fn wot_torque(w: f32) -> f32 {
-    if (w <= P(P_WOT_W + 0u)) {
-        return P(P_WOT_T + 0u);
-    }
-    let n = u32(P(P_WOT_LEN));
-    for (var k = 1u; k < WOT_POINTS; k++) {
-        if (k >= n) {
-            break;
-        }
-        if (w < P(P_WOT_W + k)) {
-            let f = (w - P(P_WOT_W + k - 1u)) / (P(P_WOT_W + k) - P(P_WOT_W + k - 1u));
-            return P(P_WOT_T + k - 1u) + f * (P(P_WOT_T + k) - P(P_WOT_T + k - 1u));
-        }
-    }
-    return P(P_WOT_T + n - 1u);
-}
+// MODEL 2.1: full-load torque, wot_torque(w): generated (an unrolled Engine::wot).
 
 // MODEL 4: governor, T_m = clamp(x_g + K_gP (ω_ref − ω̄_g), 0, T_wot), ẋ_g = K_gI e (Governor::torque).
 // Returns (T_m, ẋ_g).
@@ -177,14 +173,14 @@ fn lockup_slip_torque(u: f32, slip: f32, dir: f32) -> f32 {
     return dir * u * P(P_CAP) * tanh(2.0 * x / P(P_DV));
 }
 
-// MODEL 2.6: T = k dz(δ, b) + c δ̇ in contact (Connection::torque).
-fn connection_torque(j: u32, twist: f32, rate: f32) -> f32 {
-    let base = P_CONN + 4u * j;
-    let excess = abs(twist) - P(base + 3u);
+// MODEL 2.6: T = k dz(δ, b) + c δ̇ in contact (Connection::torque). The chain itself, chain_rhs(),
+// is generated with its connections unrolled.
+fn connection_torque(twist: f32, rate: f32, k: f32, c: f32, half_backlash: f32) -> f32 {
+    let excess = abs(twist) - half_backlash;
     if (excess <= 0.0) {
         return 0.0;
     }
-    return P(base + 0u) * sgn(twist) * excess + P(base + 1u) * rate;
+    return k * sgn(twist) * excess + c * rate;
 }
 
 // MODEL 2.7: road load and tyre damper (Vehicle::road_force, Vehicle::tyre_torque).
@@ -195,14 +191,6 @@ fn road_force(v: f32) -> f32 {
 fn tyre_torque(w_rim: f32, v: f32) -> f32 {
     let ct = P(P_TYRE) / max(v, 1.0);
     return ct * (w_rim - v / P(P_RW));
-}
-
-// Rotor r's speed index in the state vector (Layout::rotor_speed).
-fn rotor_index(r: u32) -> u32 {
-    if (r == 0u) {
-        return I_W_T;
-    }
-    return I_CHAIN + 2u * (r - 1u) + 1u;
 }
 
 // The right-hand side for fixed modes (Plant::rhs): reads ys, writes dy.
@@ -277,34 +265,12 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     let flow_rhs = P(P_RHO) * (w_p * h_p + w_t * h_t + w_s * h_s) - sq * pressure_loss;
 
     // Chain (MODEL 2.6, 2.7).
-    var t_conn_prev = 0.0;
-    var hub_load = 0.0;
-    var t_ss = 0.0;
-    var alpha_d = 0.0;
-    var w_d = 0.0;
+    let chain = chain_rhs();
+    let hub_load = chain.hub_load;
+    let t_ss = chain.t_ss;
+    var alpha_d = chain.alpha_d;
+    var w_d = chain.w_d;
     let diff_rotor = u32(P(P_DIFF_ROTOR));
-    for (var j = 0u; j < N_CONN; j++) {
-        let ratio = P(P_CONN + 4u * j + 2u);
-        let w_in = ys[rotor_index(j)];
-        let w_out = ys[rotor_index(j + 1u)];
-        let rate = w_in / ratio - w_out;
-        let t_j = connection_torque(j, ys[I_CHAIN + 2u * j], rate);
-        dy[I_CHAIN + 2u * j] = rate;
-        if (j == 0u) {
-            hub_load = t_j / ratio;
-        } else {
-            let acc = (t_conn_prev - t_j / ratio) / P(P_INERTIA + j);
-            dy[rotor_index(j)] = acc;
-            if (j == diff_rotor) {
-                alpha_d = acc / P(P_DIFF_FACTOR);
-                w_d = w_in / P(P_DIFF_FACTOR);
-            }
-        }
-        if (j == N_CONN - 1u) {
-            t_ss = t_j;
-        }
-        t_conn_prev = t_j;
-    }
     // Rim and vehicle.
     let w_rim = ys[I_RIM];
     let veh_v = ys[I_V];
@@ -320,21 +286,27 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
 
     // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (MODEL 2.1–2.3, FactoredBlock::solve).
     let pump_ext = select(eng.x - t_slip, eng.x - t_d, m.stick);
-    let blk = P_BLOCKS + 7u * (2u * u32(m.stick) + u32(m.stator_free));
+    let inv_d0 = block_coeff(0u, m.stick, m.stator_free);
+    let inv_d1 = block_coeff(1u, m.stick, m.stator_free);
+    let inv_d2 = block_coeff(2u, m.stick, m.stator_free);
+    let b0 = block_coeff(3u, m.stick, m.stator_free);
+    let b1 = block_coeff(4u, m.stick, m.stator_free);
+    let b2 = block_coeff(5u, m.stick, m.stator_free);
+    let inv_schur = block_coeff(6u, m.stick, m.stator_free);
     let r0 = pump_ext + tau_p;
     let r1 = t_d - hub_load + tau_t;
     let r2 = tau_s;
-    var rq = flow_rhs - P(blk + 3u) * r0 * P(blk + 0u) - P(blk + 4u) * r1 * P(blk + 1u);
+    var rq = flow_rhs - b0 * r0 * inv_d0 - b1 * r1 * inv_d1;
     if (m.stator_free) {
-        rq -= P(blk + 5u) * r2 * P(blk + 2u);
+        rq -= b2 * r2 * inv_d2;
     }
-    let q_dot = rq * P(blk + 6u);
+    let q_dot = rq * inv_schur;
     var a_s = 0.0;
     if (m.stator_free) {
-        a_s = (r2 - P(blk + 5u) * q_dot) * P(blk + 2u);
+        a_s = (r2 - b2 * q_dot) * inv_d2;
     }
-    let a_p = (r0 - P(blk + 3u) * q_dot) * P(blk + 0u);
-    let a_t = (r1 - P(blk + 4u) * q_dot) * P(blk + 1u);
+    let a_p = (r0 - b0 * q_dot) * inv_d0;
+    let a_t = (r1 - b1 * q_dot) * inv_d1;
     dy[I_THETA] = w_p;
     dy[I_W_P] = a_p;
     dy[I_W_C] = select((t_slip - t_d) / P(P_J_C), a_p, m.stick);
@@ -357,11 +329,12 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     a.tau_s = tau_s;
     a.t_ss = t_ss;
     a.alpha_p = a_p;
+    a.w_ref = w_ref;
     a.alpha_d = alpha_d;
     a.w_d = w_d;
     a.sin2 = eng.y;
     a.cos2 = eng.z;
-    a.stator_reaction = select(P(blk + 5u) * q_dot - tau_s, 0.0, m.stator_free);
+    a.stator_reaction = select(b2 * q_dot - tau_s, 0.0, m.stator_free);
     a.pressure_loss = pressure_loss;
     a.q_dot = q_dot;
     return a;
@@ -383,12 +356,25 @@ fn add_integrands(b: f32, a: Aux) {
     weighted[IG_A_D2] += b * (a.alpha_d * a.alpha_d);
     weighted[IG_C0] += b * wc;
     weighted[IG_S0] += b * ws;
-    let sp = array<f32, 4>(w_p, ys[I_W_T], a.w_d, ys[I_RIM]);
-    for (var k = 0u; k < 4u; k++) {
-        weighted[IG_W_DTH + k] += b * (sp[k] * w_p);
-        weighted[IG_CS + 2u * k] += b * (sp[k] * wc);
-        weighted[IG_CS + 2u * k + 1u] += b * (sp[k] * ws);
-    }
+    // Locations engine, transmission input, differential, rim (metrics::LOCATIONS), on
+    // d_x = ω_x − r_x ω_ref (stage_integrands).
+    let w_down = a.w_ref - P(P_REF_SLIP);
+    let d_e = w_p - P(P_LOC_R + 0u) * a.w_ref;
+    let d_in = ys[I_W_T] - P(P_LOC_R + 1u) * w_down;
+    let d_d = a.w_d - P(P_LOC_R + 2u) * w_down;
+    let d_rim = ys[I_RIM] - P(P_LOC_R + 3u) * w_down;
+    weighted[IG_W_DTH + 0u] += b * (d_e * w_p);
+    weighted[IG_CS + 0u] += b * (d_e * wc);
+    weighted[IG_CS + 1u] += b * (d_e * ws);
+    weighted[IG_W_DTH + 1u] += b * (d_in * w_p);
+    weighted[IG_CS + 2u] += b * (d_in * wc);
+    weighted[IG_CS + 3u] += b * (d_in * ws);
+    weighted[IG_W_DTH + 2u] += b * (d_d * w_p);
+    weighted[IG_CS + 4u] += b * (d_d * wc);
+    weighted[IG_CS + 5u] += b * (d_d * ws);
+    weighted[IG_W_DTH + 3u] += b * (d_rim * w_p);
+    weighted[IG_CS + 6u] += b * (d_rim * wc);
+    weighted[IG_CS + 7u] += b * (d_rim * ws);
     weighted[IG_U] += b * a.u;
     weighted[IG_SLIP] += b * (w_p - ys[I_W_T]);
     weighted[IG_TAU_P] += b * a.tau_p;
@@ -421,9 +407,7 @@ fn begin_step(t: f32, m: ptr<function, Modes>) -> Aux {
             (*m).slip_dir = sign(slip);
         }
     }
-    for (var i = 0u; i < N_STATES; i++) {
-        ys[i] = y[i];
-    }
+    ys_from_y();
     var a = driveline_rhs(t, *m);
     for (var it = 0u; it < 2u; it++) {
         if ((*m).stick && abs(a.t_lu) > a.u * P(P_CAP)) {
@@ -438,27 +422,17 @@ fn begin_step(t: f32, m: ptr<function, Modes>) -> Aux {
         }
         a = driveline_rhs(t, *m);
     }
-    for (var i = 0u; i < N_STATES; i++) {
-        k1[i] = dy[i];
-    }
+    k1_from_dy();
     return a;
 }
 
-fn all_finite() -> bool {
-    var ok = true;
-    for (var i = 0u; i < N_STATES; i++) {
-        let v = y[i];
-        // NaN fails every comparison; ±inf fails the bound.
-        ok = ok && (abs(v) <= 3.0e38);
-    }
-    return ok;
-}
+// all_finite(): generated; NaN fails every comparison and ±inf fails the bound |y_i| ≤ 3e38.
 
 // Kahan add into state[idx] (sum) and state[idx + 1] (compensation), as Kahan::add.
 fn kahan_add(idx: u32, x: f32) {
     let yv = x - state[idx + 1u];
     let tv = state[idx] + yv;
-    state[idx + 1u] = (tv - state[idx]) - yv;
+    state[idx + 1u] = (tv * job.one - state[idx]) - yv;
     state[idx] = tv;
 }
 
@@ -466,24 +440,24 @@ fn kahan_add(idx: u32, x: f32) {
 fn close_revolution(sb: u32, w: u32) {
     let wb = sb + S_WIN + w * S_WIN_STRIDE;
     for (var k = 0u; k < N_IG; k++) {
-        kahan_add(wb + 2u * k, state[sb + S_REV + k]);
+        kahan_add(wb + 2u * k, rev[k]);
     }
     for (var c = 0u; c < 5u; c++) {
-        state[wb + W_COUNTS + c] += state[sb + S_REV_COUNTS + c];
+        state[wb + W_COUNTS + c] += rev_counts[c];
     }
     state[wb + W_REVS] += 1.0;
-    let e = state[sb + S_REV + IG_SLIP] / state[sb + S_REV + IG_TIME] * RAD_S_TO_RPM - P(P_SLIP_REQ_RPM);
+    let e = rev[IG_SLIP] / rev[IG_TIME] * RAD_S_TO_RPM - P(P_SLIP_REQ_RPM);
     state[wb + W_ERR_SUM] += e;
     state[wb + W_ERR_SQ] += e * e;
     state[wb + W_ERR_MAX] = max(state[wb + W_ERR_MAX], abs(e));
 }
 
-fn clear_revolution(sb: u32) {
+fn clear_revolution() {
     for (var k = 0u; k < N_IG; k++) {
-        state[sb + S_REV + k] = 0.0;
+        rev[k] = 0.0;
     }
     for (var c = 0u; c < 5u; c++) {
-        state[sb + S_REV_COUNTS + c] = 0.0;
+        rev_counts[c] = 0.0;
     }
 }
 
@@ -498,11 +472,11 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     atomicAdd(&check[1], 1u);
-    pbase = inst * P_STRIDE;
+    load_params(inst * P_STRIDE);
     let sb = inst * S_STRIDE;
-    for (var i = 0u; i < N_STATES; i++) {
-        y[i] = state[sb + S_Y + i];
-    }
+    load_y(sb + S_Y);
+    load_carry(sb + S_CARRY);
+    load_rev(sb);
     var m: Modes;
     m.stick = state[sb + S_MODES + 0u] > 0.5;
     m.slip_dir = state[sb + S_MODES + 1u];
@@ -521,38 +495,27 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         let t = f32(step) * dt;
         // Mode counts at the step start (ModeCounts::record).
         let phi = abs(y[I_PHI]);
-        state[sb + S_REV_COUNTS + 0u] += 1.0;
-        state[sb + S_REV_COUNTS + 1u] += select(0.0, 1.0, m.stick);
-        state[sb + S_REV_COUNTS + 2u] += select(0.0, 1.0, m.stator_free);
-        state[sb + S_REV_COUNTS + 3u] += select(0.0, 1.0, phi > P(P_PHI1));
-        state[sb + S_REV_COUNTS + 4u] += select(0.0, 1.0, phi > P(P_PHI2));
+        rev_counts[0] += 1.0;
+        rev_counts[1] += select(0.0, 1.0, m.stick);
+        rev_counts[2] += select(0.0, 1.0, m.stator_free);
+        rev_counts[3] += select(0.0, 1.0, phi > P(P_PHI1));
+        rev_counts[4] += select(0.0, 1.0, phi > P(P_PHI2));
         let before = y[I_THETA] >= TWO_PI;
 
         // RK4 (src/integrate/tableau.rs rk4_finish) with the stage integrands.
-        for (var k = 0u; k < N_IG; k++) {
-            weighted[k] = 0.0;
-        }
+        clear_weighted();
         let a1 = begin_step(t, &m);
         add_integrands(RK4_B0, a1);
         let half = 0.5 * dt;
-        for (var i = 0u; i < N_STATES; i++) {
-            ys[i] = y[i] + half * k1[i];
-        }
+        ys_from_k1(half);
         add_integrands(RK4_B1, driveline_rhs(t + half, m));
-        for (var i = 0u; i < N_STATES; i++) {
-            k2[i] = dy[i];
-            ys[i] = y[i] + half * k2[i];
-        }
+        k2_from_dy();
+        ys_from_k2(half);
         add_integrands(RK4_B1, driveline_rhs(t + half, m));
-        for (var i = 0u; i < N_STATES; i++) {
-            k3[i] = dy[i];
-            ys[i] = y[i] + dt * k3[i];
-        }
+        k3_from_dy();
+        ys_from_k3(dt);
         add_integrands(RK4_B0, driveline_rhs(t + dt, m));
-        let sixth = dt / 6.0;
-        for (var i = 0u; i < N_STATES; i++) {
-            y[i] += sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + dy[i]);
-        }
+        rk4_combine(dt / 6.0);
         if (m.stick) {
             y[I_W_C] = y[I_W_P];
         }
@@ -565,9 +528,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
             status = STATUS_NON_FINITE;
             break;
         }
-        for (var k = 0u; k < N_IG; k++) {
-            state[sb + S_REV + k] += dt * weighted[k];
-        }
+        add_weighted_to_rev(dt);
         if ((y[I_THETA] >= TWO_PI) == before) {
             continue;
         }
@@ -576,7 +537,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (measuring == 1u) {
                 close_revolution(sb, 0u);
                 if (state[sb + S_WIN + W_REVS] >= P(P_REVS)) {
-                    clear_revolution(sb);
+                    clear_revolution();
                     status = STATUS_COMPLETED;
                     break;
                 }
@@ -584,17 +545,17 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 measuring = 1u;
             }
         } else {
-            let n_rev = state[sb + S_REV + IG_ANGLE] / state[sb + S_REV + IG_TIME];
+            let n_rev = rev[IG_ANGLE] / rev[IG_TIME];
             let kw = floor((n_rev - P(P_WIN_LO)) / P(P_WIN_WIDTH));
             if (kw >= 0.0 && kw < f32(N_WIN)) {
                 close_revolution(sb, u32(kw));
             }
         }
-        clear_revolution(sb);
+        clear_revolution();
     }
-    for (var i = 0u; i < N_STATES; i++) {
-        state[sb + S_Y + i] = y[i];
-    }
+    store_y(sb + S_Y);
+    store_carry(sb + S_CARRY);
+    store_rev(sb);
     state[sb + S_MODES + 0u] = select(0.0, 1.0, m.stick);
     state[sb + S_MODES + 1u] = m.slip_dir;
     state[sb + S_MODES + 2u] = select(0.0, 1.0, m.stator_free);

@@ -26,12 +26,13 @@ pub mod ig {
     pub const A_P2: usize = 5;
     pub const A_D: usize = 6;
     pub const A_D2: usize = 7;
-    /// ω_x ω_p for x = engine, transmission input, differential, rim → ∫ω_x dθ (mean removal).
+    /// d_x ω_p for x = engine, transmission input, differential, rim, with d_x = ω_x − r_x ω_ref the
+    /// location's speed less its share of the governor reference → ∫d_x dθ (mean removal).
     pub const W_DTH: usize = 8;
     /// ω_p cos 2θ, ω_p sin 2θ → ∫e^{−j2θ}dθ (mean removal).
     pub const C0: usize = 12;
     pub const S0: usize = 13;
-    /// ω_x ω_p cos 2θ, ω_x ω_p sin 2θ for the four locations (pairs).
+    /// d_x ω_p cos 2θ, d_x ω_p sin 2θ for the four locations (pairs).
     pub const CS: usize = 14;
     /// u, ω_p − ω_t, τ_p, T_lu, T_m, |Q| P_L.
     pub const U: usize = 22;
@@ -51,7 +52,11 @@ pub const LOCATIONS: [&str; 4] = ["engine", "input", "differential", "rim"];
 pub fn stage_integrands<T: Real>(plant: &Plant<T>, y: &[T], aux: &Aux<T>, out: &mut [T; ig::COUNT]) {
     let w_p = y[idx::W_P];
     let t_eo = aux.t_e - plant.engine.inertia * aux.alpha_p;
-    let speeds = [w_p, y[idx::W_T], aux.w_d, y[plant.layout.rim()]];
+    // Order analysis on d_x = ω_x − r_x ω_ref: ω_ref has no order-2 content, so X_2 is unchanged, but
+    // the integrands are ~100× smaller than ω_x ω_p and f32 sums keep the rim's small order 2.
+    let r = &plant.location_ratio;
+    let w_down = aux.w_ref - plant.reference_slip;
+    let speeds = [w_p - r[0] * aux.w_ref, y[idx::W_T] - r[1] * w_down, aux.w_d - r[2] * w_down, y[plant.layout.rim()] - r[3] * w_down];
     out[ig::TIME] = T::one();
     out[ig::ANGLE] = w_p;
     out[ig::E_ENGINE] = t_eo * w_p;
@@ -186,7 +191,8 @@ impl<T: Real> WindowSums<T> {
         let (e_eng, e_ss) = (s(ig::E_ENGINE), s(ig::E_SIDE_SHAFT));
         let rms_p = rms_dev(ig::A_P, ig::A_P2);
         let rms_d = rms_dev(ig::A_D, ig::A_D2);
-        // X_2 = (2/Θ)∫(ω_x − ω̄_x) e^{−j2θ} dθ, ω̄_x = ∫ω_x dθ / Θ; level re 1 deg/s.
+        // X_2 = (2/Θ)∫(d_x − d̄_x) e^{−j2θ} dθ, d̄_x = ∫d_x dθ / Θ (= the same with ω_x, since r_x ω_ref
+        // carries no order 2); level re 1 deg/s.
         let (c0, s0) = (s(ig::C0), s(ig::S0));
         let level = |k: usize| {
             let w_mean = s(ig::W_DTH + k) / theta;

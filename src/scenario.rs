@@ -131,7 +131,8 @@ impl Instance {
                 let speed = p.operating.speed_rpm;
                 let eq = equilibrium(p, speed, Load::of(p))?;
                 let w = speed * RPM;
-                let plant = Plant::compile(p, SpeedReference { w0: w, rate: 0.0, t_ramp: 0.0 }, eq.grade_sin);
+                let mut plant = Plant::compile(p, SpeedReference { w0: w, rate: 0.0, t_ramp: 0.0 }, eq.grade_sin);
+                plant.reference_slip = eq.slip;
                 // Generous limit: settle plus twice the nominal window duration.
                 let window_time = s.window_revs as f64 * 2.0 * std::f64::consts::PI / w;
                 Ok(Self {
@@ -160,7 +161,8 @@ impl Instance {
                     rate: (r.to_rpm - r.from_rpm) * RPM / r.duration_s,
                     t_ramp: r.duration_s,
                 };
-                let plant = Plant::compile(p, speed_ref, eq.grade_sin);
+                let mut plant = Plant::compile(p, speed_ref, eq.grade_sin);
+                plant.reference_slip = eq.slip;
                 Ok(Self {
                     plant,
                     y0: eq.y.clone(),

@@ -33,3 +33,53 @@ pub fn ramp(slip_rpm: f64) -> (Vec<[f64; 2]>, InstanceResult) {
     let inst = Instance::prepare(&p, &Scenario::Ramp(settings.clone())).expect("equilibrium at 900 rpm");
     (settings.windows_rpm(), cpu::run_instance::<f64>(&inst, 1e-4, |_| {}))
 }
+
+/// A small deterministic generator (SplitMix64) so the random cases are reproducible.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [lo, hi).
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn chance(&mut self, p: f64) -> bool {
+        self.range(0.0, 1.0) < p
+    }
+}
+
+/// `n` random steady instances spanning slips 0–60 rpm, loads, speeds 900–1600 rpm, damper angles
+/// (including φ_1 > φ_2), open and partially applied clutches, side-shaft backlash and rigid tyres.
+/// Instances without an equilibrium are skipped (the generator keeps drawing).
+pub fn random_instances(n: usize, seed: u64, settings: SteadySettings) -> Vec<Instance> {
+    use sweep::model::params::ControlLaw;
+    let mut rng = Rng(seed);
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        let mut p = DrivelineParams::default();
+        p.operating.speed_rpm = rng.range(900.0, 1600.0);
+        p.operating.torque = rng.range(40.0, 250.0);
+        p.damper.phi1_deg = rng.range(8.0, 30.0);
+        p.damper.phi2_deg = rng.range(10.0, 30.0);
+        p.controller.slip_rpm = if rng.chance(0.15) { 0.0 } else { rng.range(1.0, 60.0) };
+        if rng.chance(0.1) {
+            p.controller.law = ControlLaw::Fixed;
+            p.controller.command = if rng.chance(0.3) { 0.0 } else { rng.range(0.2, 0.8) };
+            p.operating.torque = rng.range(20.0, 70.0);
+        }
+        if rng.chance(0.2) {
+            p.side_shafts.backlash_deg = rng.range(0.0, 2.0);
+        }
+        p.vehicle.rigid_tyres = rng.chance(0.1);
+        if let Ok(inst) = Instance::prepare(&p, &Scenario::Steady(settings.clone())) {
+            out.push(inst);
+        }
+    }
+    out
+}

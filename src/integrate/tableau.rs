@@ -25,12 +25,15 @@ pub struct Rk4Work<T> {
     pub k3: Vec<T>,
     pub k4: Vec<T>,
     pub stage: Vec<T>,
+    /// Low-order bits of y lost in the updates `y += dt/6 (k1 + 2k2 + 2k3 + k4)`, carried into the next
+    /// step (compensated summation of the state: in f32 the increments are ~1e-6 of the speeds).
+    pub carry: Vec<T>,
 }
 
 impl<T: Real> Rk4Work<T> {
     pub fn new(n: usize) -> Self {
         let z = vec![T::zero(); n];
-        Self { k1: z.clone(), k2: z.clone(), k3: z.clone(), k4: z.clone(), stage: z }
+        Self { k1: z.clone(), k2: z.clone(), k3: z.clone(), k4: z.clone(), stage: z.clone(), carry: z }
     }
 }
 
@@ -53,7 +56,10 @@ pub fn rk4_finish<T: Real>(t: T, dt: T, y: &mut [T], w: &mut Rk4Work<T>, mut f: 
     f(3, t + dt, &w.stage, &mut w.k4);
     let sixth = dt / T::c(6.0);
     for i in 0..y.len() {
-        y[i] += sixth * (w.k1[i] + T::c(2.0) * (w.k2[i] + w.k3[i]) + w.k4[i]);
+        let inc = sixth * (w.k1[i] + T::c(2.0) * (w.k2[i] + w.k3[i]) + w.k4[i]) - w.carry[i];
+        let next = y[i] + inc;
+        w.carry[i] = (next - y[i]) - inc;
+        y[i] = next;
     }
 }
 

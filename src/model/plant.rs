@@ -138,6 +138,8 @@ pub struct Aux<T> {
     pub t_ss: T,
     /// Engine rotor acceleration ω̇_p, rad/s².
     pub alpha_p: T,
+    /// Governor speed reference ω_ref(t), rad/s.
+    pub w_ref: T,
     /// Differential acceleration, rad/s².
     pub alpha_d: T,
     /// Differential speed ω_d, rad/s.
@@ -172,6 +174,13 @@ pub struct Plant<T> {
     pub layout: Layout,
     /// α_ref of N_abs, rad/s².
     pub alpha_ref: T,
+    /// Speed ratio of each measurement location (engine, input, differential, rim) to the engine at
+    /// zero slip: the order analysis integrates `ω_x − r_x ω_ref`, small in magnitude, so that f32
+    /// sums keep the order-2 content of slow locations (metrics::stage_integrands).
+    pub location_ratio: [T; 4],
+    /// Slip (rad/s) the downstream locations are referred to: `d_x = ω_x − r_x (ω_ref − s_ref)` for the
+    /// input, differential and rim. Set by the scenario to the equilibrium slip (0 by default).
+    pub reference_slip: T,
 }
 
 impl Plant<f64> {
@@ -201,8 +210,10 @@ impl Plant<f64> {
             j_ep,
             blocks: [factor(false, false), factor(false, true), factor(true, false), factor(true, true)],
             layout,
+            location_ratio: [1.0, 1.0, 1.0 / (ratio_to(&chain, chain.diff_rotor) * chain.diff_factor), 1.0 / chain.total_ratio()],
             chain,
             alpha_ref: p.metrics.alpha_ref,
+            reference_slip: 0.0,
         }
     }
 
@@ -232,8 +243,15 @@ impl Plant<f64> {
             blocks: [fb(&self.blocks[0]), fb(&self.blocks[1]), fb(&self.blocks[2]), fb(&self.blocks[3])],
             layout: self.layout,
             alpha_ref: T::c(self.alpha_ref),
+            location_ratio: self.location_ratio.map(T::c),
+            reference_slip: T::c(self.reference_slip),
         }
     }
+}
+
+/// Product of the connection ratios from the turbine hub to rotor `r`.
+fn ratio_to(chain: &Chain<f64>, r: usize) -> f64 {
+    chain.connections[..r].iter().map(|c| c.ratio).product()
 }
 
 impl<T: Real> Plant<T> {
@@ -250,8 +268,8 @@ impl<T: Real> Plant<T> {
         // lagged (mean) speed: the full-load curve is a mean-value map.
         let g = &self.governor;
         let (lag1, lag2) = (y[l.governor_lag1()], y[l.governor_lag2()]);
-        let (t_m, dx_g) =
-            g.torque(y[l.governor_integrator()], lag2, self.speed_ref.at(t), self.engine.wot(lag2));
+        let w_ref = self.speed_ref.at(t);
+        let (t_m, dx_g) = g.torque(y[l.governor_integrator()], lag2, w_ref, self.engine.wot(lag2));
         dy[l.governor_lag1()] = (w_p - lag1) * g.inv_tau;
         dy[l.governor_lag2()] = (lag1 - lag2) * g.inv_tau;
         dy[l.governor_integrator()] = dx_g;
@@ -353,6 +371,7 @@ impl<T: Real> Plant<T> {
             tau: flow.tau,
             t_ss,
             alpha_p: a_p,
+            w_ref,
             alpha_d,
             w_d,
             sin2,

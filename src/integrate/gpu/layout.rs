@@ -103,6 +103,8 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
         ("INERTIA", p.chain.inertia.clone()),
         ("DIFF_ROTOR", one(p.chain.diff_rotor as f32)),
         ("DIFF_FACTOR", one(p.chain.diff_factor)),
+        ("LOC_R", p.location_ratio.to_vec()),
+        ("REF_SLIP", one(p.reference_slip)),
         ("MASS", one(v.mass)),
         ("RW", one(v.wheel_radius)),
         ("DRAG", one(v.drag)),
@@ -162,8 +164,12 @@ impl DeviceLayout {
     pub fn window_stride(&self) -> usize {
         2 * ig::COUNT + MODE_COUNTS + 4
     }
-    pub fn s_modes(&self) -> usize {
+    /// The compensation carried by the RK4 state update (Rk4Work::carry).
+    pub fn s_carry(&self) -> usize {
         self.states()
+    }
+    pub fn s_modes(&self) -> usize {
+        2 * self.states()
     }
     pub fn s_rev(&self) -> usize {
         self.s_modes() + 3
@@ -182,13 +188,14 @@ impl DeviceLayout {
         4 * (self.param_stride + self.state_stride() + CONTROL_STRIDE)
     }
 
-    /// Loop iterations one RK4 step can execute in the shader (an upper bound): Mesa's software
-    /// drivers stop a shader after 65,535 loop iterations per invocation, counted across all loops.
-    pub fn loop_iterations_per_step(&self) -> usize {
-        let n = self.states();
-        let rhs = self.connections + WOT_POINTS; // chain loop + full-load interpolation
-        let rhs_calls = 3 + 3; // begin_step (≤ 3) + stages 2–4
-        1 + 2 * ig::COUNT + 6 * n + 2 + 4 * 4 + rhs_calls * rhs + n + 2 * (ig::COUNT + MODE_COUNTS) + 2 * ig::COUNT
+    /// Loop iterations a dispatch of `steps` steps can execute in the shader (an upper bound). Mesa's
+    /// software drivers stop a shader after 65,535 loop iterations per invocation, counted across all
+    /// loops; the generated code unrolls every loop inside a step, so a step costs the step loop itself
+    /// and begin_step's mode loop (≤ 2), and each revolution closed costs its accumulator loops.
+    /// `revs_per_step` bounds the revolutions per step (ω_max·dt/2π).
+    pub fn loop_iterations(&self, steps: usize, revs_per_step: f64) -> usize {
+        let per_revolution = 2 * (ig::COUNT + MODE_COUNTS);
+        steps * 3 + ((steps as f64 * revs_per_step).ceil() as usize + 1) * per_revolution
     }
 
     /// The WGSL header: sizes and every offset.
@@ -209,6 +216,7 @@ impl DeviceLayout {
             c(&format!("P_{name}"), *off);
         }
         c("S_Y", 0);
+        c("S_CARRY", self.s_carry());
         c("S_MODES", self.s_modes());
         c("S_REV", self.s_rev());
         c("S_REV_COUNTS", self.s_rev_counts());
@@ -257,7 +265,101 @@ impl DeviceLayout {
         ] {
             c(name, v);
         }
+        h.push_str(&self.generated_functions());
         h
+    }
+
+    /// Unrolled helpers: with constant indices every private array stays in registers (dynamic
+    /// indexing becomes per-lane gathers on software adapters) and no loop counts against Mesa's limit.
+    fn generated_functions(&self) -> String {
+        let n = self.states();
+        let l = Layout { connections: self.connections };
+        let off = |name: &str| self.params.iter().find(|p| p.0 == name).map(|p| p.1).expect("parameter");
+        let mut g = String::new();
+        let lines = |f: &dyn Fn(usize) -> String| (0..n).map(f).collect::<Vec<_>>().join("\n");
+        g.push_str(&format!("fn load_params(base: u32) {{\n{}\n}}\n", (0..self.param_stride).map(|k| format!("    prm[{k}] = params[base + {k}u];")).collect::<Vec<_>>().join("\n")));
+        g.push_str(&format!("fn load_y(sb: u32) {{\n{}\n}}\n", lines(&|i| format!("    y[{i}] = state[sb + {i}u];"))));
+        g.push_str(&format!("fn store_y(sb: u32) {{\n{}\n}}\n", lines(&|i| format!("    state[sb + {i}u] = y[{i}];"))));
+        g.push_str(&format!("fn ys_from_y() {{\n{}\n}}\n", lines(&|i| format!("    ys[{i}] = y[{i}];"))));
+        for k in ["k1", "k2", "k3"] {
+            g.push_str(&format!("fn {k}_from_dy() {{\n{}\n}}\n", lines(&|i| format!("    {k}[{i}] = dy[{i}];"))));
+            g.push_str(&format!("fn ys_from_{k}(h: f32) {{\n{}\n}}\n", lines(&|i| format!("    ys[{i}] = y[{i}] + h * {k}[{i}];"))));
+        }
+        g.push_str(&format!("fn load_carry(sb: u32) {{\n{}\n}}\n", lines(&|i| format!("    carry[{i}] = state[sb + {i}u];"))));
+        g.push_str(&format!("fn store_carry(sb: u32) {{\n{}\n}}\n", lines(&|i| format!("    state[sb + {i}u] = carry[{i}];"))));
+        // y += dt/6 (k1 + 2 k2 + 2 k3 + k4), compensated (tableau::rk4_finish). `job.one` is 1.0 known
+        // only at run time: it keeps the shader compiler from simplifying (y + inc) − y to inc, which
+        // the SPIR-V → NIR path is otherwise allowed to do (its float ops are not marked exact).
+        g.push_str(&format!(
+            "fn rk4_combine(sixth: f32) {{\n{}\n}}\n",
+            lines(&|i| format!(
+                "    {{ let inc = sixth * (k1[{i}] + 2.0 * (k2[{i}] + k3[{i}]) + dy[{i}]) - carry[{i}]; let nx = y[{i}] + inc; carry[{i}] = (nx * job.one - y[{i}]) - inc; y[{i}] = nx; }}"
+            ))
+        ));
+        g.push_str(&format!(
+            "fn all_finite() -> bool {{\n    return {};\n}}\n",
+            (0..n).map(|i| format!("abs(y[{i}]) <= 3.0e38")).collect::<Vec<_>>().join(" && ")
+        ));
+        g.push_str(&format!("fn clear_weighted() {{\n{}\n}}\n", (0..ig::COUNT).map(|k| format!("    weighted[{k}] = 0.0;")).collect::<Vec<_>>().join("\n")));
+        g.push_str(&format!(
+            "fn add_weighted_to_rev(dt: f32) {{\n{}\n}}\n",
+            (0..ig::COUNT).map(|k| format!("    rev[{k}] += dt * weighted[{k}];")).collect::<Vec<_>>().join("\n")
+        ));
+        let (r, rc) = (self.s_rev(), self.s_rev_counts());
+        let rev_io = |load: bool| {
+            let mut f = format!("fn {}_rev(sb: u32) {{\n", if load { "load" } else { "store" });
+            for k in 0..ig::COUNT {
+                f.push_str(&if load { format!("    rev[{k}] = state[sb + {}u];\n", r + k) } else { format!("    state[sb + {}u] = rev[{k}];\n", r + k) });
+            }
+            for k in 0..MODE_COUNTS {
+                f.push_str(&if load { format!("    rev_counts[{k}] = state[sb + {}u];\n", rc + k) } else { format!("    state[sb + {}u] = rev_counts[{k}];\n", rc + k) });
+            }
+            f + "}\n"
+        };
+        g.push_str(&rev_io(true));
+        g.push_str(&rev_io(false));
+        // Full-load curve (Engine::wot): an unrolled if-chain over the points.
+        let (w, t) = (off("WOT_W"), off("WOT_T"));
+        let mut wot = format!("fn wot_torque(w: f32) -> f32 {{\n    let n = u32(P(P_WOT_LEN));\n    if (w <= prm[{w}]) {{ return prm[{t}]; }}\n");
+        for k in 1..WOT_POINTS {
+            wot.push_str(&format!(
+                "    if (n > {k}u && w < prm[{}]) {{ return prm[{}] + (w - prm[{}]) / (prm[{}] - prm[{}]) * (prm[{}] - prm[{}]); }}\n",
+                w + k, t + k - 1, w + k - 1, w + k, w + k - 1, t + k, t + k - 1
+            ));
+        }
+        wot.push_str(&format!("    return prm[{t} + {WOT_POINTS}u - 1u];\n}}\n"));
+        g.push_str(&wot);
+        // Converter block coefficients of the current modes (FactoredBlock), selected without indexing.
+        let b = off("BLOCKS");
+        g.push_str("fn block_coeff(c: u32, stick: bool, free: bool) -> f32 {\n    switch c {\n");
+        for c in 0..7 {
+            g.push_str(&format!(
+                "        case {c}u: {{ return select(select(prm[{}], prm[{}], free), select(prm[{}], prm[{}], free), stick); }}\n",
+                b + c, b + 7 + c, b + 14 + c, b + 21 + c
+            ));
+        }
+        g.push_str("        default: { return 0.0; }\n    }\n}\n");
+        // Chain (Plant::rhs, MODEL 2.6): connections unrolled with their state indices.
+        let conn = off("CONN");
+        let inertia = off("INERTIA");
+        let mut ch = String::from("struct ChainOut { hub_load: f32, t_ss: f32, alpha_d: f32, w_d: f32, }\nfn chain_rhs() -> ChainOut {\n    var o: ChainOut;\n    let diff_rotor = u32(P(P_DIFF_ROTOR));\n    var t_prev = 0.0;\n");
+        for j in 0..self.connections {
+            let (wi, wo, tw) = (l.rotor_speed(j), l.rotor_speed(j + 1), l.twist(j));
+            let c0 = conn + 4 * j;
+            ch.push_str(&format!("    {{\n        let ratio = prm[{}];\n        let w_in = ys[{wi}];\n        let rate = w_in / ratio - ys[{wo}];\n        let t_j = connection_torque(ys[{tw}], rate, prm[{c0}], prm[{}], prm[{}]);\n        dy[{tw}] = rate;\n", c0 + 2, c0 + 1, c0 + 3));
+            if j == 0 {
+                ch.push_str("        o.hub_load = t_j / ratio;\n");
+            } else {
+                ch.push_str(&format!("        let acc = (t_prev - t_j / ratio) / prm[{}];\n        dy[{wi}] = acc;\n        if (diff_rotor == {j}u) {{ o.alpha_d = acc / P(P_DIFF_FACTOR); o.w_d = w_in / P(P_DIFF_FACTOR); }}\n", inertia + j));
+            }
+            if j == self.connections - 1 {
+                ch.push_str("        o.t_ss = t_j;\n");
+            }
+            ch.push_str("        t_prev = t_j;\n    }\n");
+        }
+        ch.push_str("    return o;\n}\n");
+        g.push_str(&ch);
+        g
     }
 
     /// The full shader source: header + `shaders/driveline.wgsl`.
@@ -349,6 +451,6 @@ mod tests {
         assert_eq!(packed[off("CAP")], 400.0);
         assert_eq!(packed[l.param_stride + off("SLIP_REQ_RPM")], 20.0);
         assert_eq!(l.params.iter().find(|p| p.0 == "CONN").unwrap().2, 4 * l.connections);
-        assert!(l.loop_iterations_per_step() < 1000);
+        assert!(l.loop_iterations(8192, 0.02) < 65_535);
     }
 }

@@ -26,7 +26,8 @@ pub struct GpuJob {
     pub n_instances: u32,
     pub steps: u32,
     pub dt: f32,
-    pub _pad: u32,
+    /// 1.0 (see the shader's `Job::one`).
+    pub one: f32,
 }
 
 /// Status codes written by the shader (`STATUS_*`).
@@ -44,14 +45,18 @@ pub struct GpuTimings {
     pub batches: u64,
 }
 
-/// Steps per dispatch for a layout on this adapter.
-pub fn steps_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout) -> u32 {
+/// Steps per dispatch for a layout on this adapter: at most 8192, and on software adapters few enough
+/// that the loop iterations stay below Mesa's limit of 65,535 (with a margin).
+pub fn steps_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout, max_speed_rpm: f64, dt_s: f64) -> u32 {
+    let mut steps = 8192usize;
     if ctx.is_software() {
-        // Mesa's software drivers stop a shader after 65,535 loop iterations; keep a margin.
-        (60_000 / layout.loop_iterations_per_step()).clamp(1, 8192) as u32
-    } else {
-        2048
+        // Engine speed ripples ±5 % around the mean: bound the revolutions per step with 1.5× the top speed.
+        let revs_per_step = 1.5 * max_speed_rpm / 60.0 * dt_s;
+        while steps > 1 && layout.loop_iterations(steps, revs_per_step) > 60_000 {
+            steps /= 2;
+        }
     }
+    steps as u32
 }
 
 /// Integrates `instances` on the device, splitting into batches that fit the adapter's limits.
@@ -131,7 +136,8 @@ fn run_batch(
 ) -> Result<Vec<InstanceResult>, BatchError> {
     let t0 = std::time::Instant::now();
     let n = instances.len();
-    let steps = steps_per_dispatch(ctx, layout);
+    let max_speed = instances.iter().map(|i| i.max_speed_rpm).fold(0.0, f64::max);
+    let steps = steps_per_dispatch(ctx, layout, max_speed, dt_s);
     let (pipeline, bgl) = ctx.pipeline(layout)?.clone();
     let device = &ctx.device;
 
@@ -159,7 +165,7 @@ fn run_batch(
         usage: usage_rw,
     });
     let check_buf = device.create_buffer(&wgpu::BufferDescriptor { label: Some("check"), size: 8, usage: usage_rw, mapped_at_creation: false });
-    let job = GpuJob { n_instances: n as u32, steps, dt: dt_s as f32, _pad: 0 };
+    let job = GpuJob { n_instances: n as u32, steps, dt: dt_s as f32, one: 1.0 };
     let job_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("job"),
         contents: bytemuck::bytes_of(&job),
