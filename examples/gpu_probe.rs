@@ -1,4 +1,5 @@
-//! Quick throughput probe of the device path (not a benchmark; see benches/).
+//! Quick throughput probe of both backends (development aid; the benchmark is `sweep bench`).
+use sweep::integrate::cpu;
 use sweep::integrate::gpu::{self, AdapterChoice, GpuContext};
 use sweep::model::params::DrivelineParams;
 use sweep::scenario::{Instance, Scenario, SteadySettings};
@@ -15,6 +16,14 @@ fn main() {
         let v = vec![inst.clone(); n];
         let (r, tm) = gpu::run(&mut ctx, &v, 1e-4).unwrap();
         let steps = r.iter().map(|x| x.steps).sum::<u64>() as f64;
-        eprintln!("n {n}: {:?} {:.3e} inst-steps/s", tm, steps / tm.dispatch_s);
+        if std::env::var_os("NO_CPU").is_some() {
+            eprintln!("n {n}: GPU {:.3e} inst-steps/s ({:?})", steps / tm.dispatch_s, tm);
+            continue;
+        }
+        let t = std::time::Instant::now();
+        let c = cpu::run_all::<f64>(&v, 1e-4);
+        let tc = t.elapsed().as_secs_f64();
+        let sc = c.iter().map(|x| x.steps).sum::<u64>() as f64;
+        eprintln!("n {n}: GPU {:.3e} inst-steps/s ({:?}) | CPU f64 {:.3e} inst-steps/s", steps / tm.dispatch_s, tm, sc / tc);
     }
 }

@@ -1,0 +1,125 @@
+//! `sweep bench`: the same instances on every available backend in one process, timed per stage.
+//!
+//! The workload is the default driveline in the `steady` scenario (accumulators on), slips spread over
+//! 0–60 rpm so that stick–slip and locked instances mix as in a real sweep, every instance taking the
+//! same number of steps. Throughput is reported as instance-steps per second of integration wall time
+//! (GPU: dispatch loop only, after a warm-up that compiles the pipeline; upload and readback are
+//! reported separately).
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::integrate::cpu;
+use crate::integrate::gpu::{self, layout::DeviceLayout, GpuContext};
+use crate::metrics::InstanceResult;
+use crate::model::params::DrivelineParams;
+use crate::scenario::{Instance, Scenario, SteadySettings};
+
+/// One measured row.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRow {
+    pub backend: String,
+    pub instances: usize,
+    pub steps_per_instance: u64,
+    /// Integration wall time, s (GPU: dispatch loop).
+    pub integrate_s: f64,
+    pub instance_steps_per_s: f64,
+    /// GPU only: upload (buffers, parameters) and readback, s; dispatches issued.
+    pub upload_s: f64,
+    pub readback_s: f64,
+    pub dispatches: u64,
+    /// Device bytes per instance (GPU) or host state bytes (CPU).
+    pub bytes_per_instance: usize,
+}
+
+/// `n` instances that each take about `steps` steps of `dt_s`.
+pub fn workload(n: usize, steps: u64, dt_s: f64) -> Vec<Instance> {
+    let settings = SteadySettings { settle_s: steps as f64 * dt_s, window_revs: 1 };
+    let base: Vec<Instance> = (0..16)
+        .map(|k| {
+            let mut p = DrivelineParams::default();
+            p.controller.slip_rpm = if k == 0 { 0.0 } else { 4.0 * k as f64 };
+            Instance::prepare(&p, &Scenario::Steady(settings.clone())).expect("default model has an equilibrium")
+        })
+        .collect();
+    (0..n).map(|k| base[k % base.len()].clone()).collect()
+}
+
+fn steps_of(r: &[InstanceResult]) -> u64 {
+    r.iter().map(|x| x.steps).sum()
+}
+
+/// Runs the benchmark for each instance count on the CPU reference and, if `ctx` is given, the GPU.
+pub fn run(ctx: Option<&mut GpuContext>, counts: &[usize], steps: u64, dt_s: f64, cpu_max: usize) -> Vec<BenchRow> {
+    let mut rows = Vec::new();
+    let mut ctx = ctx;
+    if let Some(c) = ctx.as_deref_mut() {
+        // Warm-up: the first dispatch compiles the pipeline (seconds on a software adapter).
+        let _ = gpu::run(c, &workload(64, 100, dt_s), dt_s);
+    }
+    for &n in counts {
+        let insts = workload(n, steps, dt_s);
+        if let Some(c) = ctx.as_deref_mut() {
+            match gpu::run(c, &insts, dt_s) {
+                Ok((r, t)) => {
+                    let total = steps_of(&r);
+                    rows.push(BenchRow {
+                        backend: format!("gpu-f32 {}", c.info.name),
+                        instances: n,
+                        steps_per_instance: total / n as u64,
+                        integrate_s: t.dispatch_s,
+                        instance_steps_per_s: total as f64 / t.dispatch_s,
+                        upload_s: t.upload_s,
+                        readback_s: t.readback_s,
+                        dispatches: t.dispatches,
+                        bytes_per_instance: DeviceLayout::of(&insts[0]).bytes_per_instance(),
+                    });
+                }
+                Err(e) => eprintln!("bench: GPU run of {n} instances failed: {e}"),
+            }
+        }
+        if n <= cpu_max {
+            let t0 = Instant::now();
+            let r = cpu::run_all::<f64>(&insts, dt_s);
+            let dt = t0.elapsed().as_secs_f64();
+            let total = steps_of(&r);
+            rows.push(BenchRow {
+                backend: format!("cpu-f64 rayon×{}", rayon::current_num_threads()),
+                instances: n,
+                steps_per_instance: total / n as u64,
+                integrate_s: dt,
+                instance_steps_per_s: total as f64 / dt,
+                upload_s: 0.0,
+                readback_s: 0.0,
+                dispatches: 0,
+                bytes_per_instance: 8 * 6 * insts[0].y0.len(),
+            });
+        }
+    }
+    rows
+}
+
+/// The rows as a Markdown table, with the GPU/CPU ratio per instance count.
+pub fn table(rows: &[BenchRow]) -> String {
+    let mut s = String::from(
+        "| backend | instances | steps/instance | integrate s | instance-steps/s | upload s | readback s | dispatches | bytes/instance |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {:.3} | {:.3e} | {:.3} | {:.3} | {} | {} |\n",
+            r.backend, r.instances, r.steps_per_instance, r.integrate_s, r.instance_steps_per_s, r.upload_s, r.readback_s, r.dispatches, r.bytes_per_instance
+        ));
+    }
+    let mut counts: Vec<usize> = rows.iter().map(|r| r.instances).collect();
+    counts.dedup();
+    for n in counts {
+        let g = rows.iter().find(|r| r.instances == n && r.backend.starts_with("gpu"));
+        let c = rows.iter().find(|r| r.instances == n && r.backend.starts_with("cpu"));
+        if let (Some(g), Some(c)) = (g, c) {
+            s.push_str(&format!("\nGPU/CPU at {n} instances: {:.2}×", g.instance_steps_per_s / c.instance_steps_per_s));
+        }
+    }
+    s.push('\n');
+    s
+}
