@@ -2,13 +2,18 @@
 
 use std::process::ExitCode;
 
-use std::path::PathBuf;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 
-use sweep::integrate::cpu;
+use sweep::grid::SweepPlan;
+use sweep::integrate::{cpu, Backend};
 use sweep::model::params::DrivelineParams;
+use sweep::run::{Event, RunOptions, RunState, Shard};
 use sweep::scenario::{Instance, RampSettings, Scenario, SteadySettings};
 
 #[derive(Parser)]
@@ -58,10 +63,46 @@ enum Command {
     },
     /// Run a sweep described by a grid file and write a results folder.
     Run {
+        /// The grid file (TOML; see docs/running.md).
         grid: PathBuf,
-        /// Results folder (default: results/runs/<grid name>).
+        /// Results folder (default: results/runs/<name>, or results/runs/<name>/shard-K-of-N).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Backend: auto, gpu or cpu (default: the grid's `backend`, else auto).
+        #[arg(long)]
+        backend: Option<Backend>,
+        /// Continue an interrupted or killed run in --out, skipping finished instances.
+        #[arg(long)]
+        resume: bool,
+        /// Run only shard K of N (instances whose id is K−1 modulo N), e.g. `--shard 2/8`.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<Shard>,
+        /// Instances per batch (default: the grid's `batch`, else 256).
+        #[arg(long)]
+        batch: Option<usize>,
+        /// Print the plan (instances, step, estimates) and stop; writes nothing.
+        #[arg(long)]
+        dry_run: bool,
+    },
+    /// Print what a grid would run: instances, step, estimated time and memory.
+    Plan {
+        /// The grid file (TOML; see docs/running.md).
+        grid: PathBuf,
+        #[arg(long)]
+        backend: Option<Backend>,
+        #[arg(long, value_name = "K/N")]
+        shard: Option<Shard>,
+        #[arg(long)]
+        batch: Option<usize>,
+    },
+    /// Merge complete shard folders of one grid into one results folder.
+    Merge {
+        /// The shard folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The merged results folder.
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -83,8 +124,7 @@ fn scenario_named(name: &str) -> Result<Scenario> {
     })
 }
 
-fn run() -> Result<ExitCode> {
-    let cli = Cli::parse();
+fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Point { scenario, set, dt } => {
             let mut p = DrivelineParams::default();
@@ -122,7 +162,20 @@ fn run() -> Result<ExitCode> {
             eprintln!("trace: {} ({}), status {}", out.display(), r.steps, r.status.label());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { grid, out } => run_grid(&grid, out),
+        Command::Run { grid, out, backend, resume, shard, batch, dry_run } => {
+            run_grid(&grid, out, backend, resume, shard, batch, dry_run)
+        }
+        Command::Plan { grid, backend, shard, batch } => {
+            let plan = SweepPlan::load(&grid)?;
+            let report = sweep::run::plan_report(&plan, backend.unwrap_or(plan.backend), shard, batch.unwrap_or(plan.batch_size))?;
+            println!("{report}");
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Merge { dirs, out } => {
+            let report = sweep::run::merge(&dirs, &out)?;
+            println!("merged {} folders: {} instances ({}) -> {}", dirs.len(), report.selected, counts_text(&report.counts), out.display());
+            Ok(ExitCode::from(report.exit_code()))
+        }
         Command::Jig { every } => {
             let s = sweep::jig::JigSettings { sample_every: every, ..Default::default() };
             let run = sweep::jig::run_jig(&DrivelineParams::default().converter, &s, (5.0, 30.0));
@@ -136,85 +189,124 @@ fn run() -> Result<ExitCode> {
     }
 }
 
-/// `sweep run`: plan, prepare, integrate on the CPU reference, write the results folder.
-fn run_grid(grid: &std::path::Path, out: Option<PathBuf>) -> Result<ExitCode> {
-    use sweep::metrics::{InstanceResult, InstanceStatus};
-    let t0 = std::time::Instant::now();
-    let plan = sweep::grid::SweepPlan::load(grid)?;
-    let out = out.unwrap_or_else(|| PathBuf::from("results/runs").join(&plan.name));
-    // Prepare every instance; an impossible operating point is an outcome, not a reason to stop.
-    let prepared: Vec<Result<Instance, String>> =
-        plan.instances.iter().map(|(_, p)| Instance::prepare(p, &plan.scenario).map_err(|e| e.to_string())).collect();
-    let ok: Vec<Instance> = prepared.iter().filter_map(|r| r.as_ref().ok().cloned()).collect();
-    let choice = sweep::integrate::step_size::choose_step(&ok, 64);
-    let dt = plan.step_s.unwrap_or(choice.dt_s);
-    let t_prep = t0.elapsed().as_secs_f64();
-    eprintln!("sweep `{}`: {} instances ({} prepared), dt = {dt:e} s, CPU f64 reference on {} threads", plan.name, prepared.len(), ok.len(), rayon::current_num_threads());
-    let t1 = std::time::Instant::now();
-    let mut done = cpu::run_all::<f64>(&ok, dt).into_iter();
-    let t_int = t1.elapsed().as_secs_f64();
-    let results: Vec<InstanceResult> = prepared
-        .iter()
-        .map(|r| match r {
-            Ok(_) => done.next().expect("one result per prepared instance"),
-            Err(reason) => InstanceResult { status: InstanceStatus::Infeasible { reason: reason.clone() }, windows: vec![None], steps: 0 },
-        })
-        .collect();
-    // metrics.csv: one row per instance × window; missing metrics are empty cells, never NaN.
-    let metric_names: Vec<&str> = sweep::metrics::WindowMetrics::columns_names();
-    let mut header: Vec<String> = vec!["instance".into()];
-    header.extend(plan.axes.iter().cloned());
-    header.extend(["window", "window_lo_rpm", "window_hi_rpm", "status"].map(String::from));
-    header.extend(metric_names.iter().map(|s| s.to_string()));
-    let bounds: Vec<[f64; 2]> = match &plan.scenario {
-        sweep::scenario::Scenario::Ramp(r) => r.windows_rpm(),
-        sweep::scenario::Scenario::Steady(_) => vec![[f64::NAN, f64::NAN]],
-    };
-    let mut rows = Vec::new();
-    let mut counts = std::collections::BTreeMap::<&str, usize>::new();
-    for (k, ((tags, _), r)) in plan.instances.iter().zip(&results).enumerate() {
-        *counts.entry(r.status.label()).or_default() += 1;
-        for (w, b) in bounds.iter().enumerate() {
-            let mut row = vec![k.to_string()];
-            row.extend(tags.iter().map(|t| t.to_string().trim_matches('"').to_string()));
-            let fmt = |x: f64| if x.is_finite() { format!("{x}") } else { String::new() };
-            row.extend([w.to_string(), fmt(b[0]), fmt(b[1]), r.status.label().to_string()]);
-            match r.windows.get(w).and_then(|m| m.as_ref()) {
-                Some(m) => row.extend(m.columns().iter().map(|(_, v)| fmt(*v))),
-                None => row.extend(metric_names.iter().map(|_| String::new())),
+fn counts_text(counts: &std::collections::BTreeMap<String, usize>) -> String {
+    counts.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
+}
+
+/// `sweep run`: plan, then [`sweep::run::run`] with progress on stderr and Ctrl-C stopping cleanly.
+fn run_grid(
+    grid: &Path,
+    out: Option<PathBuf>,
+    backend: Option<Backend>,
+    resume: bool,
+    shard: Option<Shard>,
+    batch: Option<usize>,
+    dry_run: bool,
+) -> Result<ExitCode> {
+    let plan = SweepPlan::load(grid)?;
+    let backend = backend.unwrap_or(plan.backend);
+    let batch_size = batch.unwrap_or(plan.batch_size).max(1);
+    if dry_run {
+        println!("{}", sweep::run::plan_report(&plan, backend, shard, batch_size)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let out = out.unwrap_or_else(|| {
+        let base = PathBuf::from("results/runs").join(&plan.name);
+        match shard {
+            Some(s) => base.join(format!("shard-{}-of-{}", s.index, s.count)),
+            None => base,
+        }
+    });
+    // First Ctrl-C (or SIGTERM, as Slurm sends at its time limit): stop after the batch in flight.
+    // A second one exits at once; the journal still holds every finished batch.
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&stop)).context("installing the signal handler")?;
+        signal_hook::flag::register(sig, Arc::clone(&stop)).context("installing the signal handler")?;
+    }
+    let opts = RunOptions { out: out.clone(), backend, resume, shard, batch_size, stop: Some(stop) };
+    let tty = std::io::stderr().is_terminal();
+    let report = sweep::run::run(&plan, &opts, &mut |e| show(e, tty))?;
+    match report.state {
+        RunState::Interrupted => {
+            eprintln!(
+                "interrupted after {} of {} instances; the folder is resumable: sweep run {} --out {}{} --resume",
+                report.done_before + report.ran,
+                report.selected,
+                grid.display(),
+                out.display(),
+                shard.map(|s| format!(" --shard {s}")).unwrap_or_default()
+            );
+        }
+        RunState::Complete => {
+            if report.ran == 0 && report.done_before == report.selected {
+                eprintln!("nothing to do: {} is complete", out.display());
             }
-            rows.push(row);
+            println!("results: {} ({} instances: {})", out.display(), report.selected, counts_text(&report.counts));
         }
     }
-    let header_refs: Vec<&str> = header.iter().map(String::as_str).collect();
-    sweep::export::write_atomic(&out.join("metrics.csv"), sweep::export::csv(&header_refs, rows).as_bytes())?;
-    let manifest = serde_json::json!({
-        "tool": format!("sweep {}", env!("CARGO_PKG_VERSION")),
-        "grid_file": grid.display().to_string(),
-        "grid": plan.source,
-        "scenario": plan.scenario,
-        "backend": "cpu-f64",
-        "threads": rayon::current_num_threads(),
-        "step_s": dt,
-        "step_choice": choice,
-        "instances": prepared.len(),
-        "status_counts": counts,
-        "statuses": results.iter().map(|r| &r.status).collect::<Vec<_>>(),
-        "timings_s": { "prepare": t_prep, "integrate": t_int },
-    });
-    sweep::export::write_atomic(&out.join("manifest.json"), serde_json::to_string_pretty(&manifest)?.as_bytes())?;
-    let summary = format!(
-        "# {}\n\n{} instances, dt = {dt:e} s, CPU f64 reference ({} threads).\n\nStatus counts: {counts:?}\n\nPrepare {t_prep:.2} s, integrate {t_int:.2} s.\n",
-        plan.name, prepared.len(), rayon::current_num_threads()
-    );
-    sweep::export::write_atomic(&out.join("summary.md"), summary.as_bytes())?;
-    println!("results: {}", out.display());
-    let all_ok = results.iter().all(|r| r.status == InstanceStatus::Completed);
-    Ok(if all_ok { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    Ok(ExitCode::from(report.exit_code()))
+}
+
+/// Progress on stderr: one updating line on a terminal, plain log lines otherwise.
+fn show(e: &Event, tty: bool) {
+    match e {
+        Event::Started { name, selected, done_before, to_run, batches, batch_size, step, backend, estimate, dropped_tail } => {
+            if *dropped_tail {
+                eprintln!("note: dropped the incomplete last journal line (the batch in flight when the run was killed)");
+            }
+            eprintln!(
+                "sweep `{name}`: {selected} instances, {done_before} finished before, {to_run} to run in {batches} batch{} of ≤ {batch_size}",
+                if *batches == 1 { "" } else { "es" }
+            );
+            eprintln!(
+                "step {:e} s ({}), backend {} ({}); estimate ≈ {} on the CPU reference. Ctrl-C stops after the current batch.",
+                step.dt_s,
+                step.source,
+                backend.kind,
+                backend.description,
+                sweep::run::human_duration(estimate.cpu_wall_s * *to_run as f64 / (*selected).max(1) as f64)
+            );
+        }
+        Event::Batch { batch, batches, done, to_run, elapsed_s, counts } => {
+            let frac = *done as f64 / (*to_run).max(1) as f64;
+            let eta = if *done > 0 { elapsed_s * (1.0 - frac) / frac } else { f64::NAN };
+            let line = format!(
+                "[{batch}/{batches}] {done}/{to_run} instances ({:.1} %), {} elapsed, ETA {}; {}",
+                100.0 * frac,
+                sweep::run::human_duration(*elapsed_s),
+                sweep::run::human_duration(eta),
+                counts_text(counts)
+            );
+            if tty {
+                eprint!("\r{line}\x1b[K");
+                if batch == batches {
+                    eprintln!();
+                }
+            } else {
+                eprintln!("{line}");
+            }
+        }
+        Event::Stopping { done, to_run } => {
+            if tty {
+                eprintln!();
+            }
+            eprintln!("stopping: {done} of {to_run} instances of this session are finished and journalled");
+        }
+        Event::Finalizing => {}
+    }
 }
 
 fn main() -> ExitCode {
-    match run() {
+    // Usage errors exit 1 (setup error), like every other error before a run starts.
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 1 } else { 0 });
+        }
+    };
+    match run(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");

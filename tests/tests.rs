@@ -2,5 +2,6 @@
 //! Run with `cargo test --release` (the physics cases integrate ~10⁵ RK4 steps each).
 
 mod cases;
+mod cli;
 mod gpu_vs_cpu;
 mod physics;

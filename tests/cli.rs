@@ -1,0 +1,549 @@
+//! The command line end to end (issue 4): the results folder of `sweep run`, `sweep plan`, the
+//! corpus of malformed grids, a killed run resumed to identical results, shards merged to one run,
+//! and a property test that the grid parser never panics.
+//!
+//! Every test runs the real binary (`CARGO_BIN_EXE_sweep`) in the crate root, on the CPU backend
+//! (bit-reproducible), with small grids: the whole file takes seconds in release mode.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use proptest::prelude::*;
+use sweep::grid::SweepPlan;
+
+const BIN: &str = env!("CARGO_BIN_EXE_sweep");
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sweep-cli-{}-{name}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn sweep(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .current_dir(ROOT)
+        .output()
+        .expect("the sweep binary runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "stdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn manifest(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
+}
+
+fn lines_sorted(csv: &str) -> Vec<&str> {
+    let mut l: Vec<&str> = csv.lines().skip(1).collect();
+    l.sort();
+    l
+}
+
+#[test]
+fn quick_grid_writes_a_complete_results_folder() {
+    let dir = scratch("quick");
+    let out = dir.join("run");
+    let o = sweep(&[
+        "run",
+        "grids/quick.toml",
+        "--out",
+        s(&out),
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let mut names: Vec<String> = fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["manifest.json", "metrics.csv", "summary.md"],
+        "no journal or temp files left"
+    );
+
+    let csv = fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let mut rows = csv.lines();
+    let header: Vec<&str> = rows.next().unwrap().split(',').collect();
+    assert_eq!(
+        &header[..7],
+        [
+            "id",
+            "operating.speed_rpm",
+            "controller.slip_rpm",
+            "window",
+            "window_lo_rpm",
+            "window_hi_rpm",
+            "status"
+        ]
+    );
+    for m in sweep::metrics::WindowMetrics::columns_names() {
+        assert!(header.contains(&m), "column {m}");
+    }
+    let rows: Vec<Vec<&str>> = rows.map(|r| r.split(',').collect()).collect();
+    assert_eq!(
+        rows.len(),
+        3 * 16,
+        "one row per instance (steady: one window)"
+    );
+    let fuel = header.iter().position(|h| *h == "fuel_index").unwrap();
+    for r in &rows {
+        assert_eq!(r.len(), header.len());
+        assert_eq!(r[0].len(), 16, "64-bit hex id");
+        assert_eq!(r[6], "completed");
+        assert!(
+            r[4].is_empty() && r[5].is_empty(),
+            "steady windows have no rpm bounds: empty cells, not NaN"
+        );
+        let f: f64 = r[fuel].parse().unwrap();
+        assert!((0.99..1.2).contains(&f), "fuel index {f}");
+    }
+    assert!(!csv.contains("NaN") && !csv.contains("inf"));
+    // Plan order: speed slowest, slip fastest.
+    assert_eq!(
+        (rows[0][1], rows[0][2], rows[1][2], rows[16][1]),
+        ("1100", "0", "1", "1250")
+    );
+
+    let m = manifest(&out);
+    assert_eq!(m["state"], "complete");
+    assert_eq!(m["status_counts"]["completed"], 48);
+    assert_eq!(m["instances"]["plan"], 48);
+    assert_eq!(m["backend"]["kind"], "cpu-f64");
+    assert_eq!(m["step"]["dt_s"], 1e-4);
+    assert_eq!(m["resolved_base"]["operating"]["torque"], 150.0);
+    assert!(
+        m["grid"].as_str().unwrap().contains("[axes]"),
+        "the grid as given"
+    );
+    for stage in ["plan", "step", "prepare", "integrate", "write", "finalize"] {
+        assert!(
+            m["timings_s"][stage].as_f64().unwrap() >= 0.0,
+            "timing {stage}"
+        );
+    }
+    let summary = fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("| completed | 48 |"), "{summary}");
+
+    // A second run into the same folder is refused; --resume finds nothing to do.
+    let o = sweep(&[
+        "run",
+        "grids/quick.toml",
+        "--out",
+        s(&out),
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("--resume"), "{}", text(&o));
+    let o = sweep(&[
+        "run",
+        "grids/quick.toml",
+        "--out",
+        s(&out),
+        "--backend",
+        "cpu",
+        "--resume",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(text(&o).contains("nothing to do"), "{}", text(&o));
+    assert_eq!(fs::read_to_string(out.join("metrics.csv")).unwrap(), csv);
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn plan_and_dry_run_report_and_write_nothing() {
+    let dir = scratch("plan");
+    let o = sweep(&["plan", "grids/thesis-ch6.toml"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let t = text(&o);
+    for want in [
+        "instances: 255",
+        "axis: controller.slip_rpm × 51",
+        "step: 1e-4 s (given)",
+        "the automatic rule gives",
+        "estimate:",
+        "memory:",
+    ] {
+        assert!(t.contains(want), "`{want}` in\n{t}");
+    }
+    let out = dir.join("dry");
+    let o = sweep(&[
+        "run",
+        "grids/damper-endstops.toml",
+        "--dry-run",
+        "--out",
+        s(&out),
+        "--shard",
+        "2/3",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(
+        text(&o).contains("instances: 39, shard 2/3:"),
+        "{}",
+        text(&o)
+    );
+    assert!(!out.exists());
+    // Usage errors are setup errors: exit 1.
+    for args in [
+        &["run"][..],
+        &["run", "grids/quick.toml", "--shard", "4/3"],
+        &["run", "grids/quick.toml", "--backend", "tpu"],
+    ] {
+        let o = sweep(args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", text(&o));
+    }
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Each file of tests/data/bad starts with `# expect: LINE:COL: message`.
+#[test]
+fn malformed_grids_name_file_line_column_and_create_no_folder() {
+    let dir = scratch("bad");
+    let mut files: Vec<PathBuf> = fs::read_dir(Path::new(ROOT).join("tests/data/bad"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert!(files.len() >= 20, "a corpus of at least 20 malformed grids");
+    let mut failures = Vec::new();
+    for f in &files {
+        let src = fs::read_to_string(f).unwrap();
+        let expect = src
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# expect: "))
+            .unwrap_or_else(|| panic!("{}: no expect line", f.display()));
+        let (pos, message) = expect.split_at(expect.find(": ").unwrap());
+        let rel = format!(
+            "tests/data/bad/{}",
+            f.file_name().unwrap().to_string_lossy()
+        );
+        let out = dir.join(f.file_stem().unwrap());
+        let o = sweep(&["run", &rel, "--out", s(&out)]);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        let located = format!("{rel}:{pos}:");
+        if o.status.code() != Some(1)
+            || !err.contains(&located)
+            || !err.contains(&message[2..])
+            || out.exists()
+        {
+            failures.push(format!(
+                "{rel}: want exit 1, `{located}` and `{}`, no folder; got {:?}, folder {}:\n{err}",
+                &message[2..],
+                o.status.code(),
+                out.exists()
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+fn journal_lines(dir: &Path) -> usize {
+    fs::read_to_string(dir.join("journal.jsonl"))
+        .map(|t| t.lines().count())
+        .unwrap_or(0)
+}
+
+/// Starts `sweep run` and returns once its journal holds `lines` lines (header included).
+fn start_and_wait(args: &[&str], dir: &Path, lines: usize) -> std::process::Child {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .current_dir(ROOT)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while journal_lines(dir) < lines {
+        if let Some(st) = child.try_wait().unwrap() {
+            panic!("the run ended ({st}) before its journal reached {lines} lines");
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "no progress");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child
+}
+
+#[test]
+fn interrupted_and_killed_runs_resume_to_identical_results_and_shards_merge_to_one_run() {
+    let dir = scratch("resume");
+    let grid = "tests/data/resume.toml";
+    let reference = dir.join("reference");
+    let o = sweep(&["run", grid, "--out", s(&reference)]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let want = fs::read_to_string(reference.join("metrics.csv")).unwrap();
+    assert_eq!(want.lines().count(), 1 + 480);
+
+    // 1. Ctrl-C (SIGINT): stops after the batch in flight, exit 130, a resumable folder.
+    let out = dir.join("interrupted");
+    let run = ["run", grid, "--out", s(&out)];
+    let child = start_and_wait(&run, &out, 1 + 2 * 16);
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    assert_eq!(manifest(&out)["state"], "interrupted");
+    assert!(
+        !out.join("metrics.csv").exists(),
+        "metrics.csv only in a complete folder"
+    );
+    let after_int = journal_lines(&out);
+    assert!(
+        (1 + 2 * 16..1 + 480).contains(&after_int),
+        "stopped midway: {after_int} journal lines"
+    );
+
+    // 2. SIGKILL during the resumed run, then a torn line as a kill mid-append would leave.
+    let mut resume: Vec<&str> = run.to_vec();
+    resume.push("--resume");
+    let mut child = start_and_wait(&resume, &out, after_int + 32);
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !out.join("metrics.csv").exists(),
+        "the kill came before the end"
+    );
+    let killed_at = journal_lines(&out);
+    assert!(killed_at < 1 + 480, "{killed_at}");
+    let mut j = fs::OpenOptions::new()
+        .append(true)
+        .open(out.join("journal.jsonl"))
+        .unwrap();
+    std::io::Write::write_all(&mut j, b"{\"id\":\"00000000000").unwrap();
+    drop(j);
+
+    // 3. Resume to the end: the same bytes as the uninterrupted run.
+    let o = sweep(&resume);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(
+        text(&o).contains("dropped the incomplete last journal line"),
+        "{}",
+        text(&o)
+    );
+    let got = fs::read_to_string(out.join("metrics.csv")).unwrap();
+    assert_eq!(lines_sorted(&got), lines_sorted(&want), "rows sorted by id");
+    assert_eq!(got, want, "identical bytes (both in plan order)");
+    let m = manifest(&out);
+    assert_eq!(m["state"], "complete");
+    assert_eq!(
+        m["sessions"].as_array().unwrap().len(),
+        2,
+        "the interrupted session and the last one (the killed one left no record)"
+    );
+    assert!(!out.join("journal.jsonl").exists());
+
+    // 4. Shards 1/3, 2/3, 3/3 partition the plan; merged they equal the unsharded run.
+    let mut shard_dirs = Vec::new();
+    let mut total = 0;
+    for k in 1..=3 {
+        let d = dir.join(format!("shard-{k}"));
+        let o = sweep(&["run", grid, "--out", s(&d), "--shard", &format!("{k}/3")]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        let n = fs::read_to_string(d.join("metrics.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            - 1;
+        assert!(n > 100 && n < 220, "shard {k} holds {n} of 480");
+        total += n;
+        shard_dirs.push(d);
+    }
+    assert_eq!(total, 480);
+    let merged = dir.join("merged");
+    let o = sweep(&[
+        "merge",
+        s(&shard_dirs[0]),
+        s(&shard_dirs[1]),
+        "--out",
+        s(&merged),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "two of three shards: {}",
+        text(&o)
+    );
+    assert!(text(&o).contains("missing"), "{}", text(&o));
+    assert!(!merged.join("metrics.csv").exists());
+    let o = sweep(&[
+        "merge",
+        s(&shard_dirs[2]),
+        s(&shard_dirs[0]),
+        s(&shard_dirs[1]),
+        "--out",
+        s(&merged),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert_eq!(
+        fs::read_to_string(merged.join("metrics.csv")).unwrap(),
+        want
+    );
+    let m = manifest(&merged);
+    assert_eq!(
+        (
+            m["state"].as_str(),
+            m["status_counts"]["completed"].as_u64()
+        ),
+        (Some("complete"), Some(480))
+    );
+    assert_eq!(m["merged_from"].as_array().unwrap().len(), 3);
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+// ---------------------------------------------------------------------------------------------
+// The parser never panics
+// ---------------------------------------------------------------------------------------------
+
+const VALID: &[&str] = &[
+    include_str!("../grids/quick.toml"),
+    include_str!("../grids/thesis-ch6.toml"),
+    include_str!("../grids/damper-endstops.toml"),
+    include_str!("../grids/ramp.toml"),
+    include_str!("data/resume.toml"),
+    r#"[sweep]
+scenario = "steady"
+step = "auto"
+[sweep.steady]
+settle_s = 0.5
+[base.damper]
+c1 = 2
+[axes]
+controller.slip_rpm = { linspace = [0, 40, 5] }
+"damper.k_stop_nm_per_deg" = { logspace = [1e3, 1e5, 3] }
+"controller.law" = ["default", "thesis"]
+[[zip]]
+"operating.speed_rpm" = [1200, 1300]
+"operating.torque" = [100, 120]
+[objectives]
+minimise = ["fuel_index", "nvh_index"]
+reference = [1.2, 0.5]
+[table]
+rule = "knee"
+"#,
+];
+
+/// A character TOML cares about, or any character.
+fn toml_char() -> impl Strategy<Value = char> {
+    prop_oneof![
+        3 => prop::sample::select(vec!['[', ']', '{', '}', '"', '\'', '=', ',', '.', '\n', ' ', '#', '-', '+', 'e', '0', '1', '9', '_', 'a']),
+        1 => any::<char>(),
+    ]
+}
+
+#[derive(Clone, Debug)]
+enum Mutation {
+    Delete(usize, usize),
+    Insert(usize, char),
+    Replace(usize, char),
+    DuplicateLine(usize),
+    SwapLines(usize, usize),
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    prop_oneof![
+        (any::<usize>(), 1usize..12).prop_map(|(p, n)| Mutation::Delete(p, n)),
+        (any::<usize>(), toml_char()).prop_map(|(p, c)| Mutation::Insert(p, c)),
+        (any::<usize>(), toml_char()).prop_map(|(p, c)| Mutation::Replace(p, c)),
+        any::<usize>().prop_map(Mutation::DuplicateLine),
+        (any::<usize>(), any::<usize>()).prop_map(|(a, b)| Mutation::SwapLines(a, b)),
+    ]
+}
+
+fn apply(text: &str, m: &Mutation) -> String {
+    let chars: Vec<char> = text.chars().collect();
+    let n = chars.len().max(1);
+    let mut lines: Vec<&str> = text.lines().collect();
+    match *m {
+        Mutation::Delete(p, len) => {
+            let p = p % n;
+            chars[..p.min(chars.len())]
+                .iter()
+                .chain(chars.iter().skip(p + len))
+                .collect()
+        }
+        Mutation::Insert(p, c) => {
+            let mut v = chars.clone();
+            v.insert(p % (chars.len() + 1), c);
+            v.into_iter().collect()
+        }
+        Mutation::Replace(p, c) => {
+            let mut v = chars.clone();
+            if !v.is_empty() {
+                let l = v.len();
+                v[p % l] = c;
+            }
+            v.into_iter().collect()
+        }
+        Mutation::DuplicateLine(p) if !lines.is_empty() => {
+            let l = lines[p % lines.len()];
+            lines.insert(p % lines.len(), l);
+            lines.join("\n")
+        }
+        Mutation::SwapLines(a, b) if !lines.is_empty() => {
+            let k = lines.len();
+            lines.swap(a % k, b % k);
+            lines.join("\n")
+        }
+        _ => text.to_string(),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn grid_parser_never_panics_on_arbitrary_bytes(bytes in prop::collection::vec(any::<u8>(), 0..600)) {
+        let text = String::from_utf8_lossy(&bytes);
+        if let Err(e) = SweepPlan::parse(&text, "fuzz.toml") {
+            let _ = e.to_string();
+        }
+    }
+
+    #[test]
+    fn grid_parser_never_panics_on_mutated_grids(which in 0..VALID.len(), muts in prop::collection::vec(mutation(), 1..6)) {
+        let mut text = VALID[which].to_string();
+        for m in &muts {
+            text = apply(&text, m);
+        }
+        match SweepPlan::parse(&text, "mutated.toml") {
+            Ok(plan) => {
+                // A plan that parses can be enumerated.
+                prop_assert!(!plan.is_empty());
+                let _ = plan.params(plan.len() - 1);
+            }
+            Err(e) => {
+                prop_assert!(e.line >= 1 && e.column >= 1, "{}", e);
+                prop_assert!(e.to_string().starts_with("mutated.toml:"));
+            }
+        }
+    }
+}
+
+#[test]
+fn valid_grids_parse() {
+    for (k, g) in VALID.iter().enumerate() {
+        let p = SweepPlan::parse(g, "valid.toml").unwrap_or_else(|e| panic!("grid {k}: {e}"));
+        assert!(!p.is_empty());
+    }
+}
