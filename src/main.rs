@@ -95,6 +95,24 @@ enum Command {
         #[arg(long)]
         batch: Option<usize>,
     },
+    /// Time the same instances on every available backend (instance-steps per second, per stage).
+    Bench {
+        /// `auto` (GPU if an adapter exists, and the CPU), `gpu` (GPU required, and the CPU) or `cpu`.
+        #[arg(long, default_value = "auto")]
+        backend: String,
+        /// Instance counts, comma-separated (e.g. 1e3,1e4,1e5).
+        #[arg(long, default_value = "1e3,1e4", value_delimiter = ',')]
+        instances: Vec<f64>,
+        /// Steps per instance.
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// Largest instance count also run on the CPU reference.
+        #[arg(long, default_value_t = 100000.0)]
+        cpu_max: f64,
+        /// Print the rows as JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Merge complete shard folders of one grid into one results folder.
     Merge {
         /// The shard folders.
@@ -169,6 +187,31 @@ fn run(cli: Cli) -> Result<ExitCode> {
             let plan = SweepPlan::load(&grid)?;
             let report = sweep::run::plan_report(&plan, backend.unwrap_or(plan.backend), shard, batch.unwrap_or(plan.batch_size))?;
             println!("{report}");
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench { backend, instances, steps, cpu_max, json } => {
+            let backend: sweep::integrate::Backend = backend.parse().map_err(anyhow::Error::msg)?;
+            let mut ctx = match backend {
+                sweep::integrate::Backend::Cpu => None,
+                _ => match sweep::integrate::gpu::GpuContext::new(sweep::integrate::gpu::AdapterChoice::PreferHardware) {
+                    Ok(c) => {
+                        eprintln!("bench: GPU {}", c.describe());
+                        Some(c)
+                    }
+                    Err(e) if backend == sweep::integrate::Backend::Auto => {
+                        eprintln!("bench: no GPU ({e}); CPU only");
+                        None
+                    }
+                    Err(e) => return Err(e.into()),
+                },
+            };
+            let counts: Vec<usize> = instances.iter().map(|&n| n as usize).collect();
+            let rows = sweep::bench::run(ctx.as_mut(), &counts, steps, 1e-4, cpu_max as usize);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                print!("{}", sweep::bench::table(&rows));
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Merge { dirs, out } => {
@@ -298,6 +341,18 @@ fn show(e: &Event, tty: bool) {
 }
 
 fn main() -> ExitCode {
+    // Mesa's software drivers complain on stderr unless XDG_RUNTIME_DIR names a private directory.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let dir = std::env::temp_dir().join(format!("sweep-xdg-{}", std::process::id()));
+        if std::fs::create_dir_all(&dir).is_ok() {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::PermissionsExt;
+                let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+            }
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
     // Usage errors exit 1 (setup error), like every other error before a run starts.
     let cli = match Cli::try_parse() {
         Ok(c) => c,

@@ -13,7 +13,7 @@ use crate::real::Kahan;
 use crate::scenario::{Instance, Schedule};
 
 /// Threads per workgroup (`WORKGROUP_SIZE` in the shader header).
-pub const WORKGROUP_SIZE: u32 = 64;
+pub const WORKGROUP_SIZE: u32 = 32;
 /// Mode counts kept per revolution and window (ModeCounts: steps, stick, stator_free, stage2, end_stop).
 pub const MODE_COUNTS: usize = 5;
 /// u32 counters per instance: step, status, measuring, executed-this-dispatch.
@@ -320,21 +320,21 @@ impl DeviceLayout {
         g.push_str(&rev_io(false));
         // Full-load curve (Engine::wot): an unrolled if-chain over the points.
         let (w, t) = (off("WOT_W"), off("WOT_T"));
-        let mut wot = format!("fn wot_torque(w: f32) -> f32 {{\n    let n = u32(P(P_WOT_LEN));\n    if (w <= prm[{w}]) {{ return prm[{t}]; }}\n");
+        let mut wot = format!("fn wot_torque(w: f32) -> f32 {{\n    let n = u32(P(P_WOT_LEN));\n    if (w <= P({w}u)) {{ return P({t}u); }}\n");
         for k in 1..WOT_POINTS {
             wot.push_str(&format!(
-                "    if (n > {k}u && w < prm[{}]) {{ return prm[{}] + (w - prm[{}]) / (prm[{}] - prm[{}]) * (prm[{}] - prm[{}]); }}\n",
+                "    if (n > {k}u && w < P({}u)) {{ return P({}u) + (w - P({}u)) / (P({}u) - P({}u)) * (P({}u) - P({}u)); }}\n",
                 w + k, t + k - 1, w + k - 1, w + k, w + k - 1, t + k, t + k - 1
             ));
         }
-        wot.push_str(&format!("    return prm[{t} + {WOT_POINTS}u - 1u];\n}}\n"));
+        wot.push_str(&format!("    return P({}u);\n}}\n", t + WOT_POINTS - 1));
         g.push_str(&wot);
         // Converter block coefficients of the current modes (FactoredBlock), selected without indexing.
         let b = off("BLOCKS");
         g.push_str("fn block_coeff(c: u32, stick: bool, free: bool) -> f32 {\n    switch c {\n");
         for c in 0..7 {
             g.push_str(&format!(
-                "        case {c}u: {{ return select(select(prm[{}], prm[{}], free), select(prm[{}], prm[{}], free), stick); }}\n",
+                "        case {c}u: {{ return select(select(P({}u), P({}u), free), select(P({}u), P({}u), free), stick); }}\n",
                 b + c, b + 7 + c, b + 14 + c, b + 21 + c
             ));
         }
@@ -346,11 +346,11 @@ impl DeviceLayout {
         for j in 0..self.connections {
             let (wi, wo, tw) = (l.rotor_speed(j), l.rotor_speed(j + 1), l.twist(j));
             let c0 = conn + 4 * j;
-            ch.push_str(&format!("    {{\n        let ratio = prm[{}];\n        let w_in = ys[{wi}];\n        let rate = w_in / ratio - ys[{wo}];\n        let t_j = connection_torque(ys[{tw}], rate, prm[{c0}], prm[{}], prm[{}]);\n        dy[{tw}] = rate;\n", c0 + 2, c0 + 1, c0 + 3));
+            ch.push_str(&format!("    {{\n        let ratio = P({}u);\n        let w_in = ys[{wi}];\n        let rate = w_in / ratio - ys[{wo}];\n        let t_j = connection_torque(ys[{tw}], rate, P({c0}u), P({}u), P({}u));\n        dy[{tw}] = rate;\n", c0 + 2, c0 + 1, c0 + 3));
             if j == 0 {
                 ch.push_str("        o.hub_load = t_j / ratio;\n");
             } else {
-                ch.push_str(&format!("        let acc = (t_prev - t_j / ratio) / prm[{}];\n        dy[{wi}] = acc;\n        if (diff_rotor == {j}u) {{ o.alpha_d = acc / P(P_DIFF_FACTOR); o.w_d = w_in / P(P_DIFF_FACTOR); }}\n", inertia + j));
+                ch.push_str(&format!("        let acc = (t_prev - t_j / ratio) / P({}u);\n        dy[{wi}] = acc;\n        if (diff_rotor == {j}u) {{ o.alpha_d = acc / P(P_DIFF_FACTOR); o.w_d = w_in / P(P_DIFF_FACTOR); }}\n", inertia + j));
             }
             if j == self.connections - 1 {
                 ch.push_str("        o.t_ss = t_j;\n");
