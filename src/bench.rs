@@ -35,12 +35,16 @@ pub struct BenchRow {
 
 /// `n` instances that each take about `steps` steps of `dt_s`.
 pub fn workload(n: usize, steps: u64, dt_s: f64) -> Vec<Instance> {
-    let settings = SteadySettings { settle_s: steps as f64 * dt_s, window_revs: 1 };
+    let settings = SteadySettings {
+        settle_s: steps as f64 * dt_s,
+        window_revs: 1,
+    };
     let base: Vec<Instance> = (0..16)
         .map(|k| {
             let mut p = DrivelineParams::default();
             p.controller.slip_rpm = if k == 0 { 0.0 } else { 4.0 * k as f64 };
-            Instance::prepare(&p, &Scenario::Steady(settings.clone())).expect("default model has an equilibrium")
+            Instance::prepare(&p, &Scenario::Steady(settings.clone()))
+                .expect("default model has an equilibrium")
         })
         .collect();
     (0..n).map(|k| base[k % base.len()].clone()).collect()
@@ -51,7 +55,13 @@ fn steps_of(r: &[InstanceResult]) -> u64 {
 }
 
 /// Runs the benchmark for each instance count on the CPU reference and, if `ctx` is given, the GPU.
-pub fn run(ctx: Option<&mut GpuContext>, counts: &[usize], steps: u64, dt_s: f64, cpu_max: usize) -> Vec<BenchRow> {
+pub fn run(
+    ctx: Option<&mut GpuContext>,
+    counts: &[usize],
+    steps: u64,
+    dt_s: f64,
+    cpu_max: usize,
+) -> Vec<BenchRow> {
     let mut rows = Vec::new();
     let mut ctx = ctx;
     if let Some(c) = ctx.as_deref_mut() {
@@ -108,16 +118,31 @@ pub fn table(rows: &[BenchRow]) -> String {
     for r in rows {
         s.push_str(&format!(
             "| {} | {} | {} | {:.3} | {:.3e} | {:.3} | {:.3} | {} | {} |\n",
-            r.backend, r.instances, r.steps_per_instance, r.integrate_s, r.instance_steps_per_s, r.upload_s, r.readback_s, r.dispatches, r.bytes_per_instance
+            r.backend,
+            r.instances,
+            r.steps_per_instance,
+            r.integrate_s,
+            r.instance_steps_per_s,
+            r.upload_s,
+            r.readback_s,
+            r.dispatches,
+            r.bytes_per_instance
         ));
     }
     let mut counts: Vec<usize> = rows.iter().map(|r| r.instances).collect();
     counts.dedup();
     for n in counts {
-        let g = rows.iter().find(|r| r.instances == n && r.backend.starts_with("gpu"));
-        let c = rows.iter().find(|r| r.instances == n && r.backend.starts_with("cpu"));
+        let g = rows
+            .iter()
+            .find(|r| r.instances == n && r.backend.starts_with("gpu"));
+        let c = rows
+            .iter()
+            .find(|r| r.instances == n && r.backend.starts_with("cpu"));
         if let (Some(g), Some(c)) = (g, c) {
-            s.push_str(&format!("\nGPU/CPU at {n} instances: {:.2}×", g.instance_steps_per_s / c.instance_steps_per_s));
+            s.push_str(&format!(
+                "\nGPU/CPU at {n} instances: {:.2}×",
+                g.instance_steps_per_s / c.instance_steps_per_s
+            ));
         }
     }
     s.push('\n');

@@ -7,11 +7,22 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ParamError {
     #[error("parameter `{path}` = {value} is out of range: must be {bound}")]
-    OutOfRange { path: String, value: f64, bound: String },
+    OutOfRange {
+        path: String,
+        value: f64,
+        bound: String,
+    },
     #[error("unknown parameter `{path}`{}", suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default())]
-    UnknownPath { path: String, suggestion: Option<String> },
+    UnknownPath {
+        path: String,
+        suggestion: Option<String>,
+    },
     #[error("parameter `{path}` expects {expected}, found {found}")]
-    WrongType { path: String, expected: String, found: String },
+    WrongType {
+        path: String,
+        expected: String,
+        found: String,
+    },
     #[error("parameter `{path}`: {reason}")]
     Inconsistent { path: String, reason: String },
 }

@@ -43,7 +43,13 @@ impl Default for JigSettings {
             spring_stiffness: 2000.0,
             spring_damping: 5.0,
             load_coefficient: 1.7e-3,
-            profile: vec![[0.0, 0.0], [5.0, 100.0], [35.0, 200.0], [60.0, -20.0], [85.0, 100.0]],
+            profile: vec![
+                [0.0, 0.0],
+                [5.0, 100.0],
+                [35.0, 200.0],
+                [60.0, -20.0],
+                [85.0, 100.0],
+            ],
             end_s: 120.0,
             dt_s: 1e-4,
             sample_every: 100,
@@ -54,7 +60,11 @@ impl Default for JigSettings {
 impl JigSettings {
     /// Input torque at time t (piecewise constant).
     pub fn input_torque(&self, t: f64) -> f64 {
-        self.profile.iter().take_while(|p| p[0] <= t).last().map_or(0.0, |p| p[1])
+        self.profile
+            .iter()
+            .take_while(|p| p[0] <= t)
+            .last()
+            .map_or(0.0, |p| p[1])
     }
 }
 
@@ -85,15 +95,26 @@ impl JigPlant {
         let t_in = self.s.input_torque(t);
         let t_spring = self.s.spring_stiffness * y[4] + self.s.spring_damping * (y[1] - y[5]);
         let block = &self.blocks[usize::from(stator_free)];
-        let [a_p, a_t, a_s, q_dot] = block.solve([t_in + f.tau[0], -t_spring + f.tau[1], f.tau[2], f.flow_rhs]);
+        let [a_p, a_t, a_s, q_dot] =
+            block.solve([t_in + f.tau[0], -t_spring + f.tau[1], f.tau[2], f.flow_rhs]);
         dy[0] = a_p;
         dy[1] = a_t;
         dy[2] = a_s;
         dy[3] = q_dot;
         dy[4] = y[1] - y[5];
         dy[5] = (t_spring - self.s.load_coefficient * y[5] * y[5].abs()) / self.s.load_inertia;
-        let stator_reaction = if stator_free { 0.0 } else { block.b[2] * q_dot - f.tau[2] };
-        JigAux { tau: f.tau, t_in, t_spring, stator_reaction, pressure_loss: f.pressure_loss }
+        let stator_reaction = if stator_free {
+            0.0
+        } else {
+            block.b[2] * q_dot - f.tau[2]
+        };
+        JigAux {
+            tau: f.tau,
+            t_in,
+            t_spring,
+            stator_reaction,
+            pressure_loss: f.pressure_loss,
+        }
     }
 
     /// Kinetic co-energy of the converter block `½ xᵀ M x`, x = [ω_p, ω_t, ω_s, Q].
@@ -101,7 +122,10 @@ impl JigPlant {
         let rho = p.density;
         let m = self.conv.fluid_inertance;
         let [sp, st, ss] = p.shape;
-        0.5 * (p.i_pump * y[0] * y[0] + p.i_turbine * y[1] * y[1] + p.i_stator * y[2] * y[2] + m * y[3] * y[3])
+        0.5 * (p.i_pump * y[0] * y[0]
+            + p.i_turbine * y[1] * y[1]
+            + p.i_stator * y[2] * y[2]
+            + m * y[3] * y[3])
             + rho * y[3] * (sp * y[0] + st * y[1] + ss * y[2])
     }
 }
@@ -168,7 +192,10 @@ pub fn run_jig(conv: &ConverterParams, s: &JigSettings, energy_window: (f64, f64
     let block = c.block([conv.i_pump, conv.i_turbine, conv.i_stator]);
     let plant = JigPlant {
         conv: c,
-        blocks: [block.factor(false).expect("positive definite"), block.factor(true).expect("positive definite")],
+        blocks: [
+            block.factor(false).expect("positive definite"),
+            block.factor(true).expect("positive definite"),
+        ],
         s: s.clone(),
     };
     let mut y = [0.0; N];
@@ -212,7 +239,12 @@ pub fn run_jig(conv: &ConverterParams, s: &JigSettings, energy_window: (f64, f64
             });
         }
         // External power and dissipation, by the RK4 weights of the stages.
-        let power = |y: &[f64], a: &JigAux| (a.t_in * y[0] - a.t_spring * y[1], y[3].abs() * a.pressure_loss);
+        let power = |y: &[f64], a: &JigAux| {
+            (
+                a.t_in * y[0] - a.t_spring * y[1],
+                y[3].abs() * a.pressure_loss,
+            )
+        };
         let (p1, d1) = power(&y, &aux);
         let (mut p_sum, mut d_sum) = (RK4_B[0] * p1, RK4_B[0] * d1);
         let f = free;
@@ -229,5 +261,10 @@ pub fn run_jig(conv: &ConverterParams, s: &JigSettings, energy_window: (f64, f64
         }
     }
     energy.delta_coenergy = e_end - e_start.unwrap_or(e_end);
-    JigRun { samples, energy, energy_from_s: energy_window.0, energy_to_s: energy_window.1.min(s.end_s) }
+    JigRun {
+        samples,
+        energy,
+        energy_from_s: energy_window.0,
+        energy_to_s: energy_window.1.min(s.end_s),
+    }
 }

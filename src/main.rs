@@ -17,7 +17,11 @@ use sweep::run::{Event, RunOptions, RunState, Shard};
 use sweep::scenario::{Instance, RampSettings, Scenario, SteadySettings};
 
 #[derive(Parser)]
-#[command(name = "sweep", version, about = "GPU-batched parameter sweeps of an automatic-transmission driveline")]
+#[command(
+    name = "sweep",
+    version,
+    about = "GPU-batched parameter sweeps of an automatic-transmission driveline"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -127,8 +131,11 @@ enum Command {
 /// Applies `path=value` overrides; values parse as JSON (numbers, booleans) or else as strings.
 fn apply_overrides(p: &mut DrivelineParams, set: &[String]) -> Result<()> {
     for s in set {
-        let Some((path, value)) = s.split_once('=') else { bail!("override `{s}` is not of the form PATH=VALUE") };
-        let v = serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+        let Some((path, value)) = s.split_once('=') else {
+            bail!("override `{s}` is not of the form PATH=VALUE")
+        };
+        let v = serde_json::from_str(value)
+            .unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
         p.set_path(path.trim(), v)?;
     }
     Ok(())
@@ -147,7 +154,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Point { scenario, set, dt } => {
             let mut p = DrivelineParams::default();
             apply_overrides(&mut p, &set)?;
-            let inst = Instance::prepare(&p, &scenario_named(&scenario)?).context("preparing the instance")?;
+            let inst = Instance::prepare(&p, &scenario_named(&scenario)?)
+                .context("preparing the instance")?;
             let eq = &inst.equilibrium;
             eprintln!(
                 "equilibrium: T_m {:.2} N m, T_d {:.2} N m, u {:.4}, slip {:.3} rpm, grade {:.5}, stator free {}, stick {}",
@@ -156,44 +164,101 @@ fn run(cli: Cli) -> Result<ExitCode> {
             );
             let r = cpu::run_instance::<f64>(&inst, dt, |_| {});
             println!("{}", serde_json::to_string_pretty(&r)?);
-            Ok(if matches!(r.status, sweep::metrics::InstanceStatus::Completed) { ExitCode::SUCCESS } else { ExitCode::from(2) })
+            Ok(
+                if matches!(r.status, sweep::metrics::InstanceStatus::Completed) {
+                    ExitCode::SUCCESS
+                } else {
+                    ExitCode::from(2)
+                },
+            )
         }
         Command::Characteristic { pump_rpm } => {
-            let conv = sweep::model::converter::Converter::from_params(&DrivelineParams::default().converter);
+            let conv = sweep::model::converter::Converter::from_params(
+                &DrivelineParams::default().converter,
+            );
             let srs: Vec<f64> = (0..=19).map(|k| k as f64 * 0.05).collect();
             println!("speed_ratio,torque_ratio,capacity_factor_rpm_per_sqrt_nm,efficiency,pump_torque_nm,flow_m3s,stator_free");
-            for p in sweep::model::converter::characteristic(&conv, pump_rpm, &srs).into_iter().flatten() {
-                println!("{:.2},{:.4},{:.2},{:.4},{:.3},{:.5},{}", p.speed_ratio, p.torque_ratio, p.capacity_factor, p.efficiency, p.pump_torque, p.flow, p.stator_free);
+            for p in sweep::model::converter::characteristic(&conv, pump_rpm, &srs)
+                .into_iter()
+                .flatten()
+            {
+                println!(
+                    "{:.2},{:.4},{:.2},{:.4},{:.3},{:.5},{}",
+                    p.speed_ratio,
+                    p.torque_ratio,
+                    p.capacity_factor,
+                    p.efficiency,
+                    p.pump_torque,
+                    p.flow,
+                    p.stator_free
+                );
             }
             if let Some(c) = sweep::model::converter::coupling_point(&conv, pump_rpm) {
                 eprintln!("coupling point (stator reaction changes sign): speed ratio {c:.4}");
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Trace { scenario, set, dt, every, out } => {
+        Command::Trace {
+            scenario,
+            set,
+            dt,
+            every,
+            out,
+        } => {
             let mut p = DrivelineParams::default();
             apply_overrides(&mut p, &set)?;
-            let inst = Instance::prepare(&p, &scenario_named(&scenario)?).context("preparing the instance")?;
+            let inst = Instance::prepare(&p, &scenario_named(&scenario)?)
+                .context("preparing the instance")?;
             let (r, rows) = sweep::trace::trace(&inst, dt, every);
             let text = sweep::export::csv(&sweep::trace::TRACE_COLUMNS, rows);
-            sweep::export::write_atomic(&out, text.as_bytes()).with_context(|| format!("writing {}", out.display()))?;
-            eprintln!("trace: {} ({}), status {}", out.display(), r.steps, r.status.label());
+            sweep::export::write_atomic(&out, text.as_bytes())
+                .with_context(|| format!("writing {}", out.display()))?;
+            eprintln!(
+                "trace: {} ({}), status {}",
+                out.display(),
+                r.steps,
+                r.status.label()
+            );
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { grid, out, backend, resume, shard, batch, dry_run } => {
-            run_grid(&grid, out, backend, resume, shard, batch, dry_run)
-        }
-        Command::Plan { grid, backend, shard, batch } => {
+        Command::Run {
+            grid,
+            out,
+            backend,
+            resume,
+            shard,
+            batch,
+            dry_run,
+        } => run_grid(&grid, out, backend, resume, shard, batch, dry_run),
+        Command::Plan {
+            grid,
+            backend,
+            shard,
+            batch,
+        } => {
             let plan = SweepPlan::load(&grid)?;
-            let report = sweep::run::plan_report(&plan, backend.unwrap_or(plan.backend), shard, batch.unwrap_or(plan.batch_size))?;
+            let report = sweep::run::plan_report(
+                &plan,
+                backend.unwrap_or(plan.backend),
+                shard,
+                batch.unwrap_or(plan.batch_size),
+            )?;
             println!("{report}");
             Ok(ExitCode::SUCCESS)
         }
-        Command::Bench { backend, instances, steps, cpu_max, json } => {
+        Command::Bench {
+            backend,
+            instances,
+            steps,
+            cpu_max,
+            json,
+        } => {
             let backend: sweep::integrate::Backend = backend.parse().map_err(anyhow::Error::msg)?;
             let mut ctx = match backend {
                 sweep::integrate::Backend::Cpu => None,
-                _ => match sweep::integrate::gpu::GpuContext::new(sweep::integrate::gpu::AdapterChoice::PreferHardware) {
+                _ => match sweep::integrate::gpu::GpuContext::new(
+                    sweep::integrate::gpu::AdapterChoice::PreferHardware,
+                ) {
                     Ok(c) => {
                         eprintln!("bench: GPU {}", c.describe());
                         Some(c)
@@ -216,24 +281,56 @@ fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Merge { dirs, out } => {
             let report = sweep::run::merge(&dirs, &out)?;
-            println!("merged {} folders: {} instances ({}) -> {}", dirs.len(), report.selected, counts_text(&report.counts), out.display());
+            println!(
+                "merged {} folders: {} instances ({}) -> {}",
+                dirs.len(),
+                report.selected,
+                counts_text(&report.counts),
+                out.display()
+            );
             Ok(ExitCode::from(report.exit_code()))
         }
         Command::Jig { every } => {
-            let s = sweep::jig::JigSettings { sample_every: every, ..Default::default() };
+            let s = sweep::jig::JigSettings {
+                sample_every: every,
+                ..Default::default()
+            };
             let run = sweep::jig::run_jig(&DrivelineParams::default().converter, &s, (5.0, 30.0));
             println!("t,T_in,w_p,w_t,w_s,Q,tau_p,tau_t,tau_s,stator_clutch,free,SR,TR");
             for x in &run.samples {
-                println!("{:.3},{},{:.3},{:.3},{:.3},{:.5},{:.2},{:.2},{:.2},{:.2},{},{:.3},{:.3}", x.t_s, x.input_torque, x.w_pump, x.w_turbine, x.w_stator, x.flow, x.tau[0], x.tau[1], x.tau[2], x.stator_clutch_torque, x.stator_free, x.speed_ratio(), x.torque_ratio());
+                println!(
+                    "{:.3},{},{:.3},{:.3},{:.3},{:.5},{:.2},{:.2},{:.2},{:.2},{},{:.3},{:.3}",
+                    x.t_s,
+                    x.input_torque,
+                    x.w_pump,
+                    x.w_turbine,
+                    x.w_stator,
+                    x.flow,
+                    x.tau[0],
+                    x.tau[1],
+                    x.tau[2],
+                    x.stator_clutch_torque,
+                    x.stator_free,
+                    x.speed_ratio(),
+                    x.torque_ratio()
+                );
             }
-            eprintln!("{:?} residual {:e}", run.energy, run.energy.relative_residual());
+            eprintln!(
+                "{:?} residual {:e}",
+                run.energy,
+                run.energy.relative_residual()
+            );
             Ok(ExitCode::SUCCESS)
         }
     }
 }
 
 fn counts_text(counts: &std::collections::BTreeMap<String, usize>) -> String {
-    counts.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
+    counts
+        .iter()
+        .map(|(k, n)| format!("{k} {n}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// `sweep run`: plan, then [`sweep::run::run`] with progress on stderr and Ctrl-C stopping cleanly.
@@ -250,7 +347,10 @@ fn run_grid(
     let backend = backend.unwrap_or(plan.backend);
     let batch_size = batch.unwrap_or(plan.batch_size).max(1);
     if dry_run {
-        println!("{}", sweep::run::plan_report(&plan, backend, shard, batch_size)?);
+        println!(
+            "{}",
+            sweep::run::plan_report(&plan, backend, shard, batch_size)?
+        );
         return Ok(ExitCode::SUCCESS);
     }
     let out = out.unwrap_or_else(|| {
@@ -264,10 +364,19 @@ fn run_grid(
     // A second one exits at once; the journal still holds every finished batch.
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&stop)).context("installing the signal handler")?;
-        signal_hook::flag::register(sig, Arc::clone(&stop)).context("installing the signal handler")?;
+        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&stop))
+            .context("installing the signal handler")?;
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .context("installing the signal handler")?;
     }
-    let opts = RunOptions { out: out.clone(), backend, resume, shard, batch_size, stop: Some(stop) };
+    let opts = RunOptions {
+        out: out.clone(),
+        backend,
+        resume,
+        shard,
+        batch_size,
+        stop: Some(stop),
+    };
     let tty = std::io::stderr().is_terminal();
     let report = sweep::run::run(&plan, &opts, &mut |e| show(e, tty))?;
     match report.state {
@@ -285,7 +394,12 @@ fn run_grid(
             if report.ran == 0 && report.done_before == report.selected {
                 eprintln!("nothing to do: {} is complete", out.display());
             }
-            println!("results: {} ({} instances: {})", out.display(), report.selected, counts_text(&report.counts));
+            println!(
+                "results: {} ({} instances: {})",
+                out.display(),
+                report.selected,
+                counts_text(&report.counts)
+            );
         }
     }
     Ok(ExitCode::from(report.exit_code()))
@@ -294,7 +408,18 @@ fn run_grid(
 /// Progress on stderr: one updating line on a terminal, plain log lines otherwise.
 fn show(e: &Event, tty: bool) {
     match e {
-        Event::Started { name, selected, done_before, to_run, batches, batch_size, step, backend, estimate, dropped_tail } => {
+        Event::Started {
+            name,
+            selected,
+            done_before,
+            to_run,
+            batches,
+            batch_size,
+            step,
+            backend,
+            estimate,
+            dropped_tail,
+        } => {
             if *dropped_tail {
                 eprintln!("note: dropped the incomplete last journal line (the batch in flight when the run was killed)");
             }
@@ -311,9 +436,20 @@ fn show(e: &Event, tty: bool) {
                 sweep::run::human_duration(estimate.cpu_wall_s * *to_run as f64 / (*selected).max(1) as f64)
             );
         }
-        Event::Batch { batch, batches, done, to_run, elapsed_s, counts } => {
+        Event::Batch {
+            batch,
+            batches,
+            done,
+            to_run,
+            elapsed_s,
+            counts,
+        } => {
             let frac = *done as f64 / (*to_run).max(1) as f64;
-            let eta = if *done > 0 { elapsed_s * (1.0 - frac) / frac } else { f64::NAN };
+            let eta = if *done > 0 {
+                elapsed_s * (1.0 - frac) / frac
+            } else {
+                f64::NAN
+            };
             let line = format!(
                 "[{batch}/{batches}] {done}/{to_run} instances ({:.1} %), {} elapsed, ETA {}; {}",
                 100.0 * frac,

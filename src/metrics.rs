@@ -49,14 +49,24 @@ pub const LOCATIONS: [&str; 4] = ["engine", "input", "differential", "rim"];
 
 /// The integrands at one stage.
 #[inline(always)]
-pub fn stage_integrands<T: Real>(plant: &Plant<T>, y: &[T], aux: &Aux<T>, out: &mut [T; ig::COUNT]) {
+pub fn stage_integrands<T: Real>(
+    plant: &Plant<T>,
+    y: &[T],
+    aux: &Aux<T>,
+    out: &mut [T; ig::COUNT],
+) {
     let w_p = y[idx::W_P];
     let t_eo = aux.t_e - plant.engine.inertia * aux.alpha_p;
     // Order analysis on d_x = ω_x − r_x ω_ref: ω_ref has no order-2 content, so X_2 is unchanged, but
     // the integrands are ~100× smaller than ω_x ω_p and f32 sums keep the rim's small order 2.
     let r = &plant.location_ratio;
     let w_down = aux.w_ref - plant.reference_slip;
-    let speeds = [w_p - r[0] * aux.w_ref, y[idx::W_T] - r[1] * w_down, aux.w_d - r[2] * w_down, y[plant.layout.rim()] - r[3] * w_down];
+    let speeds = [
+        w_p - r[0] * aux.w_ref,
+        y[idx::W_T] - r[1] * w_down,
+        aux.w_d - r[2] * w_down,
+        y[plant.layout.rim()] - r[3] * w_down,
+    ];
     out[ig::TIME] = T::one();
     out[ig::ANGLE] = w_p;
     out[ig::E_ENGINE] = t_eo * w_p;
@@ -119,7 +129,10 @@ pub struct RevolutionSums<T> {
 
 impl<T: Real> Default for RevolutionSums<T> {
     fn default() -> Self {
-        Self { sums: [T::zero(); ig::COUNT], counts: ModeCounts::default() }
+        Self {
+            sums: [T::zero(); ig::COUNT],
+            counts: ModeCounts::default(),
+        }
     }
 }
 
@@ -293,7 +306,12 @@ impl WindowMetrics {
         d.counts.steps = 1;
         d.sums[ig::TIME].sum = 1.0;
         d.sums[ig::ANGLE].sum = 1.0;
-        d.finish(0.0, 1.0).expect("one revolution").columns().into_iter().map(|(n, _)| n).collect()
+        d.finish(0.0, 1.0)
+            .expect("one revolution")
+            .columns()
+            .into_iter()
+            .map(|(n, _)| n)
+            .collect()
     }
 
     /// Column names and values in a fixed order (CSV export).
@@ -339,11 +357,17 @@ impl WindowMetrics {
 pub enum InstanceStatus {
     Completed,
     /// A state became NaN or infinite at time `t_s`; metrics of windows closed before it are kept.
-    NonFinite { t_s: f64 },
+    NonFinite {
+        t_s: f64,
+    },
     /// The run hit its time limit before its windows were filled.
-    StepLimit { t_s: f64 },
+    StepLimit {
+        t_s: f64,
+    },
     /// No equilibrium to start from (e.g. the load exceeds full-load torque).
-    Infeasible { reason: String },
+    Infeasible {
+        reason: String,
+    },
 }
 
 impl InstanceStatus {

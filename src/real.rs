@@ -10,7 +10,18 @@ use num_traits::{Float, FloatConst, FromPrimitive, ToPrimitive};
 
 /// A floating-point scalar the model can be evaluated in.
 pub trait Real:
-    Float + FloatConst + FromPrimitive + ToPrimitive + AddAssign + SubAssign + MulAssign + Debug + Default + Send + Sync + 'static
+    Float
+    + FloatConst
+    + FromPrimitive
+    + ToPrimitive
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + Debug
+    + Default
+    + Send
+    + Sync
+    + 'static
 {
     /// Converts a host constant (f64) to this precision.
     #[inline(always)]
@@ -59,6 +70,9 @@ mod tests {
             plain += 1e-4;
         }
         assert!((k.sum - 100.0).abs() < 1e-4, "kahan {}", k.sum);
-        assert!((plain - 100.0).abs() > 1e-2, "plain f32 sum unexpectedly exact: {plain}");
+        assert!(
+            (plain - 100.0).abs() > 1e-2,
+            "plain f32 sum unexpectedly exact: {plain}"
+        );
     }
 }

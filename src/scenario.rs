@@ -23,7 +23,10 @@ pub struct SteadySettings {
 
 impl Default for SteadySettings {
     fn default() -> Self {
-        Self { settle_s: 4.0, window_revs: 40 }
+        Self {
+            settle_s: 4.0,
+            window_revs: 40,
+        }
     }
 }
 
@@ -45,15 +48,30 @@ pub struct RampSettings {
 
 impl Default for RampSettings {
     fn default() -> Self {
-        Self { from_rpm: 900.0, to_rpm: 1600.0, duration_s: 14.0, hold_s: 1.0, window_rpm: 10.0 }
+        Self {
+            from_rpm: 900.0,
+            to_rpm: 1600.0,
+            duration_s: 14.0,
+            hold_s: 1.0,
+            window_rpm: 10.0,
+        }
     }
 }
 
 impl RampSettings {
     /// The windows as `[lo, hi)` in rpm.
     pub fn windows_rpm(&self) -> Vec<[f64; 2]> {
-        let n = ((self.to_rpm - self.from_rpm) / self.window_rpm).round().max(1.0) as usize;
-        (0..n).map(|k| [self.from_rpm + k as f64 * self.window_rpm, self.from_rpm + (k + 1) as f64 * self.window_rpm]).collect()
+        let n = ((self.to_rpm - self.from_rpm) / self.window_rpm)
+            .round()
+            .max(1.0) as usize;
+        (0..n)
+            .map(|k| {
+                [
+                    self.from_rpm + k as f64 * self.window_rpm,
+                    self.from_rpm + (k + 1) as f64 * self.window_rpm,
+                ]
+            })
+            .collect()
     }
 }
 
@@ -69,10 +87,19 @@ pub enum Scenario {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Schedule {
     /// Measure `revolutions` whole revolutions starting at the first revolution boundary after `settle_s`.
-    Steady { settle_s: f64, revolutions: u32, max_time_s: f64 },
+    Steady {
+        settle_s: f64,
+        revolutions: u32,
+        max_time_s: f64,
+    },
     /// Assign every revolution to the window `k = ⌊(n_rev − lo)/width⌋` (0 ≤ k < count) that contains
     /// its mean speed n_rev; stop at `end_s`.
-    Ramp { lo_rpm: f64, width_rpm: f64, count: usize, end_s: f64 },
+    Ramp {
+        lo_rpm: f64,
+        width_rpm: f64,
+        count: usize,
+        end_s: f64,
+    },
 }
 
 impl Schedule {
@@ -90,7 +117,12 @@ impl Schedule {
     pub fn window_of(&self, n_rpm: f64) -> Option<usize> {
         match self {
             Schedule::Steady { .. } => Some(0),
-            Schedule::Ramp { lo_rpm, width_rpm, count, .. } => {
+            Schedule::Ramp {
+                lo_rpm,
+                width_rpm,
+                count,
+                ..
+            } => {
                 let k = ((n_rpm - lo_rpm) / width_rpm).floor();
                 (k >= 0.0 && k < *count as f64).then_some(k as usize)
             }
@@ -126,12 +158,22 @@ impl Instance {
         match scenario {
             Scenario::Steady(s) => {
                 if s.window_revs == 0 || !(s.settle_s >= 0.0) {
-                    return Err(SetupError::Settings("steady needs settle_s ≥ 0 and window_revs ≥ 1".into()));
+                    return Err(SetupError::Settings(
+                        "steady needs settle_s ≥ 0 and window_revs ≥ 1".into(),
+                    ));
                 }
                 let speed = p.operating.speed_rpm;
                 let eq = equilibrium(p, speed, Load::of(p))?;
                 let w = speed * RPM;
-                let mut plant = Plant::compile(p, SpeedReference { w0: w, rate: 0.0, t_ramp: 0.0 }, eq.grade_sin);
+                let mut plant = Plant::compile(
+                    p,
+                    SpeedReference {
+                        w0: w,
+                        rate: 0.0,
+                        t_ramp: 0.0,
+                    },
+                    eq.grade_sin,
+                );
                 plant.reference_slip = eq.slip;
                 // Generous limit: settle plus twice the nominal window duration.
                 let window_time = s.window_revs as f64 * 2.0 * std::f64::consts::PI / w;
@@ -150,9 +192,14 @@ impl Instance {
                 })
             }
             Scenario::Ramp(r) => {
-                if !(r.to_rpm > r.from_rpm) || !(r.duration_s > 0.0) || !(r.window_rpm > 0.0) || !(r.hold_s >= 0.0) {
+                if !(r.to_rpm > r.from_rpm)
+                    || !(r.duration_s > 0.0)
+                    || !(r.window_rpm > 0.0)
+                    || !(r.hold_s >= 0.0)
+                {
                     return Err(SetupError::Settings(
-                        "ramp needs to_rpm > from_rpm, duration_s > 0, window_rpm > 0, hold_s ≥ 0".into(),
+                        "ramp needs to_rpm > from_rpm, duration_s > 0, window_rpm > 0, hold_s ≥ 0"
+                            .into(),
                     ));
                 }
                 let eq = equilibrium(p, r.from_rpm, Load::Grade(p.operating.grade_sin))?;

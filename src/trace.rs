@@ -8,9 +8,28 @@ use crate::model::plant::idx;
 use crate::scenario::Instance;
 
 pub const TRACE_COLUMNS: [&str; 22] = [
-    "t_s", "w_pump_rpm", "w_plate_rpm", "w_turbine_rpm", "w_stator_rpm", "w_diff_rpm", "slip_rpm", "slip_req_rpm",
-    "command_u", "engine_torque", "mean_torque", "lockup_torque", "damper_torque", "tau_pump", "tau_turbine",
-    "tau_stator", "stator_clutch_torque", "damper_twist_deg", "flow_m3s", "side_shaft_torque", "stick", "stator_free",
+    "t_s",
+    "w_pump_rpm",
+    "w_plate_rpm",
+    "w_turbine_rpm",
+    "w_stator_rpm",
+    "w_diff_rpm",
+    "slip_rpm",
+    "slip_req_rpm",
+    "command_u",
+    "engine_torque",
+    "mean_torque",
+    "lockup_torque",
+    "damper_torque",
+    "tau_pump",
+    "tau_turbine",
+    "tau_stator",
+    "stator_clutch_torque",
+    "damper_twist_deg",
+    "flow_m3s",
+    "side_shaft_torque",
+    "stick",
+    "stator_free",
 ];
 
 const RPM: f64 = 30.0 / std::f64::consts::PI;
@@ -26,13 +45,21 @@ pub fn trace(inst: &Instance, dt_s: f64, every: u64) -> (InstanceResult, Vec<Vec
         }
         let y = &it.y;
         let a = it.plant.rhs(it.time(), y, &it.modes, &mut dy);
-        let w_c = if it.modes.stick { y[idx::W_P] } else { y[idx::W_C] };
+        let w_c = if it.modes.stick {
+            y[idx::W_P]
+        } else {
+            y[idx::W_C]
+        };
         let v = [
             it.time(),
             y[idx::W_P] * RPM,
             w_c * RPM,
             y[idx::W_T] * RPM,
-            if it.modes.stator_free { y[idx::W_S] * RPM } else { 0.0 },
+            if it.modes.stator_free {
+                y[idx::W_S] * RPM
+            } else {
+                0.0
+            },
             a.w_d * RPM,
             (y[idx::W_P] - y[idx::W_T]) * RPM,
             inst.slip_req_rpm,

@@ -13,7 +13,8 @@ pub fn steady_1250(slip_rpm: f64) -> DrivelineParams {
 }
 
 pub fn run_steady(p: &DrivelineParams, dt: f64) -> InstanceResult {
-    let inst = Instance::prepare(p, &Scenario::Steady(SteadySettings::default())).expect("equilibrium");
+    let inst =
+        Instance::prepare(p, &Scenario::Steady(SteadySettings::default())).expect("equilibrium");
     cpu::run_instance::<f64>(&inst, dt, |_| {})
 }
 
@@ -30,8 +31,12 @@ pub fn ramp(slip_rpm: f64) -> (Vec<[f64; 2]>, InstanceResult) {
     p.operating.load = sweep::model::params::LoadSpec::Grade;
     p.operating.grade_sin = 0.0;
     let settings = RampSettings::default();
-    let inst = Instance::prepare(&p, &Scenario::Ramp(settings.clone())).expect("equilibrium at 900 rpm");
-    (settings.windows_rpm(), cpu::run_instance::<f64>(&inst, 1e-4, |_| {}))
+    let inst =
+        Instance::prepare(&p, &Scenario::Ramp(settings.clone())).expect("equilibrium at 900 rpm");
+    (
+        settings.windows_rpm(),
+        cpu::run_instance::<f64>(&inst, 1e-4, |_| {}),
+    )
 }
 
 /// A small deterministic generator (SplitMix64) so the random cases are reproducible.
@@ -67,10 +72,18 @@ pub fn random_instances(n: usize, seed: u64, settings: SteadySettings) -> Vec<In
         p.operating.torque = rng.range(40.0, 250.0);
         p.damper.phi1_deg = rng.range(8.0, 30.0);
         p.damper.phi2_deg = rng.range(10.0, 30.0);
-        p.controller.slip_rpm = if rng.chance(0.15) { 0.0 } else { rng.range(1.0, 60.0) };
+        p.controller.slip_rpm = if rng.chance(0.15) {
+            0.0
+        } else {
+            rng.range(1.0, 60.0)
+        };
         if rng.chance(0.1) {
             p.controller.law = ControlLaw::Fixed;
-            p.controller.command = if rng.chance(0.3) { 0.0 } else { rng.range(0.2, 0.8) };
+            p.controller.command = if rng.chance(0.3) {
+                0.0
+            } else {
+                rng.range(0.2, 0.8)
+            };
             p.operating.torque = rng.range(20.0, 70.0);
         }
         if rng.chance(0.2) {

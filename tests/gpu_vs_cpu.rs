@@ -46,27 +46,55 @@ struct Diff {
 }
 
 fn diff(a: &[InstanceResult], b: &[InstanceResult], f: impl Fn(&WindowMetrics) -> f64) -> Diff {
-    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| (f(window(x)) - f(window(y))).abs()).collect();
-    Diff { max: d.iter().copied().fold(0.0, f64::max), rms: (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt() }
+    let d: Vec<f64> = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (f(window(x)) - f(window(y))).abs())
+        .collect();
+    Diff {
+        max: d.iter().copied().fold(0.0, f64::max),
+        rms: (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt(),
+    }
 }
 
 #[test]
 fn gpu_matches_the_cpu_reference_on_random_instances() {
     let Some(mut ctx) = context() else { return };
     // Short windows keep CI fast; the backends see identical instances, so transients do not matter.
-    let insts = random_instances(1000, 2011, SteadySettings { settle_s: 0.5, window_revs: 4 });
+    let insts = random_instances(
+        1000,
+        2011,
+        SteadySettings {
+            settle_s: 0.5,
+            window_revs: 4,
+        },
+    );
     let dt = 1e-4;
     let (g, timings) = gpu::run(&mut ctx, &insts, dt).expect("GPU run");
     eprintln!("GPU: {timings:?}");
     let c64 = cpu::run_all::<f64>(&insts, dt);
     let c32 = cpu::run_all::<f32>(&insts, dt);
     for (k, ((a, b), c)) in g.iter().zip(&c64).zip(&c32).enumerate() {
-        assert_eq!(a.status, InstanceStatus::Completed, "instance {k} on the GPU");
-        assert_eq!(b.status, InstanceStatus::Completed, "instance {k} on the CPU");
-        assert_eq!(c.status, InstanceStatus::Completed, "instance {k} on the CPU in f32");
+        assert_eq!(
+            a.status,
+            InstanceStatus::Completed,
+            "instance {k} on the GPU"
+        );
+        assert_eq!(
+            b.status,
+            InstanceStatus::Completed,
+            "instance {k} on the CPU"
+        );
+        assert_eq!(
+            c.status,
+            InstanceStatus::Completed,
+            "instance {k} on the CPU in f32"
+        );
     }
     // Mode coverage of the sample (counted on the CPU reference).
-    let frac = |f: fn(&WindowMetrics) -> f64, pred: fn(f64) -> bool| c64.iter().filter(|r| pred(f(window(r)))).count();
+    let frac = |f: fn(&WindowMetrics) -> f64, pred: fn(f64) -> bool| {
+        c64.iter().filter(|r| pred(f(window(r)))).count()
+    };
     let stick_slip = frac(|w| w.stick_fraction, |x| x > 0.0 && x < 1.0);
     let locked = frac(|w| w.stick_fraction, |x| x == 1.0);
     let stator_locked = frac(|w| w.stator_free_fraction, |x| x < 1.0);
@@ -74,7 +102,14 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
     let end_stop = frac(|w| w.end_stop_fraction, |x| x > 0.0);
     let stage2 = frac(|w| w.stage2_fraction, |x| x > 0.0);
     eprintln!("coverage: stick-slip {stick_slip}, locked {locked}, stator locked {stator_locked}, free {stator_free}, stage 2 {stage2}, end stop {end_stop}");
-    assert!(stick_slip > 100 && locked > 20 && stator_locked > 10 && stator_free > 100 && end_stop > 5 && stage2 > 10);
+    assert!(
+        stick_slip > 100
+            && locked > 20
+            && stator_locked > 10
+            && stator_free > 100
+            && end_stop > 5
+            && stage2 > 10
+    );
 
     // Tolerances GPU (f32) vs CPU (f64). f32 carries 24 bits (6e-8 relative); with Kahan-summed
     // accumulators the energies behind F are good to ~1e-6 relative, so 1e-4 leaves room for the
@@ -84,8 +119,18 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
     let checks: [(&str, fn(&WindowMetrics) -> f64, f64, bool); 7] = [
         ("fuel index", |w| w.fuel_index, 1e-4, false),
         ("nvh index (relative)", |w| w.nvh_index.ln(), 0.01, false),
-        ("level engine dB", |w| floored(w.level_engine_db), 0.1, false),
-        ("level differential dB", |w| floored(w.level_diff_db), 0.1, false),
+        (
+            "level engine dB",
+            |w| floored(w.level_engine_db),
+            0.1,
+            false,
+        ),
+        (
+            "level differential dB",
+            |w| floored(w.level_diff_db),
+            0.1,
+            false,
+        ),
         ("level rim dB", |w| floored(w.level_rim_db), 0.1, false),
         ("slip error max rpm", |w| w.slip_err_max_rpm, 0.05, false),
         ("mean slip rpm", |w| w.slip_mean_rpm, 0.05, false),
@@ -94,27 +139,55 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
     // ulp-level difference changes the impact sequence, and CPU f32 already departs from CPU f64 there
     // by as much as the device does. They are checked against their own precision sensitivity;
     // every other instance against the fixed tolerances.
-    let impacting: Vec<bool> = c64.iter().map(|r| window(r).end_stop_fraction > 0.0).collect();
+    let impacting: Vec<bool> = c64
+        .iter()
+        .map(|r| window(r).end_stop_fraction > 0.0)
+        .collect();
     let smooth_idx: Vec<usize> = (0..insts.len()).filter(|&k| !impacting[k]).collect();
     let impact_idx: Vec<usize> = (0..insts.len()).filter(|&k| impacting[k]).collect();
-    eprintln!("{} smooth instances, {} with end-stop impacts", smooth_idx.len(), impact_idx.len());
+    eprintln!(
+        "{} smooth instances, {} with end-stop impacts",
+        smooth_idx.len(),
+        impact_idx.len()
+    );
     assert!(smooth_idx.len() > 900);
-    let pick = |v: &[InstanceResult], idx: &[usize]| idx.iter().map(|&k| v[k].clone()).collect::<Vec<_>>();
-    let (gs, c64s, c32s) = (pick(&g, &smooth_idx), pick(&c64, &smooth_idx), pick(&c32, &smooth_idx));
+    let pick =
+        |v: &[InstanceResult], idx: &[usize]| idx.iter().map(|&k| v[k].clone()).collect::<Vec<_>>();
+    let (gs, c64s, c32s) = (
+        pick(&g, &smooth_idx),
+        pick(&c64, &smooth_idx),
+        pick(&c32, &smooth_idx),
+    );
     for (name, f, tol, _) in checks {
         let d64 = diff(&gs, &c64s, f);
         let d32 = diff(&gs, &c32s, f);
-        eprintln!("{name:>24}: GPU−CPU64 max {:.3e} rms {:.3e} | GPU−CPU32 max {:.3e} rms {:.3e}", d64.max, d64.rms, d32.max, d32.rms);
-        assert!(d64.max <= tol, "{name}: GPU vs CPU f64 differs by {} > {tol}", d64.max);
+        eprintln!(
+            "{name:>24}: GPU−CPU64 max {:.3e} rms {:.3e} | GPU−CPU32 max {:.3e} rms {:.3e}",
+            d64.max, d64.rms, d32.max, d32.rms
+        );
+        assert!(
+            d64.max <= tol,
+            "{name}: GPU vs CPU f64 differs by {} > {tol}",
+            d64.max
+        );
         // Same precision, same order of operations: the CPU f32 mirror must sit closer to the device
         // than the f64 reference does (translation bugs would show here).
-        assert!(d32.rms < d64.rms, "{name}: GPU−CPU32 rms {} not below GPU−CPU64 rms {}", d32.rms, d64.rms);
+        assert!(
+            d32.rms < d64.rms,
+            "{name}: GPU−CPU32 rms {} not below GPU−CPU64 rms {}",
+            d32.rms,
+            d64.rms
+        );
     }
     // Impacting instances: their own sensitivity is measured by re-running the f64 reference from
     // initial states perturbed by one f32 ulp (ω_p × (1 ± 2⁻²³), ω_t × (1 + 2⁻²³)); the device may
     // depart from f64 by the tolerance plus 3× the largest of those departures.
     let eps = f32::EPSILON as f64;
-    let perturbations = [(sweep::model::plant::idx::W_P, eps), (sweep::model::plant::idx::W_P, -eps), (sweep::model::plant::idx::W_T, eps)];
+    let perturbations = [
+        (sweep::model::plant::idx::W_P, eps),
+        (sweep::model::plant::idx::W_P, -eps),
+        (sweep::model::plant::idx::W_T, eps),
+    ];
     let runs: Vec<Vec<InstanceResult>> = perturbations
         .iter()
         .map(|&(state, e)| {
@@ -132,7 +205,10 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
     for (j, &k) in impact_idx.iter().enumerate() {
         for (name, f, tol, _) in checks {
             let (gv, v64) = (f(window(&g[k])), f(window(&c64[k])));
-            let sensitivity = runs.iter().map(|r| (f(window(&r[j])) - v64).abs()).fold(0.0, f64::max);
+            let sensitivity = runs
+                .iter()
+                .map(|r| (f(window(&r[j])) - v64).abs())
+                .fold(0.0, f64::max);
             let band = tol + 3.0 * sensitivity;
             assert!((gv - v64).abs() <= band, "{name}, impacting instance {k}: GPU {gv} CPU64 {v64}, f64 sensitivity {sensitivity}");
         }
@@ -142,7 +218,10 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
 #[test]
 fn a_non_finite_instance_is_reported_on_the_gpu_like_on_the_cpu() {
     let Some(mut ctx) = context() else { return };
-    let s = SteadySettings { settle_s: 0.3, window_revs: 2 };
+    let s = SteadySettings {
+        settle_s: 0.3,
+        window_revs: 2,
+    };
     let mut p = DrivelineParams::default();
     p.controller.slip_rpm = 20.0;
     let good = Instance::prepare(&p, &Scenario::Steady(s.clone())).unwrap();
@@ -153,11 +232,43 @@ fn a_non_finite_instance_is_reported_on_the_gpu_like_on_the_cpu() {
     let c = cpu::run_all::<f32>(&insts, 1e-4);
     match (&g[1].status, &c[1].status) {
         (InstanceStatus::NonFinite { t_s: tg }, InstanceStatus::NonFinite { t_s: tc }) => {
-            assert!((tg - tc).abs() < 5e-3, "GPU blew up at {tg} s, CPU f32 at {tc} s");
+            assert!(
+                (tg - tc).abs() < 5e-3,
+                "GPU blew up at {tg} s, CPU f32 at {tc} s"
+            );
         }
         other => panic!("expected non-finite on both: {other:?}"),
     }
     assert!(g[1].windows[0].is_none());
     assert_eq!(g[0].status, InstanceStatus::Completed);
-    assert_eq!(g[0], g[2], "neighbours of a blown-up instance are untouched");
+    assert_eq!(
+        g[0], g[2],
+        "neighbours of a blown-up instance are untouched"
+    );
+}
+
+#[test]
+fn sweeps_larger_than_the_buffer_limits_are_split_into_batches() {
+    let Some(mut ctx) = context() else { return };
+    let insts = random_instances(
+        40,
+        7,
+        SteadySettings {
+            settle_s: 0.2,
+            window_revs: 2,
+        },
+    );
+    let (whole, t1) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
+    assert_eq!(t1.batches, 1);
+    // Pretend the adapter binds at most 7 instances' state per buffer.
+    let per_instance =
+        sweep::integrate::gpu::layout::DeviceLayout::of(&insts[0]).state_stride() as u64 * 4;
+    ctx.limits.max_storage_buffer_binding_size = 7 * per_instance + 3;
+    let (split, t2) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
+    assert!(
+        t2.batches >= 6,
+        "40 instances in batches of at most 7, got {} batches",
+        t2.batches
+    );
+    assert_eq!(whole, split, "batching does not change any result");
 }

@@ -21,8 +21,16 @@ fn converter_characteristic_matches_the_data_sheet() {
     let pts = characteristic(&conv, 1000.0, &[0.0, 0.5, 0.8, 0.95]);
     let stall = pts[0].expect("stall steady state");
     // MODEL 8: stall torque ratio ≈ 2.00, capacity factor ≈ 144 rpm/√(N m).
-    assert!((stall.torque_ratio - 2.00).abs() <= 0.05, "stall TR {}", stall.torque_ratio);
-    assert!((stall.capacity_factor / 144.0 - 1.0).abs() <= 0.04, "stall K {}", stall.capacity_factor);
+    assert!(
+        (stall.torque_ratio - 2.00).abs() <= 0.05,
+        "stall TR {}",
+        stall.torque_ratio
+    );
+    assert!(
+        (stall.capacity_factor / 144.0 - 1.0).abs() <= 0.04,
+        "stall K {}",
+        stall.capacity_factor
+    );
     assert!(!stall.stator_free);
     // Torque ratio falls monotonically towards 1, efficiency rises in the multiplication range.
     let tr: Vec<f64> = pts.iter().map(|p| p.unwrap().torque_ratio).collect();
@@ -33,7 +41,11 @@ fn converter_characteristic_matches_the_data_sheet() {
     assert!((sr_c - 0.90).abs() <= 0.03, "coupling at {sr_c}");
     let above = pts[3].unwrap();
     assert!(above.stator_free, "stator free at SR 0.95");
-    assert!((above.torque_ratio - 1.0).abs() < 1e-9, "TR above coupling {}", above.torque_ratio);
+    assert!(
+        (above.torque_ratio - 1.0).abs() < 1e-9,
+        "TR above coupling {}",
+        above.torque_ratio
+    );
 }
 
 #[test]
@@ -52,13 +64,20 @@ fn characteristic_is_independent_of_pump_speed() {
 fn converter_energy_law_holds_over_a_transient() {
     // Σ T_ext·ω = d/dt(½ xᵀMx) + |Q|·P_L (MODEL 2.2), booked with the RK4 stage weights.
     // The run crosses the 0 → 100 N m step, multiplication, and the stator freeing at coupling.
-    let s = JigSettings { end_s: 30.0, ..Default::default() };
+    let s = JigSettings {
+        end_s: 30.0,
+        ..Default::default()
+    };
     let run = run_jig(&DrivelineParams::default().converter, &s, (4.0, 30.0));
     let e = run.energy;
     assert!(e.work_in > 1e4, "the interval does work: {e:?}");
     assert!(e.dissipated > 0.0 && e.delta_coenergy > 0.0);
     // RK4's local energy error is O(dt⁵) per step; 1e-6 is the bound.
-    assert!(e.relative_residual() < 1e-6, "residual {:e}: {e:?}", e.relative_residual());
+    assert!(
+        e.relative_residual() < 1e-6,
+        "residual {:e}: {e:?}",
+        e.relative_residual()
+    );
 }
 
 // 3. Jig behaviours --------------------------------------------------------------------------------
@@ -78,17 +97,43 @@ fn jig_shows_multiplication_coupling_and_reverse_flow() {
         assert!(c.stator_free, "stator free at {t} s");
         assert_eq!(c.stator_clutch_torque, 0.0);
         assert!(c.tau[2].abs() < 0.05, "stator torque {} at {t} s", c.tau[2]);
-        assert!((c.torque_ratio() - 1.0).abs() < 1e-3, "TR {} at {t} s", c.torque_ratio());
+        assert!(
+            (c.torque_ratio() - 1.0).abs() < 1e-3,
+            "TR {} at {t} s",
+            c.torque_ratio()
+        );
     }
     // Overrun (input −20 N m from 60 s): the turbine drives the pump, the flow reverses.
-    let overrun: Vec<_> =
-        run.samples.iter().filter(|x| x.t_s > 60.0 && x.t_s < 85.0 && x.w_turbine > x.w_pump && x.w_pump > 0.0).collect();
+    let overrun: Vec<_> = run
+        .samples
+        .iter()
+        .filter(|x| x.t_s > 60.0 && x.t_s < 85.0 && x.w_turbine > x.w_pump && x.w_pump > 0.0)
+        .collect();
     assert!(!overrun.is_empty(), "an overrun phase with 0 < ω_p < ω_t");
-    assert!(overrun.iter().any(|x| x.flow < 0.0), "reverse flow in overrun");
-    assert!(overrun.iter().filter(|x| x.flow < 0.0).all(|x| x.tau[0] > 0.0), "the fluid drives the pump in overrun");
+    assert!(
+        overrun.iter().any(|x| x.flow < 0.0),
+        "reverse flow in overrun"
+    );
+    assert!(
+        overrun
+            .iter()
+            .filter(|x| x.flow < 0.0)
+            .all(|x| x.tau[0] > 0.0),
+        "the fluid drives the pump in overrun"
+    );
     // While driven (input > 0, after the first second of each phase), the turbine stays below the pump.
-    for x in run.samples.iter().filter(|x| x.input_torque > 0.0 && x.t_s > 5.5 && !(85.0..87.0).contains(&x.t_s)) {
-        assert!(x.w_turbine < x.w_pump, "turbine {} ≥ pump {} at {} s", x.w_turbine, x.w_pump, x.t_s);
+    for x in run
+        .samples
+        .iter()
+        .filter(|x| x.input_torque > 0.0 && x.t_s > 5.5 && !(85.0..87.0).contains(&x.t_s))
+    {
+        assert!(
+            x.w_turbine < x.w_pump,
+            "turbine {} ≥ pump {} at {} s",
+            x.w_turbine,
+            x.w_pump,
+            x.t_s
+        );
     }
 }
 
@@ -106,11 +151,21 @@ fn fixed_command(u: f64, torque: f64) -> DrivelineParams {
 fn open_clutch_sends_all_torque_through_the_converter() {
     // 40 N m: at 1250 rpm the open converter can absorb at most (1250/144)² ≈ 75 N m.
     let w = steady_window(&fixed_command(0.0, 40.0), 1e-4);
-    assert_eq!(w.lockup_torque_mean, 0.0, "no torque through an open clutch");
+    assert_eq!(
+        w.lockup_torque_mean, 0.0,
+        "no torque through an open clutch"
+    );
     assert_eq!(w.stick_fraction, 0.0);
     // All the mean engine torque goes into the pump (to the accuracy of the window's mean).
-    assert!((w.pump_torque_mean / w.engine_torque_mean - 1.0).abs() < 0.01, "{w:?}");
-    assert!(w.slip_mean_rpm > 50.0, "an open converter slips: {}", w.slip_mean_rpm);
+    assert!(
+        (w.pump_torque_mean / w.engine_torque_mean - 1.0).abs() < 0.01,
+        "{w:?}"
+    );
+    assert!(
+        w.slip_mean_rpm > 50.0,
+        "an open converter slips: {}",
+        w.slip_mean_rpm
+    );
 }
 
 #[test]
@@ -118,19 +173,42 @@ fn partially_applied_clutch_splits_torque_and_damps_pulses() {
     let locked = steady_window(&steady_1250(0.0), 1e-4);
     // u = 0.3 carries at most 120 N m of the 150: the clutch slips and the converter takes the rest.
     let part = steady_window(&fixed_command(0.3, 150.0), 1e-4);
-    assert!(part.lockup_torque_mean > 100.0 && part.lockup_torque_mean < 120.0 + 1e-9, "{part:?}");
-    assert!(part.pump_torque_mean > 20.0, "converter share {}", part.pump_torque_mean);
+    assert!(
+        part.lockup_torque_mean > 100.0 && part.lockup_torque_mean < 120.0 + 1e-9,
+        "{part:?}"
+    );
+    assert!(
+        part.pump_torque_mean > 20.0,
+        "converter share {}",
+        part.pump_torque_mean
+    );
     assert!(part.slip_mean_rpm > 5.0);
-    assert!(part.nvh_index < locked.nvh_index, "slip damps: N {} vs locked {}", part.nvh_index, locked.nvh_index);
+    assert!(
+        part.nvh_index < locked.nvh_index,
+        "slip damps: N {} vs locked {}",
+        part.nvh_index,
+        locked.nvh_index
+    );
     assert!(part.isolation_rim_db > locked.isolation_rim_db);
 }
 
 #[test]
 fn fully_applied_clutch_locks_the_converter() {
     let w = steady_window(&steady_1250(0.0), 1e-4);
-    assert_eq!(w.stick_fraction, 1.0, "never slips: the joint torque stays within capacity");
-    assert!(w.slip_mean_rpm.abs() < 0.05, "mean slip {}", w.slip_mean_rpm);
-    assert!(w.pump_torque_mean.abs() < 0.05 * w.engine_torque_mean, "pump torque {}", w.pump_torque_mean);
+    assert_eq!(
+        w.stick_fraction, 1.0,
+        "never slips: the joint torque stays within capacity"
+    );
+    assert!(
+        w.slip_mean_rpm.abs() < 0.05,
+        "mean slip {}",
+        w.slip_mean_rpm
+    );
+    assert!(
+        w.pump_torque_mean.abs() < 0.05 * w.engine_torque_mean,
+        "pump torque {}",
+        w.pump_torque_mean
+    );
     assert!((w.fuel_index - 1.0).abs() < 5e-3, "F {}", w.fuel_index);
 }
 
@@ -143,9 +221,22 @@ fn stick_mode_agrees_with_the_bare_tanh_law_at_a_fixed_command() {
     let b = steady_window(&bare, 2e-6);
     // The two regularisations of Coulomb friction differ in the micro-slip of a "stuck" tanh clutch
     // (≤ 1 rpm), which shifts the mean slip by ~0.3 rpm and so F by ~2e-4; the vibration metrics agree.
-    assert!((a.fuel_index - b.fuel_index).abs() < 5e-4, "F {} vs {}", a.fuel_index, b.fuel_index);
-    assert!((a.nvh_index / b.nvh_index - 1.0).abs() < 0.01, "N {} vs {}", a.nvh_index, b.nvh_index);
-    for (x, y) in [(a.level_rim_db, b.level_rim_db), (a.level_diff_db, b.level_diff_db)] {
+    assert!(
+        (a.fuel_index - b.fuel_index).abs() < 5e-4,
+        "F {} vs {}",
+        a.fuel_index,
+        b.fuel_index
+    );
+    assert!(
+        (a.nvh_index / b.nvh_index - 1.0).abs() < 0.01,
+        "N {} vs {}",
+        a.nvh_index,
+        b.nvh_index
+    );
+    for (x, y) in [
+        (a.level_rim_db, b.level_rim_db),
+        (a.level_diff_db, b.level_diff_db),
+    ] {
         assert!((x - y).abs() < 0.1, "level {x} vs {y}");
     }
 }
@@ -158,8 +249,16 @@ fn slip_controller_holds_each_setpoint_within_half_an_rpm() {
     for s in [1.0, 5.0, 10.0, 20.0, 40.0, 60.0] {
         let w = steady_window(&steady_1250(s), 1e-4);
         report.push((s, w.slip_err_max_rpm));
-        assert!(w.slip_err_max_rpm < 0.5, "setpoint {s}: per-revolution error up to {} rpm", w.slip_err_max_rpm);
-        assert!((w.slip_mean_rpm - s).abs() < 0.1, "setpoint {s}: mean slip {}", w.slip_mean_rpm);
+        assert!(
+            w.slip_err_max_rpm < 0.5,
+            "setpoint {s}: per-revolution error up to {} rpm",
+            w.slip_err_max_rpm
+        );
+        assert!(
+            (w.slip_mean_rpm - s).abs() < 0.1,
+            "setpoint {s}: mean slip {}",
+            w.slip_mean_rpm
+        );
     }
     eprintln!("max per-revolution slip error (setpoint rpm, error rpm): {report:?}");
 }
@@ -171,7 +270,9 @@ fn slip_controller_holds_the_ramp_from_1050_rpm() {
     let mut worst_after = 0.0f64;
     let mut worst_before = 0.0f64;
     for (b, w) in bounds.iter().zip(&r.windows) {
-        let w = w.as_ref().unwrap_or_else(|| panic!("window {b:?} received no revolution"));
+        let w = w
+            .as_ref()
+            .unwrap_or_else(|| panic!("window {b:?} received no revolution"));
         if b[0] >= 1050.0 {
             worst_after = worst_after.max(w.slip_err_max_rpm);
         } else {
@@ -182,7 +283,10 @@ fn slip_controller_holds_the_ramp_from_1050_rpm() {
     assert!(worst_after < 0.5, "from 1050 rpm: {worst_after}");
     // The first seconds cross the damper resonance (~910 rpm) while the governor builds torque: the
     // error there is real and reported, and larger than the specification band.
-    assert!(worst_before > 0.5, "the resonance crossing shows ({worst_before})");
+    assert!(
+        worst_before > 0.5,
+        "the resonance crossing shows ({worst_before})"
+    );
 }
 
 #[test]
@@ -192,13 +296,25 @@ fn thesis_law_is_unstable_on_this_plant() {
         let mut p = steady_1250(s);
         p.controller.law = ControlLaw::Thesis;
         let w = steady_window(&p, 1e-4);
-        assert!(w.slip_err_max_rpm > 10.0, "setpoint {s}: error only {}", w.slip_err_max_rpm);
-        assert!((w.slip_mean_rpm - s).abs() > 10.0, "setpoint {s}: mean slip {}", w.slip_mean_rpm);
+        assert!(
+            w.slip_err_max_rpm > 10.0,
+            "setpoint {s}: error only {}",
+            w.slip_err_max_rpm
+        );
+        assert!(
+            (w.slip_mean_rpm - s).abs() > 10.0,
+            "setpoint {s}: mean slip {}",
+            w.slip_mean_rpm
+        );
         // P = 0, I = 0.1 s⁻¹ with the same normalised error works (MODEL 3).
         p.controller.kp = Some(0.0);
         p.controller.ki = Some(0.1);
         let w = steady_window(&p, 1e-4);
-        assert!(w.slip_err_max_rpm < 0.5, "setpoint {s}, P 0 I 0.1: {}", w.slip_err_max_rpm);
+        assert!(
+            w.slip_err_max_rpm < 0.5,
+            "setpoint {s}, P 0 I 0.1: {}",
+            w.slip_err_max_rpm
+        );
     }
 }
 
@@ -208,9 +324,17 @@ fn thesis_law_is_unstable_on_this_plant() {
 fn rk4_has_observed_order_four() {
     // The driveline linearised at its locked equilibrium, ẋ = A x: smooth and linear, exact solution
     // x(T) = exp(A T) x0. Errors at T = 0.02 s for h, h/2, h/4 in the asymptotic range (|λ|max h ≤ 0.7).
-    let inst = Instance::prepare(&steady_1250(0.0), &Scenario::Steady(SteadySettings::default())).unwrap();
+    let inst = Instance::prepare(
+        &steady_1250(0.0),
+        &Scenario::Steady(SteadySettings::default()),
+    )
+    .unwrap();
     let n = inst.y0.len();
-    let modes = Modes { stick: true, slip_dir: 1.0, stator_free: inst.modes0.stator_free };
+    let modes = Modes {
+        stick: true,
+        slip_dir: 1.0,
+        stator_free: inst.modes0.stator_free,
+    };
     let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
     let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
     for j in 0..n {
@@ -243,10 +367,16 @@ fn rk4_has_observed_order_four() {
     // (|λ|max h ≤ 0.14; at larger h the 1.09 kHz mesh mode's error is not yet O(h⁴)).
     let hs: [f64; 4] = [2e-5, 1e-5, 5e-6, 2.5e-6];
     let pts: Vec<(f64, f64)> = hs.iter().map(|&h| (h.ln(), err(h).ln())).collect();
-    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / 4.0, pts.iter().map(|p| p.1).sum::<f64>() / 4.0);
+    let (mx, my) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / 4.0,
+        pts.iter().map(|p| p.1).sum::<f64>() / 4.0,
+    );
     let order = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
         / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
-    eprintln!("RK4 errors {:?}, observed order {order:.3}", pts.iter().map(|p| p.1.exp()).collect::<Vec<_>>());
+    eprintln!(
+        "RK4 errors {:?}, observed order {order:.3}",
+        pts.iter().map(|p| p.1.exp()).collect::<Vec<_>>()
+    );
     assert!((3.7..=4.3).contains(&order), "observed order {order}");
 }
 
@@ -255,13 +385,27 @@ fn rk4_has_observed_order_four() {
 #[test]
 fn fuel_rises_and_nvh_falls_with_slip_at_1250_rpm() {
     let slips = [0.0, 5.0, 10.0, 20.0, 30.0, 40.0, 50.0];
-    let w: Vec<_> = slips.iter().map(|&s| steady_window(&steady_1250(s), 1e-4)).collect();
+    let w: Vec<_> = slips
+        .iter()
+        .map(|&s| steady_window(&steady_1250(s), 1e-4))
+        .collect();
     for (s, m) in slips.iter().zip(&w) {
-        eprintln!("slip {s:>4} rpm: F = {:.5}, N = {:.4}, isolation rim {:.2} dB", m.fuel_index, m.nvh_index, m.isolation_rim_db);
+        eprintln!(
+            "slip {s:>4} rpm: F = {:.5}, N = {:.4}, isolation rim {:.2} dB",
+            m.fuel_index, m.nvh_index, m.isolation_rim_db
+        );
     }
     for k in 1..w.len() {
-        assert!(w[k].fuel_index > w[k - 1].fuel_index, "F not rising at {} rpm", slips[k]);
-        assert!(w[k].nvh_index < w[k - 1].nvh_index, "N not falling at {} rpm", slips[k]);
+        assert!(
+            w[k].fuel_index > w[k - 1].fuel_index,
+            "F not rising at {} rpm",
+            slips[k]
+        );
+        assert!(
+            w[k].nvh_index < w[k - 1].nvh_index,
+            "N not falling at {} rpm",
+            slips[k]
+        );
     }
 }
 
@@ -271,23 +415,39 @@ fn fuel_rises_and_nvh_falls_with_slip_at_1250_rpm() {
 fn bad_parameters_name_path_value_and_bound() {
     let mut p = DrivelineParams::default();
     p.damper.phi1_deg = 120.0;
-    let e = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap_err().to_string();
-    assert!(e.contains("damper.phi1_deg") && e.contains("120") && e.contains("(0, 90)"), "{e}");
+    let e = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("damper.phi1_deg") && e.contains("120") && e.contains("(0, 90)"),
+        "{e}"
+    );
     let mut p = DrivelineParams::default();
     p.transmission.stages[0].ratio = 0.0;
-    let e = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap_err().to_string();
-    assert!(e.contains("transmission.stages.0.ratio") && e.contains("> 0"), "{e}");
+    let e = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("transmission.stages.0.ratio") && e.contains("> 0"),
+        "{e}"
+    );
     // A load beyond full-load torque has no equilibrium, and says so.
     let mut p = DrivelineParams::default();
     p.operating.torque = 400.0;
-    let e = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap_err().to_string();
+    let e = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default()))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("400") && e.contains("full load"), "{e}");
 }
 
 #[test]
 fn an_unstable_instance_ends_non_finite_with_its_time_and_spares_its_neighbours() {
     // A side shaft 10⁵ times stiffer puts |λ| near 2.5e6 s⁻¹: at dt = 1e-4 RK4 diverges.
-    let good = Instance::prepare(&steady_1250(20.0), &Scenario::Steady(SteadySettings::default())).unwrap();
+    let good = Instance::prepare(
+        &steady_1250(20.0),
+        &Scenario::Steady(SteadySettings::default()),
+    )
+    .unwrap();
     let mut p = steady_1250(20.0);
     p.side_shafts.stiffness_each = 8.0e8;
     let bad = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap();
@@ -296,19 +456,33 @@ fn an_unstable_instance_ends_non_finite_with_its_time_and_spares_its_neighbours(
         InstanceStatus::NonFinite { t_s } => assert!(t_s > 0.0 && t_s < 1.0, "blew up at {t_s}"),
         ref s => panic!("expected non-finite, got {s:?}"),
     }
-    assert!(results[1].windows[0].is_none(), "no metrics from a blown-up window");
+    assert!(
+        results[1].windows[0].is_none(),
+        "no metrics from a blown-up window"
+    );
     for k in [0, 2] {
         assert_eq!(results[k].status, InstanceStatus::Completed);
-        assert!(results[k].windows[0].as_ref().unwrap().fuel_index.is_finite());
+        assert!(results[k].windows[0]
+            .as_ref()
+            .unwrap()
+            .fuel_index
+            .is_finite());
     }
-    assert_eq!(results[0], results[2], "neighbours are unaffected and deterministic");
+    assert_eq!(
+        results[0], results[2],
+        "neighbours are unaffected and deterministic"
+    );
 }
 
 // Step size -------------------------------------------------------------------------------------------
 
 #[test]
 fn automatic_step_is_bound_by_the_mesh_mode_and_the_sixth_order() {
-    let inst = Instance::prepare(&steady_1250(20.0), &Scenario::Steady(SteadySettings::default())).unwrap();
+    let inst = Instance::prepare(
+        &steady_1250(20.0),
+        &Scenario::Steady(SteadySettings::default()),
+    )
+    .unwrap();
     let lambda = spectral_radius(&inst);
     // MODEL 7: |λ|max ≈ 6850 s⁻¹ from the 1.09 kHz mesh mode.
     assert!((lambda / 6850.0 - 1.0).abs() < 0.1, "|λ|max = {lambda}");
@@ -324,20 +498,44 @@ fn metrics_converge_in_the_step() {
     // MODEL 7: at dt = 1e-4 s F changes < 1e-4 and N < 0.1 % against dt = 5e-5 s.
     let a = steady_window(&steady_1250(20.0), 1e-4);
     let b = steady_window(&steady_1250(20.0), 5e-5);
-    assert!((a.fuel_index - b.fuel_index).abs() < 1e-4, "F {} vs {}", a.fuel_index, b.fuel_index);
-    assert!((a.nvh_index / b.nvh_index - 1.0).abs() < 1e-3, "N {} vs {}", a.nvh_index, b.nvh_index);
+    assert!(
+        (a.fuel_index - b.fuel_index).abs() < 1e-4,
+        "F {} vs {}",
+        a.fuel_index,
+        b.fuel_index
+    );
+    assert!(
+        (a.nvh_index / b.nvh_index - 1.0).abs() < 1e-3,
+        "N {} vs {}",
+        a.nvh_index,
+        b.nvh_index
+    );
 }
 
 #[test]
 fn f32_and_f64_cpu_runs_agree() {
     // Same instance in both precisions: f32 carries ~7 digits; over 6e4 steps with Kahan-summed
     // accumulators F agrees to ~1e-4 and the rms-based N to ~1 %.
-    let inst = Instance::prepare(&steady_1250(20.0), &Scenario::Steady(SteadySettings::default())).unwrap();
+    let inst = Instance::prepare(
+        &steady_1250(20.0),
+        &Scenario::Steady(SteadySettings::default()),
+    )
+    .unwrap();
     let a = cpu::run_instance::<f64>(&inst, 1e-4, |_| {});
     let b = cpu::run_instance::<f32>(&inst, 1e-4, |_| {});
     let (a, b) = (a.windows[0].clone().unwrap(), b.windows[0].clone().unwrap());
-    assert!((a.fuel_index - b.fuel_index).abs() < 1e-4, "F {} vs {}", a.fuel_index, b.fuel_index);
-    assert!((a.nvh_index / b.nvh_index - 1.0).abs() < 0.01, "N {} vs {}", a.nvh_index, b.nvh_index);
+    assert!(
+        (a.fuel_index - b.fuel_index).abs() < 1e-4,
+        "F {} vs {}",
+        a.fuel_index,
+        b.fuel_index
+    );
+    assert!(
+        (a.nvh_index / b.nvh_index - 1.0).abs() < 0.01,
+        "N {} vs {}",
+        a.nvh_index,
+        b.nvh_index
+    );
     assert!((a.level_rim_db - b.level_rim_db).abs() < 0.1);
     assert!((a.slip_mean_rpm - b.slip_mean_rpm).abs() < 0.05);
 }

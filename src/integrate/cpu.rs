@@ -4,7 +4,9 @@
 use rayon::prelude::*;
 
 use crate::integrate::tableau::{rk4_finish, Rk4Work, RK4_B};
-use crate::metrics::{ig, stage_integrands, InstanceResult, InstanceStatus, RevolutionSums, WindowSums};
+use crate::metrics::{
+    ig, stage_integrands, InstanceResult, InstanceStatus, RevolutionSums, WindowSums,
+};
 use crate::model::plant::{idx, Modes, Plant};
 use crate::real::Real;
 use crate::scenario::{Instance, Schedule};
@@ -14,7 +16,10 @@ const TWO_PI: f64 = 2.0 * std::f64::consts::PI;
 
 /// Integrates all instances with step `dt_s` in precision `T`, in parallel.
 pub fn run_all<T: Real>(instances: &[Instance], dt_s: f64) -> Vec<InstanceResult> {
-    instances.par_iter().map(|inst| run_instance::<T>(inst, dt_s, |_| {})).collect()
+    instances
+        .par_iter()
+        .map(|inst| run_instance::<T>(inst, dt_s, |_| {}))
+        .collect()
 }
 
 /// The state of one instance between steps (what the device keeps per invocation).
@@ -59,7 +64,9 @@ impl<T: Real> Integration<T> {
     #[inline]
     pub fn step(&mut self, weighted: &mut [T; ig::COUNT]) -> crate::model::plant::Aux<T> {
         let t = self.time();
-        let (aux1, loss) = self.plant.begin_step(t, &mut self.y, &mut self.modes, &mut self.work.k1);
+        let (aux1, loss) =
+            self.plant
+                .begin_step(t, &mut self.y, &mut self.modes, &mut self.work.k1);
         self.switch_loss += loss.f64();
         let mut g = [T::zero(); ig::COUNT];
         stage_integrands(&self.plant, &self.y, &aux1, &mut g);
@@ -101,7 +108,11 @@ fn half_cycle<T: Real>(theta: T) -> bool {
 
 /// Runs one instance to the end of its schedule. `observe` sees the integration after every step
 /// (used by traces; a no-op otherwise).
-pub fn run_instance<T: Real>(inst: &Instance, dt_s: f64, mut observe: impl FnMut(&Integration<T>)) -> InstanceResult {
+pub fn run_instance<T: Real>(
+    inst: &Instance,
+    dt_s: f64,
+    mut observe: impl FnMut(&Integration<T>),
+) -> InstanceResult {
     let mut it = Integration::<T>::new(inst, dt_s);
     let n_windows = inst.schedule.window_count();
     let mut windows: Vec<WindowSums<T>> = vec![WindowSums::default(); n_windows];
@@ -114,7 +125,9 @@ pub fn run_instance<T: Real>(inst: &Instance, dt_s: f64, mut observe: impl FnMut
         if it.step >= max_steps {
             break match inst.schedule {
                 Schedule::Ramp { .. } => InstanceStatus::Completed,
-                Schedule::Steady { .. } => InstanceStatus::StepLimit { t_s: it.time().f64() },
+                Schedule::Steady { .. } => InstanceStatus::StepLimit {
+                    t_s: it.time().f64(),
+                },
             };
         }
         let t = it.time();
@@ -123,7 +136,9 @@ pub fn run_instance<T: Real>(inst: &Instance, dt_s: f64, mut observe: impl FnMut
         it.step(&mut weighted);
         observe(&it);
         if !it.is_finite() {
-            break InstanceStatus::NonFinite { t_s: t.f64() + dt_s };
+            break InstanceStatus::NonFinite {
+                t_s: t.f64() + dt_s,
+            };
         }
         rev.add_step(it.dt, &weighted);
         if half_cycle(it.y[idx::THETA]) == before {
@@ -131,7 +146,11 @@ pub fn run_instance<T: Real>(inst: &Instance, dt_s: f64, mut observe: impl FnMut
         }
         // A revolution ended at this step.
         match &inst.schedule {
-            Schedule::Steady { settle_s, revolutions, .. } => {
+            Schedule::Steady {
+                settle_s,
+                revolutions,
+                ..
+            } => {
                 if measuring {
                     windows[0].add_revolution(&rev, slip_req);
                     if windows[0].revolutions >= *revolutions {
@@ -153,7 +172,10 @@ pub fn run_instance<T: Real>(inst: &Instance, dt_s: f64, mut observe: impl FnMut
     let alpha_ref = inst.plant.alpha_ref;
     InstanceResult {
         status,
-        windows: windows.iter().map(|w| w.finish(inst.slip_req_rpm, alpha_ref)).collect(),
+        windows: windows
+            .iter()
+            .map(|w| w.finish(inst.slip_req_rpm, alpha_ref))
+            .collect(),
         steps: it.step,
     }
 }

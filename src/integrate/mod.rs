@@ -64,29 +64,47 @@ pub enum IntegrateError {
 /// The process-wide GPU context: opened once (adapter, device, compiled pipelines) and reused by every
 /// batch, since a software adapter takes seconds to compile the shader. `None` inside once opening
 /// failed, with the reason.
-static GPU_CONTEXT: std::sync::OnceLock<std::sync::Mutex<Result<gpu::GpuContext, String>>> = std::sync::OnceLock::new();
+static GPU_CONTEXT: std::sync::OnceLock<std::sync::Mutex<Result<gpu::GpuContext, String>>> =
+    std::sync::OnceLock::new();
 
 /// Integrates all `instances` with step `dt_s` on the chosen backend. `Auto` takes a hardware adapter
 /// if present, else a software one, else the CPU reference, and says which (and why) in
 /// [`BackendInfo`].
-pub fn integrate(instances: &[Instance], dt_s: f64, backend: Backend) -> Result<(Vec<InstanceResult>, BackendInfo), IntegrateError> {
+pub fn integrate(
+    instances: &[Instance],
+    dt_s: f64,
+    backend: Backend,
+) -> Result<(Vec<InstanceResult>, BackendInfo), IntegrateError> {
     let cpu = |note: &str| {
         (
             cpu::run_all::<f64>(instances, dt_s),
-            BackendInfo { kind: "cpu-f64".into(), description: format!("rayon, {} threads{note}", rayon::current_num_threads()) },
+            BackendInfo {
+                kind: "cpu-f64".into(),
+                description: format!("rayon, {} threads{note}", rayon::current_num_threads()),
+            },
         )
     };
     if backend == Backend::Cpu {
         return Ok(cpu(""));
     }
     let cell = GPU_CONTEXT.get_or_init(|| {
-        std::sync::Mutex::new(gpu::GpuContext::new(gpu::AdapterChoice::PreferHardware).map_err(|e| e.to_string()))
+        std::sync::Mutex::new(
+            gpu::GpuContext::new(gpu::AdapterChoice::PreferHardware).map_err(|e| e.to_string()),
+        )
     });
-    let mut guard = cell.lock().map_err(|_| IntegrateError::Device("the GPU context lock was poisoned".into()))?;
+    let mut guard = cell
+        .lock()
+        .map_err(|_| IntegrateError::Device("the GPU context lock was poisoned".into()))?;
     match &mut *guard {
         Ok(ctx) => {
             let (results, _) = gpu::run(ctx, instances, dt_s)?;
-            Ok((results, BackendInfo { kind: "gpu-f32".into(), description: ctx.describe() }))
+            Ok((
+                results,
+                BackendInfo {
+                    kind: "gpu-f32".into(),
+                    description: ctx.describe(),
+                },
+            ))
         }
         Err(e) if backend == Backend::Auto => Ok(cpu(&format!(" (auto: no GPU adapter: {e})"))),
         Err(e) => Err(IntegrateError::NoAdapter(e.clone())),

@@ -33,7 +33,11 @@ pub fn spectral_radius(inst: &Instance) -> f64 {
     let sign = if y0[idx::PHI] >= 0.0 { 1.0 } else { -1.0 };
     y0[idx::PHI] = sign * (plant.damper.phi2 + 1.83 / plant.damper.damping_ramp);
     y0[idx::W_C] = y0[idx::W_P];
-    let modes = Modes { stick: true, slip_dir: 1.0, stator_free: inst.modes0.stator_free };
+    let modes = Modes {
+        stick: true,
+        slip_dir: 1.0,
+        stator_free: inst.modes0.stator_free,
+    };
     let n = y0.len();
     let mut jac = nalgebra::DMatrix::<f64>::zeros(n, n);
     let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
@@ -48,7 +52,10 @@ pub fn spectral_radius(inst: &Instance) -> f64 {
             jac[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
         }
     }
-    jac.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max)
+    jac.complex_eigenvalues()
+        .iter()
+        .map(|l| l.norm())
+        .fold(0.0, f64::max)
 }
 
 /// Chooses the step for a batch. With more than `max_examined` instances an evenly spaced subset is
@@ -58,12 +65,26 @@ pub fn choose_step(instances: &[Instance], max_examined: usize) -> StepChoice {
     let picks: Vec<usize> = if n <= max_examined.max(2) {
         (0..n).collect()
     } else {
-        (0..max_examined).map(|k| k * (n - 1) / (max_examined - 1)).collect()
+        (0..max_examined)
+            .map(|k| k * (n - 1) / (max_examined - 1))
+            .collect()
     };
-    let lambda_max = picks.iter().map(|&k| spectral_radius(&instances[k])).fold(0.0, f64::max);
-    let n_max_rpm = instances.iter().map(|i| i.max_speed_rpm).fold(0.0, f64::max);
+    let lambda_max = picks
+        .iter()
+        .map(|&k| spectral_radius(&instances[k]))
+        .fold(0.0, f64::max);
+    let n_max_rpm = instances
+        .iter()
+        .map(|i| i.max_speed_rpm)
+        .fold(0.0, f64::max);
     let f_max = ORDERS[ORDERS.len() - 1] * n_max_rpm / 60.0;
     let dt_accuracy_s = 1.0 / (STEPS_PER_PERIOD * f_max);
     let dt_stability_s = STABILITY_PRODUCT / lambda_max;
-    StepChoice { dt_s: dt_accuracy_s.min(dt_stability_s), dt_stability_s, dt_accuracy_s, lambda_max, examined: picks.len() }
+    StepChoice {
+        dt_s: dt_accuracy_s.min(dt_stability_s),
+        dt_stability_s,
+        dt_accuracy_s,
+        lambda_max,
+        examined: picks.len(),
+    }
 }

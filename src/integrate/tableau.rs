@@ -33,14 +33,27 @@ pub struct Rk4Work<T> {
 impl<T: Real> Rk4Work<T> {
     pub fn new(n: usize) -> Self {
         let z = vec![T::zero(); n];
-        Self { k1: z.clone(), k2: z.clone(), k3: z.clone(), k4: z.clone(), stage: z.clone(), carry: z }
+        Self {
+            k1: z.clone(),
+            k2: z.clone(),
+            k3: z.clone(),
+            k4: z.clone(),
+            stage: z.clone(),
+            carry: z,
+        }
     }
 }
 
 /// Completes one RK4 step whose first stage `work.k1 = f(t, y)` the caller has evaluated (the
 /// driveline evaluates it while switching modes). `f(s, t_s, y_s, k_s)` is called for stages s = 1, 2, 3.
 #[inline(always)]
-pub fn rk4_finish<T: Real>(t: T, dt: T, y: &mut [T], w: &mut Rk4Work<T>, mut f: impl FnMut(usize, T, &[T], &mut [T])) {
+pub fn rk4_finish<T: Real>(
+    t: T,
+    dt: T,
+    y: &mut [T],
+    w: &mut Rk4Work<T>,
+    mut f: impl FnMut(usize, T, &[T], &mut [T]),
+) {
     let half = T::c(0.5) * dt;
     for i in 0..y.len() {
         w.stage[i] = y[i] + half * w.k1[i];
@@ -64,7 +77,13 @@ pub fn rk4_finish<T: Real>(t: T, dt: T, y: &mut [T], w: &mut Rk4Work<T>, mut f: 
 }
 
 /// One full RK4 step of `ẏ = f(t, y)`.
-pub fn rk4_step<T: Real>(t: T, dt: T, y: &mut [T], w: &mut Rk4Work<T>, mut f: impl FnMut(T, &[T], &mut [T])) {
+pub fn rk4_step<T: Real>(
+    t: T,
+    dt: T,
+    y: &mut [T],
+    w: &mut Rk4Work<T>,
+    mut f: impl FnMut(T, &[T], &mut [T]),
+) {
     f(t, y, &mut w.k1);
     rk4_finish(t, dt, y, w, |_, ts, ys, ks| f(ts, ys, ks));
 }

@@ -25,7 +25,11 @@ impl<T: Real> Connection<T> {
         if excess <= T::zero() {
             return T::zero();
         }
-        let sgn = if twist >= T::zero() { T::one() } else { -T::one() };
+        let sgn = if twist >= T::zero() {
+            T::one()
+        } else {
+            -T::one()
+        };
         self.stiffness * sgn * excess + self.damping * twist_rate
     }
 
@@ -103,7 +107,12 @@ impl Chain<f64> {
             rim += p.vehicle.mass * p.wheels.radius * p.wheels.radius;
         }
         inertia.push(rim);
-        Self { connections, inertia, diff_rotor, diff_factor: factor }
+        Self {
+            connections,
+            inertia,
+            diff_rotor,
+            diff_factor: factor,
+        }
     }
 
     pub fn cast<T: Real>(&self) -> Chain<T> {
@@ -209,7 +218,12 @@ mod tests {
 
     #[test]
     fn dead_zone_and_contact_damping() {
-        let c = Connection::<f64> { stiffness: 100.0, damping: 2.0, ratio: 1.0, half_backlash: 0.01 };
+        let c = Connection::<f64> {
+            stiffness: 100.0,
+            damping: 2.0,
+            ratio: 1.0,
+            half_backlash: 0.01,
+        };
         assert_eq!(c.torque(0.005, 5.0), 0.0);
         assert!((c.torque(0.02, 1.0) - (100.0 * 0.01 + 2.0)).abs() < 1e-12);
         assert!((c.torque(-0.02, -1.0) + (100.0 * 0.01 + 2.0)).abs() < 1e-12);

@@ -97,10 +97,18 @@ pub struct Governor<T> {
 
 impl Governor<f64> {
     pub fn from_params(p: &GovernorParams) -> Self {
-        Self { kp: p.kp, ki: p.ki, inv_tau: 1.0 / p.tau }
+        Self {
+            kp: p.kp,
+            ki: p.ki,
+            inv_tau: 1.0 / p.tau,
+        }
     }
     pub fn cast<T: Real>(&self) -> Governor<T> {
-        Governor { kp: T::c(self.kp), ki: T::c(self.ki), inv_tau: T::c(self.inv_tau) }
+        Governor {
+            kp: T::c(self.kp),
+            ki: T::c(self.ki),
+            inv_tau: T::c(self.inv_tau),
+        }
     }
 }
 
@@ -123,7 +131,10 @@ mod tests {
 
     #[test]
     fn slipping_too_much_closes_the_clutch_and_saturation_stops_the_integrator() {
-        let p = ControllerParams { slip_rpm: 20.0, ..Default::default() };
+        let p = ControllerParams {
+            slip_rpm: 20.0,
+            ..Default::default()
+        };
         let c = Eccc::from_params(&p, 400.0);
         let rpm = std::f64::consts::PI / 30.0;
         // 30 rpm measured vs 20 requested: e = +10 rpm, integrator rises.

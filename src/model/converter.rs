@@ -116,8 +116,8 @@ impl<T: Real> Converter<T> {
         };
         let half_rho = T::c(0.5) * self.rho;
         let [kp, kt, ks] = self.shock;
-        let pressure_loss =
-            half_rho * (kp * dp * dp + kt * dt * dt + ks * ds * ds) + half_rho * self.friction * v * v;
+        let pressure_loss = half_rho * (kp * dp * dp + kt * dt * dt + ks * ds * ds)
+            + half_rho * self.friction * v * v;
         // Moment-of-momentum fluxes through pump, turbine and stator.
         let h_p = rp * cp - rs * cs;
         let h_t = rt * ct - rp * cp;
@@ -134,7 +134,11 @@ impl<T: Real> Converter<T> {
     /// stator row) supplied by the caller: `M = [[d_p,0,0,ρS_p],[0,d_t,0,ρS_t],[0,0,d_s,ρS_s],
     /// [ρS_p,ρS_t,ρS_s,ρL_f/A]]`.
     pub fn block(&self, d: [T; 3]) -> CoupledBlock<T> {
-        CoupledBlock { d, b: self.shape.map(|s| self.rho * s), m: self.fluid_inertance }
+        CoupledBlock {
+            d,
+            b: self.shape.map(|s| self.rho * s),
+            m: self.fluid_inertance,
+        }
     }
 }
 
@@ -191,8 +195,17 @@ impl<T: Real> FactoredBlock<T> {
             rq -= self.b[2] * r[2] * self.inv_d[2];
         }
         let q_dot = rq * self.inv_schur;
-        let w_s_dot = if self.stator_free { (r[2] - self.b[2] * q_dot) * self.inv_d[2] } else { T::zero() };
-        [(r[0] - self.b[0] * q_dot) * self.inv_d[0], (r[1] - self.b[1] * q_dot) * self.inv_d[1], w_s_dot, q_dot]
+        let w_s_dot = if self.stator_free {
+            (r[2] - self.b[2] * q_dot) * self.inv_d[2]
+        } else {
+            T::zero()
+        };
+        [
+            (r[0] - self.b[0] * q_dot) * self.inv_d[0],
+            (r[1] - self.b[1] * q_dot) * self.inv_d[1],
+            w_s_dot,
+            q_dot,
+        ]
     }
 }
 
@@ -226,7 +239,11 @@ impl Converter<f64> {
     /// with `w_s` either 0 (locked stator) or the torque-free speed (free stator).
     fn steady_flow(&self, w_p: f64, w_t: f64, stator_free: bool) -> Option<f64> {
         let g = |q: f64| {
-            let w_s = if stator_free { self.free_stator_speed(w_t, q) } else { 0.0 };
+            let w_s = if stator_free {
+                self.free_stator_speed(w_t, q)
+            } else {
+                0.0
+            };
             self.flow(w_p, w_t, w_s, q).flow_rhs
         };
         let mut lo = 1e-12;
@@ -264,26 +281,46 @@ impl Converter<f64> {
             return None;
         }
         if w_t == w_p {
-            return Some(SteadyConverter { q: 0.0, w_s: w_t, stator_free: true, tau: [0.0; 3] });
+            return Some(SteadyConverter {
+                q: 0.0,
+                w_s: w_t,
+                stator_free: true,
+                tau: [0.0; 3],
+            });
         }
         // Near coupling a locked stator may have no forward steady state at all (the shock loss at the
         // stator inlet exceeds the pump head): then the stator is free.
         if let Some(q) = self.steady_flow(w_p, w_t, false) {
             let f = self.flow(w_p, w_t, 0.0, q);
             if -f.tau[2] >= 0.0 {
-                return Some(SteadyConverter { q, w_s: 0.0, stator_free: false, tau: f.tau });
+                return Some(SteadyConverter {
+                    q,
+                    w_s: 0.0,
+                    stator_free: false,
+                    tau: f.tau,
+                });
             }
         }
         match self.steady_flow(w_p, w_t, true) {
             Some(q) => {
                 let w_s = self.free_stator_speed(w_t, q);
                 let f = self.flow(w_p, w_t, w_s, q);
-                (w_s >= 0.0).then_some(SteadyConverter { q, w_s, stator_free: true, tau: f.tau })
+                (w_s >= 0.0).then_some(SteadyConverter {
+                    q,
+                    w_s,
+                    stator_free: true,
+                    tau: f.tau,
+                })
             }
             // Within about 1 rpm of coupling the free stator's incidence loss exceeds the head at every
             // Q > 0, so the torque-free stator speed gives no root; the converter then carries
             // (next to) nothing, and the limit state Q = 0 is what a run starts from (it settles).
-            None if w_t >= 0.99 * w_p => Some(SteadyConverter { q: 0.0, w_s: w_t, stator_free: true, tau: [0.0; 3] }),
+            None if w_t >= 0.99 * w_p => Some(SteadyConverter {
+                q: 0.0,
+                w_s: w_t,
+                stator_free: true,
+                tau: [0.0; 3],
+            }),
             None => None,
         }
     }
@@ -309,7 +346,11 @@ pub struct CharacteristicPoint {
 }
 
 /// The steady characteristic at pump speed `pump_rpm` over the given speed ratios (each in [0, 1)).
-pub fn characteristic(conv: &Converter<f64>, pump_rpm: f64, speed_ratios: &[f64]) -> Vec<Option<CharacteristicPoint>> {
+pub fn characteristic(
+    conv: &Converter<f64>,
+    pump_rpm: f64,
+    speed_ratios: &[f64],
+) -> Vec<Option<CharacteristicPoint>> {
     let w_p = pump_rpm * std::f64::consts::PI / 30.0;
     speed_ratios
         .iter()
@@ -364,11 +405,19 @@ mod tests {
     #[test]
     fn torques_sum_to_zero_in_both_flow_directions() {
         let c = conv();
-        for &(wp, wt, ws, q) in &[(100.0, 40.0, 0.0, 0.03), (50.0, 120.0, 10.0, -0.02), (80.0, 80.0, 80.0, 1e-4)] {
+        for &(wp, wt, ws, q) in &[
+            (100.0, 40.0, 0.0, 0.03),
+            (50.0, 120.0, 10.0, -0.02),
+            (80.0, 80.0, 80.0, 1e-4),
+        ] {
             let f = c.flow(wp, wt, ws, q);
             let sum: f64 = f.tau.iter().sum();
             let scale: f64 = f.tau.iter().map(|t| t.abs()).sum::<f64>().max(1e-12);
-            assert!(sum.abs() < 1e-12 * scale.max(1.0), "τ sum {sum} for {:?}", f.tau);
+            assert!(
+                sum.abs() < 1e-12 * scale.max(1.0),
+                "τ sum {sum} for {:?}",
+                f.tau
+            );
         }
     }
 
@@ -381,16 +430,23 @@ mod tests {
             let r = [12.0, -3.0, 0.7, 40.0];
             let x = fb.solve(r);
             let n = if free { 4 } else { 3 };
-            let idx: Vec<usize> = if free { vec![0, 1, 2, 3] } else { vec![0, 1, 3] };
+            let idx: Vec<usize> = if free {
+                vec![0, 1, 2, 3]
+            } else {
+                vec![0, 1, 3]
+            };
             let full = nalgebra::Matrix4::new(
-                block.d[0], 0.0, 0.0, block.b[0], 0.0, block.d[1], 0.0, block.b[1], 0.0, 0.0, block.d[2],
-                block.b[2], block.b[0], block.b[1], block.b[2], block.m,
+                block.d[0], 0.0, 0.0, block.b[0], 0.0, block.d[1], 0.0, block.b[1], 0.0, 0.0,
+                block.d[2], block.b[2], block.b[0], block.b[1], block.b[2], block.m,
             );
             let m = nalgebra::DMatrix::from_fn(n, n, |i, j| full[(idx[i], idx[j])]);
             let rhs = nalgebra::DVector::from_fn(n, |i, _| r[idx[i]]);
             let sol = m.lu().solve(&rhs).unwrap();
             for (k, &i) in idx.iter().enumerate() {
-                assert!((sol[k] - x[i]).abs() < 1e-10 * (1.0 + sol[k].abs()), "free={free} row {i}");
+                assert!(
+                    (sol[k] - x[i]).abs() < 1e-10 * (1.0 + sol[k].abs()),
+                    "free={free} row {i}"
+                );
             }
             if !free {
                 assert_eq!(x[2], 0.0);

@@ -73,7 +73,11 @@ impl<T: Real> Damper<T> {
     #[inline(always)]
     pub fn end_stop(&self, phi: T, phi_dot: T, a: T, k: T, c: T) -> T {
         let p = (phi.abs() - a).max(T::zero());
-        let sgn = if phi >= T::zero() { T::one() } else { -T::one() };
+        let sgn = if phi >= T::zero() {
+            T::one()
+        } else {
+            -T::one()
+        };
         sgn * k * p + c * (self.damping_ramp * p).tanh() * phi_dot
     }
 
@@ -115,6 +119,10 @@ mod tests {
         assert_eq!(at_contact, 0.0);
         let p95 = 0.2f64.to_radians();
         let s = d.end_stop(d.phi2 + p95, w, d.phi2, d.k_stop, d.c_stop) - d.k_stop * p95;
-        assert!((s / d.c_stop - 0.95).abs() < 2e-3, "g(p95) = {}", s / d.c_stop);
+        assert!(
+            (s / d.c_stop - 0.95).abs() < 2e-3,
+            "g(p95) = {}",
+            s / d.c_stop
+        );
     }
 }

@@ -83,8 +83,10 @@ impl<T: Real> Engine<T> {
         let [a2, a4, a6] = self.amplitude;
         let [cp2, cp4, cp6] = self.phase_cos;
         let [sp2, sp4, sp6] = self.phase_sin;
-        let pulse = a2 * (s2 * cp2 - c2 * sp2) + a4 * (s4 * cp4 - c4 * sp4) + a6 * (s6 * cp6 - c6 * sp6);
-        let t_e = t_m + (t_m + self.friction_torque) * pulse - self.oscillating_inertia * w_p * w_p * s2;
+        let pulse =
+            a2 * (s2 * cp2 - c2 * sp2) + a4 * (s4 * cp4 - c4 * sp4) + a6 * (s6 * cp6 - c6 * sp6);
+        let t_e =
+            t_m + (t_m + self.friction_torque) * pulse - self.oscillating_inertia * w_p * w_p * s2;
         (t_e, s2, c2)
     }
 
@@ -126,7 +128,10 @@ mod tests {
         // Order 2: (T_m + T_f) a_2 sin(2θ − ψ_2) − J_osc ω² sin 2θ.
         let amp = (t_m + 20.0) * 2.3;
         let ps = 6f64.to_radians();
-        assert!((s2 - (amp * ps.cos() - 2e-3 * w * w)).abs() < 1e-6, "s2 {s2}");
+        assert!(
+            (s2 - (amp * ps.cos() - 2e-3 * w * w)).abs() < 1e-6,
+            "s2 {s2}"
+        );
         assert!((c2 + amp * ps.sin()).abs() < 1e-6, "c2 {c2}");
         assert!((s4 - (t_m + 20.0) * 0.85 * 35f64.to_radians().cos()).abs() < 1e-6);
     }

@@ -60,14 +60,24 @@ struct Pieces {
 
 /// Everything at engine speed `w_p` and slip `s` for grade `grade`, or `None` if the converter has no
 /// forward steady state there.
-fn balance(p: &DrivelineParams, k: &Pieces, w_p: f64, slip: f64, grade: f64) -> Option<(Vec<f64>, f64, f64, f64, SteadyConverter)> {
+fn balance(
+    p: &DrivelineParams,
+    k: &Pieces,
+    w_p: f64,
+    slip: f64,
+    grade: f64,
+) -> Option<(Vec<f64>, f64, f64, f64, SteadyConverter)> {
     let w_t = w_p - slip;
     let conv = k.conv.steady_state(w_p, w_t)?;
     let veh = Vehicle::from_params(&p.vehicle, p.wheels.radius, grade);
     let ratio = k.chain.total_ratio();
     let w_rim = w_t / ratio;
     let v = veh.steady_speed(w_rim);
-    let t_ss = if p.vehicle.rigid_tyres { veh.wheel_radius * veh.road_force(v) } else { veh.tyre_torque(w_rim, v) };
+    let t_ss = if p.vehicle.rigid_tyres {
+        veh.wheel_radius * veh.road_force(v)
+    } else {
+        veh.tyre_torque(w_rim, v)
+    };
     // Connection torques from the rim back to the hub: T_{j−1} = T_j / i_j.
     let n = k.chain.connections.len();
     let mut t_conn = vec![0.0; n];
@@ -134,7 +144,11 @@ fn bisect(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> Option<f64>) -> Option<f6
 }
 
 /// The equilibrium at mean engine speed `speed_rpm` under `load`.
-pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Equilibrium, SetupError> {
+pub fn equilibrium(
+    p: &DrivelineParams,
+    speed_rpm: f64,
+    load: Load,
+) -> Result<Equilibrium, SetupError> {
     let k = Pieces {
         conv: Converter::from_params(&p.converter),
         clutch: LockupClutch::from_params(&p.clutch),
@@ -150,7 +164,9 @@ pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Eq
     let slip_for = |grade: f64| -> Option<f64> {
         match k.controller.law {
             Law::Locked => Some(0.0),
-            Law::RpmError | Law::NormalisedError => Some(k.controller.slip_req_rpm * std::f64::consts::PI / 30.0),
+            Law::RpmError | Law::NormalisedError => {
+                Some(k.controller.slip_req_rpm * std::f64::consts::PI / 30.0)
+            }
             Law::Fixed => {
                 let u = k.controller.command;
                 let (_, _, t_d_locked, _, _) = balance(p, &k, w_p, 0.0, grade)?;
@@ -177,7 +193,9 @@ pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Eq
             // The lowest grade with a forward steady state below the target brackets the root (an open
             // converter has none for a negative load).
             let f = |g: f64| solve_at(g).map(|r| r.1 - target);
-            let lo = (0..=18).map(|k| -0.45 + 0.05 * k as f64).find(|&g| f(g).is_some_and(|v| v < 0.0));
+            let lo = (0..=18)
+                .map(|k| -0.45 + 0.05 * k as f64)
+                .find(|&g| f(g).is_some_and(|v| v < 0.0));
             lo.and_then(|lo| bisect(lo, 0.45, f)).ok_or_else(|| {
             SetupError::NoEquilibrium(format!(
                 "no road grade in (−0.45, 0.45) gives a mean engine torque of {target} N m at {where_}"
@@ -186,7 +204,9 @@ pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Eq
         }
     };
     let (mut y, t_m, t_d, _v, conv, slip) = solve_at(grade).ok_or_else(|| {
-        SetupError::NoEquilibrium(format!("the converter has no forward steady state at {where_} (grade {grade})"))
+        SetupError::NoEquilibrium(format!(
+            "the converter has no forward steady state at {where_} (grade {grade})"
+        ))
     })?;
     if let Load::EngineTorque(target) = load {
         if (t_m - target).abs() > 1e-6 * target.abs().max(1.0) {
@@ -220,13 +240,19 @@ pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Eq
         )));
     }
     // Integrator: u(0) carries T_d0 (MODEL 3): x_I(0) = u_0 − k_ff T_m0/T_lu,max.
-    let layout = Layout { connections: k.chain.connections.len() };
+    let layout = Layout {
+        connections: k.chain.connections.len(),
+    };
     if matches!(k.controller.law, Law::RpmError | Law::NormalisedError) {
         y[layout.slip_integrator()] = command - k.controller.k_ff * t_m * k.controller.inv_capacity;
     }
     Ok(Equilibrium {
         y,
-        modes: Modes { stick, slip_dir: 1.0, stator_free: conv.stator_free },
+        modes: Modes {
+            stick,
+            slip_dir: 1.0,
+            stator_free: conv.stator_free,
+        },
         grade_sin: grade,
         engine_torque: t_m,
         damper_torque: t_d,
@@ -235,4 +261,3 @@ pub fn equilibrium(p: &DrivelineParams, speed_rpm: f64, load: Load) -> Result<Eq
         converter: conv,
     })
 }
-

@@ -169,7 +169,12 @@ pub enum FrictionLaw {
 
 impl Default for ClutchParams {
     fn default() -> Self {
-        Self { capacity: 400.0, dv_rpm: 1.0, plate_inertia: 0.012, friction_law: FrictionLaw::Karnopp }
+        Self {
+            capacity: 400.0,
+            dv_rpm: 1.0,
+            plate_inertia: 0.012,
+            friction_law: FrictionLaw::Karnopp,
+        }
     }
 }
 
@@ -302,7 +307,11 @@ pub struct SideShaftParams {
 
 impl Default for SideShaftParams {
     fn default() -> Self {
-        Self { stiffness_each: 8000.0, damping_each: 5.0, backlash_deg: 0.0 }
+        Self {
+            stiffness_each: 8000.0,
+            damping_each: 5.0,
+            backlash_deg: 0.0,
+        }
     }
 }
 
@@ -318,7 +327,10 @@ pub struct WheelParams {
 
 impl Default for WheelParams {
     fn default() -> Self {
-        Self { inertia_each: 0.9, radius: 0.31 }
+        Self {
+            inertia_each: 0.9,
+            radius: 0.31,
+        }
     }
 }
 
@@ -416,7 +428,11 @@ impl ControllerParams {
             ControlLaw::Thesis => (0.0, 1.0, 0.5),
             ControlLaw::Fixed => (0.0, 0.0, 0.0),
         };
-        (self.k_ff.unwrap_or(ff), self.kp.unwrap_or(kp), self.ki.unwrap_or(ki))
+        (
+            self.k_ff.unwrap_or(ff),
+            self.kp.unwrap_or(kp),
+            self.ki.unwrap_or(ki),
+        )
     }
 }
 
@@ -434,7 +450,11 @@ pub struct GovernorParams {
 
 impl Default for GovernorParams {
     fn default() -> Self {
-        Self { kp: 5.0, ki: 1.5, tau: 0.1 }
+        Self {
+            kp: 5.0,
+            ki: 1.5,
+            tau: 0.1,
+        }
     }
 }
 
@@ -464,7 +484,12 @@ pub struct OperatingPoint {
 
 impl Default for OperatingPoint {
     fn default() -> Self {
-        Self { speed_rpm: 1250.0, load: LoadSpec::Torque, torque: 150.0, grade_sin: 0.0 }
+        Self {
+            speed_rpm: 1250.0,
+            load: LoadSpec::Torque,
+            torque: 150.0,
+            grade_sin: 0.0,
+        }
     }
 }
 
@@ -491,7 +516,11 @@ fn check(path: &str, value: f64, ok: bool, bound: &str) -> Result<(), ParamError
     if ok && value.is_finite() {
         Ok(())
     } else {
-        Err(ParamError::OutOfRange { path: path.to_string(), value, bound: bound.to_string() })
+        Err(ParamError::OutOfRange {
+            path: path.to_string(),
+            value,
+            bound: bound.to_string(),
+        })
     }
 }
 
@@ -535,7 +564,12 @@ impl DrivelineParams {
             non_negative(&format!("engine.order_amplitude.{k}"), a)?;
         }
         for (k, &p) in e.order_phase_deg.iter().enumerate() {
-            check(&format!("engine.order_phase_deg.{k}"), p, p.abs() <= 360.0, "within [-360, 360] deg")?;
+            check(
+                &format!("engine.order_phase_deg.{k}"),
+                p,
+                p.abs() <= 360.0,
+                "within [-360, 360] deg",
+            )?;
         }
 
         let c = &self.converter;
@@ -545,7 +579,12 @@ impl DrivelineParams {
         positive("converter.r_stator", c.r_stator)?;
         positive("converter.flow_area", c.flow_area)?;
         positive("converter.path_length", c.path_length)?;
-        for (k, &a) in c.exit_angle_deg.iter().chain(c.inlet_angle_deg.iter()).enumerate() {
+        for (k, &a) in c
+            .exit_angle_deg
+            .iter()
+            .chain(c.inlet_angle_deg.iter())
+            .enumerate()
+        {
             let path = if k < 3 {
                 format!("converter.exit_angle_deg.{k}")
             } else {
@@ -573,8 +612,18 @@ impl DrivelineParams {
         positive("damper.k1_nm_per_deg", d.k1_nm_per_deg)?;
         non_negative("damper.k2_nm_per_deg", d.k2_nm_per_deg)?;
         positive("damper.k_stop_nm_per_deg", d.k_stop_nm_per_deg)?;
-        check("damper.phi1_deg", d.phi1_deg, d.phi1_deg > 0.0 && d.phi1_deg < 90.0, "within (0, 90) deg")?;
-        check("damper.phi2_deg", d.phi2_deg, d.phi2_deg > 0.0 && d.phi2_deg < 90.0, "within (0, 90) deg")?;
+        check(
+            "damper.phi1_deg",
+            d.phi1_deg,
+            d.phi1_deg > 0.0 && d.phi1_deg < 90.0,
+            "within (0, 90) deg",
+        )?;
+        check(
+            "damper.phi2_deg",
+            d.phi2_deg,
+            d.phi2_deg > 0.0 && d.phi2_deg < 90.0,
+            "within (0, 90) deg",
+        )?;
         non_negative("damper.c1", d.c1)?;
         non_negative("damper.c2", d.c2)?;
         non_negative("damper.c_stop", d.c_stop)?;
@@ -595,14 +644,24 @@ impl DrivelineParams {
             }
             non_negative(&p("damping"), s.damping)?;
             positive(&p("ratio"), s.ratio)?;
-            check(&p("backlash_deg"), s.backlash_deg, (0.0..90.0).contains(&s.backlash_deg), "within [0, 90) deg")?;
+            check(
+                &p("backlash_deg"),
+                s.backlash_deg,
+                (0.0..90.0).contains(&s.backlash_deg),
+                "within [0, 90) deg",
+            )?;
             positive(&p("output_inertia"), s.output_inertia)?;
         }
 
         let ss = &self.side_shafts;
         positive("side_shafts.stiffness_each", ss.stiffness_each)?;
         non_negative("side_shafts.damping_each", ss.damping_each)?;
-        check("side_shafts.backlash_deg", ss.backlash_deg, (0.0..90.0).contains(&ss.backlash_deg), "within [0, 90) deg")?;
+        check(
+            "side_shafts.backlash_deg",
+            ss.backlash_deg,
+            (0.0..90.0).contains(&ss.backlash_deg),
+            "within [0, 90) deg",
+        )?;
 
         positive("wheels.inertia_each", self.wheels.inertia_each)?;
         positive("wheels.radius", self.wheels.radius)?;
@@ -614,13 +673,26 @@ impl DrivelineParams {
         non_negative("vehicle.air_density", v.air_density)?;
         non_negative("vehicle.rolling_f0", v.rolling_f0)?;
         non_negative("vehicle.rolling_f1", v.rolling_f1)?;
-        positive("vehicle.tyre_slip_stiffness_each", v.tyre_slip_stiffness_each)?;
+        positive(
+            "vehicle.tyre_slip_stiffness_each",
+            v.tyre_slip_stiffness_each,
+        )?;
         positive("vehicle.gravity", v.gravity)?;
 
         let ct = &self.controller;
-        check("controller.slip_rpm", ct.slip_rpm, (0.0..=500.0).contains(&ct.slip_rpm), "within [0, 500] rpm")?;
+        check(
+            "controller.slip_rpm",
+            ct.slip_rpm,
+            (0.0..=500.0).contains(&ct.slip_rpm),
+            "within [0, 500] rpm",
+        )?;
         positive("controller.filter_tau", ct.filter_tau)?;
-        check("controller.command", ct.command, (0.0..=1.0).contains(&ct.command), "within [0, 1]")?;
+        check(
+            "controller.command",
+            ct.command,
+            (0.0..=1.0).contains(&ct.command),
+            "within [0, 1]",
+        )?;
         let (ff, kp, ki) = ct.resolved_gains();
         non_negative("controller.k_ff", ff)?;
         non_negative("controller.kp", kp)?;
@@ -632,9 +704,19 @@ impl DrivelineParams {
         positive("governor.tau", g.tau)?;
 
         let o = &self.operating;
-        check("operating.speed_rpm", o.speed_rpm, (300.0..=7000.0).contains(&o.speed_rpm), "within [300, 7000] rpm")?;
+        check(
+            "operating.speed_rpm",
+            o.speed_rpm,
+            (300.0..=7000.0).contains(&o.speed_rpm),
+            "within [300, 7000] rpm",
+        )?;
         non_negative("operating.torque", o.torque)?;
-        check("operating.grade_sin", o.grade_sin, o.grade_sin.abs() < 0.5, "|sin χ| < 0.5")?;
+        check(
+            "operating.grade_sin",
+            o.grade_sin,
+            o.grade_sin.abs() < 0.5,
+            "|sin χ| < 0.5",
+        )?;
 
         positive("metrics.alpha_ref", self.metrics.alpha_ref)?;
         Ok(())
@@ -642,7 +724,11 @@ impl DrivelineParams {
 
     /// Full-load torque at mean engine speed `speed_rpm`, N m: linear interpolation, held at the ends.
     pub fn wot_torque_at(&self, speed_rpm: f64) -> f64 {
-        interp_held(&self.engine.wot_speed_rpm, &self.engine.wot_torque, speed_rpm)
+        interp_held(
+            &self.engine.wot_speed_rpm,
+            &self.engine.wot_torque,
+            speed_rpm,
+        )
     }
 }
 
@@ -699,7 +785,9 @@ impl DrivelineParams {
             for seg in path.split('.') {
                 let next = match cur {
                     serde_json::Value::Object(m) => m.get_mut(seg),
-                    serde_json::Value::Array(a) => seg.parse::<usize>().ok().and_then(move |i| a.get_mut(i)),
+                    serde_json::Value::Array(a) => {
+                        seg.parse::<usize>().ok().and_then(move |i| a.get_mut(i))
+                    }
                     _ => None,
                 };
                 match next {
@@ -736,7 +824,10 @@ impl DrivelineParams {
     fn unknown_path(&self, path: &str) -> ParamError {
         let paths = self.leaf_paths();
         let suggestion = nearest(path, paths.iter().map(String::as_str));
-        ParamError::UnknownPath { path: path.to_string(), suggestion }
+        ParamError::UnknownPath {
+            path: path.to_string(),
+            suggestion,
+        }
     }
 }
 
@@ -752,7 +843,13 @@ fn json_kind(v: &serde_json::Value) -> &'static str {
 }
 
 fn collect_leaves(v: &serde_json::Value, prefix: String, out: &mut Vec<String>) {
-    let join = |k: &str| if prefix.is_empty() { k.to_string() } else { format!("{prefix}.{k}") };
+    let join = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
     match v {
         serde_json::Value::Object(m) => {
             for (k, child) in m {
@@ -783,7 +880,8 @@ pub fn nearest<'a>(word: &str, candidates: impl Iterator<Item = &'a str>) -> Opt
             best = Some((d, c));
         }
     }
-    best.filter(|&(d, c)| d <= (c.len().max(word.len()) / 3).max(2)).map(|(_, c)| c.to_string())
+    best.filter(|&(d, c)| d <= (c.len().max(word.len()) / 3).max(2))
+        .map(|(_, c)| c.to_string())
 }
 
 fn levenshtein(a: &str, b: &str) -> usize {
@@ -793,7 +891,9 @@ fn levenshtein(a: &str, b: &str) -> usize {
     for (i, ca) in a.iter().enumerate() {
         let mut cur = vec![i + 1; b.len() + 1];
         for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != cb)).min(prev[j + 1] + 1).min(cur[j] + 1);
+            cur[j + 1] = (prev[j] + usize::from(ca != cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
         }
         prev = cur;
     }
@@ -815,7 +915,8 @@ mod tests {
         let mut p = DrivelineParams::default();
         p.set_path("damper.phi1_deg", json!(20.0)).unwrap();
         assert_eq!(p.damper.phi1_deg, 20.0);
-        p.set_path("transmission.stages.1.ratio", json!(3.0)).unwrap();
+        p.set_path("transmission.stages.1.ratio", json!(3.0))
+            .unwrap();
         assert_eq!(p.transmission.stages[1].ratio, 3.0);
         p.set_path("controller.ki", json!(0.02)).unwrap();
         assert_eq!(p.controller.ki, Some(0.02));
@@ -843,17 +944,26 @@ mod tests {
         let mut p = DrivelineParams::default();
         p.engine.inertia = -0.1;
         let msg = p.validate().unwrap_err().to_string();
-        assert!(msg.contains("engine.inertia") && msg.contains("-0.1") && msg.contains("> 0"), "{msg}");
+        assert!(
+            msg.contains("engine.inertia") && msg.contains("-0.1") && msg.contains("> 0"),
+            "{msg}"
+        );
 
         let mut p = DrivelineParams::default();
         p.damper.phi2_deg = 95.0;
         let msg = p.validate().unwrap_err().to_string();
-        assert!(msg.contains("damper.phi2_deg") && msg.contains("95") && msg.contains("(0, 90)"), "{msg}");
+        assert!(
+            msg.contains("damper.phi2_deg") && msg.contains("95") && msg.contains("(0, 90)"),
+            "{msg}"
+        );
 
         let mut p = DrivelineParams::default();
         p.clutch.capacity = 0.0;
         let msg = p.validate().unwrap_err().to_string();
-        assert!(msg.contains("clutch.capacity") && msg.contains("> 0"), "{msg}");
+        assert!(
+            msg.contains("clutch.capacity") && msg.contains("> 0"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -80,13 +80,17 @@ impl Layout {
     }
     /// Names of the states, for traces and diagnostics.
     pub fn names(&self) -> Vec<String> {
-        let mut n: Vec<String> =
-            ["theta", "w_p", "w_c", "phi", "w_t", "w_s", "Q"].iter().map(|s| s.to_string()).collect();
+        let mut n: Vec<String> = ["theta", "w_p", "w_c", "phi", "w_t", "w_s", "Q"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
         for j in 0..self.connections {
             n.push(format!("twist_{j}"));
             n.push(format!("w_rotor{}", j + 1));
         }
-        for s in ["v", "w_p_filt", "w_t_filt", "x_i", "gov_lag1", "gov_lag2", "x_g"] {
+        for s in [
+            "v", "w_p_filt", "w_t_filt", "x_i", "gov_lag1", "gov_lag2", "x_g",
+        ] {
             n.push(s.to_string());
         }
         n
@@ -192,12 +196,20 @@ impl Plant<f64> {
         let j_ep = p.engine.inertia + p.converter.i_pump;
         let j_0 = chain.inertia[0];
         let block = |stick: bool| {
-            converter.block([j_ep + if stick { clutch.plate_inertia } else { 0.0 }, j_0, p.converter.i_stator])
+            converter.block([
+                j_ep + if stick { clutch.plate_inertia } else { 0.0 },
+                j_0,
+                p.converter.i_stator,
+            ])
         };
         let factor = |stick: bool, free: bool| {
-            block(stick).factor(free).expect("validated inertias give a positive-definite converter block")
+            block(stick)
+                .factor(free)
+                .expect("validated inertias give a positive-definite converter block")
         };
-        let layout = Layout { connections: chain.connections.len() };
+        let layout = Layout {
+            connections: chain.connections.len(),
+        };
         Self {
             engine: Engine::from_params(&p.engine),
             converter,
@@ -208,9 +220,19 @@ impl Plant<f64> {
             governor: Governor::from_params(&p.governor),
             speed_ref,
             j_ep,
-            blocks: [factor(false, false), factor(false, true), factor(true, false), factor(true, true)],
+            blocks: [
+                factor(false, false),
+                factor(false, true),
+                factor(true, false),
+                factor(true, true),
+            ],
             layout,
-            location_ratio: [1.0, 1.0, 1.0 / (ratio_to(&chain, chain.diff_rotor) * chain.diff_factor), 1.0 / chain.total_ratio()],
+            location_ratio: [
+                1.0,
+                1.0,
+                1.0 / (ratio_to(&chain, chain.diff_rotor) * chain.diff_factor),
+                1.0 / chain.total_ratio(),
+            ],
             chain,
             alpha_ref: p.metrics.alpha_ref,
             reference_slip: 0.0,
@@ -240,7 +262,12 @@ impl Plant<f64> {
                 t_ramp: T::c(self.speed_ref.t_ramp),
             },
             j_ep: T::c(self.j_ep),
-            blocks: [fb(&self.blocks[0]), fb(&self.blocks[1]), fb(&self.blocks[2]), fb(&self.blocks[3])],
+            blocks: [
+                fb(&self.blocks[0]),
+                fb(&self.blocks[1]),
+                fb(&self.blocks[2]),
+                fb(&self.blocks[3]),
+            ],
             layout: self.layout,
             alpha_ref: T::c(self.alpha_ref),
             location_ratio: self.location_ratio.map(T::c),
@@ -261,7 +288,11 @@ impl<T: Real> Plant<T> {
         let w_p = y[idx::W_P];
         let w_c = if m.stick { w_p } else { y[idx::W_C] };
         let w_t = y[idx::W_T];
-        let w_s = if m.stator_free { y[idx::W_S] } else { T::zero() };
+        let w_s = if m.stator_free {
+            y[idx::W_S]
+        } else {
+            T::zero()
+        };
         let q = y[idx::Q];
 
         // Governor (MODEL 4): two lags on ω_p, PI on the lagged speed. The full-load clamp uses the
@@ -269,7 +300,12 @@ impl<T: Real> Plant<T> {
         let g = &self.governor;
         let (lag1, lag2) = (y[l.governor_lag1()], y[l.governor_lag2()]);
         let w_ref = self.speed_ref.at(t);
-        let (t_m, dx_g) = g.torque(y[l.governor_integrator()], lag2, w_ref, self.engine.wot(lag2));
+        let (t_m, dx_g) = g.torque(
+            y[l.governor_integrator()],
+            lag2,
+            w_ref,
+            self.engine.wot(lag2),
+        );
         dy[l.governor_lag1()] = (w_p - lag1) * g.inv_tau;
         dy[l.governor_lag2()] = (lag1 - lag2) * g.inv_tau;
         dy[l.governor_integrator()] = dx_g;
@@ -288,7 +324,11 @@ impl<T: Real> Plant<T> {
         // Damper (MODEL 2.5) and lock-up clutch (MODEL 2.4).
         let phi_dot = w_c - w_t;
         let t_d = self.damper.torque(y[idx::PHI], phi_dot);
-        let t_slip = if m.stick { T::zero() } else { self.clutch.slip_torque(u, w_p - w_c, m.slip_dir) };
+        let t_slip = if m.stick {
+            T::zero()
+        } else {
+            self.clutch.slip_torque(u, w_p - w_c, m.slip_dir)
+        };
 
         // Converter fluid (MODEL 2.2).
         let flow = self.converter.flow(w_p, w_t, w_s, q);
@@ -329,7 +369,8 @@ impl<T: Real> Plant<T> {
         let w_rim = y[l.rim()];
         let v = y[l.vehicle_speed()];
         if veh.rigid_tyres {
-            let a_rim = (t_ss - veh.wheel_radius * veh.road_force(veh.wheel_radius * w_rim)) / ch.inertia[n];
+            let a_rim = (t_ss - veh.wheel_radius * veh.road_force(veh.wheel_radius * w_rim))
+                / ch.inertia[n];
             dy[l.rim()] = a_rim;
             dy[l.vehicle_speed()] = veh.wheel_radius * a_rim;
         } else {
@@ -349,7 +390,11 @@ impl<T: Real> Plant<T> {
         ]);
         dy[idx::THETA] = w_p;
         dy[idx::W_P] = a_p;
-        dy[idx::W_C] = if m.stick { a_p } else { (t_slip - t_d) / self.clutch.plate_inertia };
+        dy[idx::W_C] = if m.stick {
+            a_p
+        } else {
+            (t_slip - t_d) / self.clutch.plate_inertia
+        };
         dy[idx::PHI] = phi_dot;
         dy[idx::W_T] = a_t;
         dy[idx::W_S] = a_s;
@@ -359,9 +404,16 @@ impl<T: Real> Plant<T> {
             w_d = w_t / ch.diff_factor;
         }
 
-        let t_lu = if m.stick { t_d + self.clutch.plate_inertia * a_p } else { t_slip };
-        let stator_reaction =
-            if m.stator_free { T::zero() } else { block.b[2] * q_dot - flow.tau[2] };
+        let t_lu = if m.stick {
+            t_d + self.clutch.plate_inertia * a_p
+        } else {
+            t_slip
+        };
+        let stator_reaction = if m.stator_free {
+            T::zero()
+        } else {
+            block.b[2] * q_dot - flow.tau[2]
+        };
         Aux {
             t_e,
             t_m,
@@ -418,7 +470,11 @@ impl<T: Real> Plant<T> {
         for _ in 0..2 {
             if m.stick && aux.t_lu.abs() > aux.u * self.clutch.capacity {
                 m.stick = false;
-                m.slip_dir = if aux.t_lu >= T::zero() { T::one() } else { -T::one() };
+                m.slip_dir = if aux.t_lu >= T::zero() {
+                    T::one()
+                } else {
+                    -T::one()
+                };
             } else if !m.stator_free && aux.stator_reaction < T::zero() {
                 m.stator_free = true;
                 y[idx::W_S] = T::zero();
@@ -434,9 +490,18 @@ impl<T: Real> Plant<T> {
     fn can_transmit(&self, t: T, y: &[T]) -> bool {
         let l = &self.layout;
         let lag2 = y[l.governor_lag2()];
-        let (t_m, _) =
-            self.governor.torque(y[l.governor_integrator()], lag2, self.speed_ref.at(t), self.engine.wot(lag2));
-        let (u, _) = self.controller.command(y[l.w_p_filtered()], y[l.w_t_filtered()], y[l.slip_integrator()], t_m);
+        let (t_m, _) = self.governor.torque(
+            y[l.governor_integrator()],
+            lag2,
+            self.speed_ref.at(t),
+            self.engine.wot(lag2),
+        );
+        let (u, _) = self.controller.command(
+            y[l.w_p_filtered()],
+            y[l.w_t_filtered()],
+            y[l.slip_integrator()],
+            t_m,
+        );
         u > T::zero()
     }
 

@@ -27,7 +27,8 @@ pub struct GpuContext {
 impl GpuContext {
     /// Opens the best adapter wgpu reaches (Vulkan, Metal, DX12, GL).
     pub fn new(choice: AdapterChoice) -> Result<Self, IntegrateError> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
         if adapters.is_empty() {
             return Err(IntegrateError::NoAdapter(
@@ -54,7 +55,9 @@ impl GpuContext {
             .collect();
         candidates.sort_by_key(rank);
         let adapter = candidates.into_iter().next().ok_or_else(|| {
-            IntegrateError::NoAdapter("no software adapter (install mesa-vulkan-drivers for lavapipe)".into())
+            IntegrateError::NoAdapter(
+                "no software adapter (install mesa-vulkan-drivers for lavapipe)".into(),
+            )
         })?;
         let info = adapter.get_info();
         let limits = adapter.limits();
@@ -67,12 +70,25 @@ impl GpuContext {
             trace: wgpu::Trace::Off,
         }))
         .map_err(|e| IntegrateError::Device(format!("request_device on {}: {e}", info.name)))?;
-        Ok(Self { device, queue, info, limits, pipelines: HashMap::new() })
+        Ok(Self {
+            device,
+            queue,
+            info,
+            limits,
+            pipelines: HashMap::new(),
+        })
     }
 
     /// "name (driver driver_info, backend)".
     pub fn describe(&self) -> String {
-        format!("{} ({} {}, {:?}, {:?})", self.info.name, self.info.driver, self.info.driver_info, self.info.backend, self.info.device_type)
+        format!(
+            "{} ({} {}, {:?}, {:?})",
+            self.info.name,
+            self.info.driver,
+            self.info.driver_info,
+            self.info.backend,
+            self.info.device_type
+        )
     }
 
     pub fn is_software(&self) -> bool {
@@ -80,15 +96,20 @@ impl GpuContext {
     }
 
     /// The pipeline for a device layout, compiled on first use.
-    pub fn pipeline(&mut self, layout: &DeviceLayout) -> Result<&(wgpu::ComputePipeline, wgpu::BindGroupLayout), IntegrateError> {
+    pub fn pipeline(
+        &mut self,
+        layout: &DeviceLayout,
+    ) -> Result<&(wgpu::ComputePipeline, wgpu::BindGroupLayout), IntegrateError> {
         let key = (layout.connections, layout.windows);
         if !self.pipelines.contains_key(&key) {
             let src = layout.shader_source();
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-            let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("driveline.wgsl"),
-                source: wgpu::ShaderSource::Wgsl(src.into()),
-            });
+            let module = self
+                .device
+                .create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some("driveline.wgsl"),
+                    source: wgpu::ShaderSource::Wgsl(src.into()),
+                });
             let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
                 binding,
                 visibility: wgpu::ShaderStages::COMPUTE,
@@ -99,40 +120,52 @@ impl GpuContext {
                 },
                 count: None,
             };
-            let bgl = self.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("driveline"),
-                entries: &[
-                    storage(0, true),
-                    storage(1, false),
-                    storage(2, false),
-                    storage(3, false),
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 4,
-                        visibility: wgpu::ShaderStages::COMPUTE,
-                        ty: wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Uniform,
-                            has_dynamic_offset: false,
-                            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<super::GpuJob>() as u64),
+            let bgl = self
+                .device
+                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: Some("driveline"),
+                    entries: &[
+                        storage(0, true),
+                        storage(1, false),
+                        storage(2, false),
+                        storage(3, false),
+                        wgpu::BindGroupLayoutEntry {
+                            binding: 4,
+                            visibility: wgpu::ShaderStages::COMPUTE,
+                            ty: wgpu::BindingType::Buffer {
+                                ty: wgpu::BufferBindingType::Uniform,
+                                has_dynamic_offset: false,
+                                min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<
+                                    super::GpuJob,
+                                >(
+                                )
+                                    as u64),
+                            },
+                            count: None,
                         },
-                        count: None,
-                    },
-                ],
-            });
-            let pl = self.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("driveline"),
-                bind_group_layouts: &[Some(&bgl)],
-                immediate_size: 0,
-            });
-            let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("integrate"),
-                layout: Some(&pl),
-                module: &module,
-                entry_point: Some("integrate"),
-                compilation_options: Default::default(),
-                cache: None,
-            });
+                    ],
+                });
+            let pl = self
+                .device
+                .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("driveline"),
+                    bind_group_layouts: &[Some(&bgl)],
+                    immediate_size: 0,
+                });
+            let pipeline = self
+                .device
+                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some("integrate"),
+                    layout: Some(&pl),
+                    module: &module,
+                    entry_point: Some("integrate"),
+                    compilation_options: Default::default(),
+                    cache: None,
+                });
             if let Some(e) = pollster::block_on(scope.pop()) {
-                return Err(IntegrateError::Device(format!("shader/pipeline creation failed: {e}")));
+                return Err(IntegrateError::Device(format!(
+                    "shader/pipeline creation failed: {e}"
+                )));
             }
             self.pipelines.insert(key, (pipeline, bgl));
         }
@@ -142,7 +175,10 @@ impl GpuContext {
     /// Waits for the queue, polling in a loop (the GL backend's fence waits time out after ~2 s).
     pub fn wait(&self) -> Result<(), IntegrateError> {
         loop {
-            match self.device.poll(wgpu::PollType::Wait { submission_index: None, timeout: Some(Duration::from_secs(5)) }) {
+            match self.device.poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: Some(Duration::from_secs(5)),
+            }) {
                 Ok(_) => return Ok(()),
                 Err(wgpu::PollError::Timeout) => continue,
                 Err(e) => return Err(IntegrateError::Device(format!("device poll: {e}"))),

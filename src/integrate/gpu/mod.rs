@@ -47,7 +47,12 @@ pub struct GpuTimings {
 
 /// Steps per dispatch for a layout on this adapter: at most 8192, and on software adapters few enough
 /// that the loop iterations stay below Mesa's limit of 65,535 (with a margin).
-pub fn steps_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout, max_speed_rpm: f64, dt_s: f64) -> u32 {
+pub fn steps_per_dispatch(
+    ctx: &GpuContext,
+    layout: &DeviceLayout,
+    max_speed_rpm: f64,
+    dt_s: f64,
+) -> u32 {
     let mut steps = 8192usize;
     if ctx.is_software() {
         // Engine speed ripples ±5 % around the mean: bound the revolutions per step with 1.5× the top speed.
@@ -60,7 +65,11 @@ pub fn steps_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout, max_speed_rpm
 }
 
 /// Integrates `instances` on the device, splitting into batches that fit the adapter's limits.
-pub fn run(ctx: &mut GpuContext, instances: &[Instance], dt_s: f64) -> Result<(Vec<InstanceResult>, GpuTimings), IntegrateError> {
+pub fn run(
+    ctx: &mut GpuContext,
+    instances: &[Instance],
+    dt_s: f64,
+) -> Result<(Vec<InstanceResult>, GpuTimings), IntegrateError> {
     let mut results: Vec<Option<InstanceResult>> = vec![None; instances.len()];
     let mut timings = GpuTimings::default();
     // Group by device layout (chain length, window count): one pipeline each.
@@ -74,14 +83,19 @@ pub fn run(ctx: &mut GpuContext, instances: &[Instance], dt_s: f64) -> Result<(V
     }
     for (layout, members) in groups {
         let per_instance = layout.state_stride().max(layout.param_stride) as u64 * 4;
-        let limit = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
-        let max_groups = ctx.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
+        let limit = ctx
+            .limits
+            .max_storage_buffer_binding_size
+            .min(ctx.limits.max_buffer_size);
+        let max_groups =
+            ctx.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
         let mut batch = ((limit / per_instance).min(max_groups) as usize).max(1);
         let mut start = 0;
         while start < members.len() {
             let end = (start + batch).min(members.len());
             let idx = &members[start..end];
-            let batch_instances: Vec<Instance> = idx.iter().map(|&k| instances[k].clone()).collect();
+            let batch_instances: Vec<Instance> =
+                idx.iter().map(|&k| instances[k].clone()).collect();
             match run_batch(ctx, &layout, &batch_instances, dt_s, &mut timings) {
                 Ok(rs) => {
                     for (&k, r) in idx.iter().zip(rs) {
@@ -91,14 +105,23 @@ pub fn run(ctx: &mut GpuContext, instances: &[Instance], dt_s: f64) -> Result<(V
                 }
                 Err(BatchError::OutOfMemory(msg)) if batch > 1 => {
                     batch = (end - start).div_ceil(2);
-                    eprintln!("gpu: a batch of {} instances did not fit ({msg}); retrying with {batch}", end - start);
+                    eprintln!(
+                        "gpu: a batch of {} instances did not fit ({msg}); retrying with {batch}",
+                        end - start
+                    );
                 }
                 Err(BatchError::OutOfMemory(msg)) => return Err(IntegrateError::Device(msg)),
                 Err(BatchError::Fatal(e)) => return Err(e),
             }
         }
     }
-    Ok((results.into_iter().map(|r| r.expect("every instance ran")).collect(), timings))
+    Ok((
+        results
+            .into_iter()
+            .map(|r| r.expect("every instance ran"))
+            .collect(),
+        timings,
+    ))
 }
 
 enum BatchError {
@@ -122,7 +145,10 @@ fn read_buffer(ctx: &GpuContext, buf: &wgpu::Buffer) -> Result<Vec<u8>, Integrat
     rx.recv()
         .map_err(|_| IntegrateError::Device("map callback never ran".into()))?
         .map_err(|e| IntegrateError::Device(format!("map_async: {e}")))?;
-    let bytes = slice.get_mapped_range().map_err(|e| IntegrateError::Device(format!("mapped range: {e:?}")))?.to_vec();
+    let bytes = slice
+        .get_mapped_range()
+        .map_err(|e| IntegrateError::Device(format!("mapped range: {e:?}")))?
+        .to_vec();
     buf.unmap();
     Ok(bytes)
 }
@@ -136,7 +162,10 @@ fn run_batch(
 ) -> Result<Vec<InstanceResult>, BatchError> {
     let t0 = std::time::Instant::now();
     let n = instances.len();
-    let max_speed = instances.iter().map(|i| i.max_speed_rpm).fold(0.0, f64::max);
+    let max_speed = instances
+        .iter()
+        .map(|i| i.max_speed_rpm)
+        .fold(0.0, f64::max);
     let steps = steps_per_dispatch(ctx, layout, max_speed, dt_s);
     let (pipeline, bgl) = ctx.pipeline(layout)?.clone();
     let device = &ctx.device;
@@ -148,7 +177,8 @@ fn run_batch(
         state.extend(layout.initial_state(inst));
     }
     let control = vec![0u32; n * CONTROL_STRIDE];
-    let usage_rw = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+    let usage_rw =
+        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
     let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("params"),
         contents: bytemuck::cast_slice(&params),
@@ -164,8 +194,18 @@ fn run_batch(
         contents: bytemuck::cast_slice(&control),
         usage: usage_rw,
     });
-    let check_buf = device.create_buffer(&wgpu::BufferDescriptor { label: Some("check"), size: 8, usage: usage_rw, mapped_at_creation: false });
-    let job = GpuJob { n_instances: n as u32, steps, dt: dt_s as f32, one: 1.0 };
+    let check_buf = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("check"),
+        size: 8,
+        usage: usage_rw,
+        mapped_at_creation: false,
+    });
+    let job = GpuJob {
+        n_instances: n as u32,
+        steps,
+        dt: dt_s as f32,
+        one: 1.0,
+    };
     let job_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("job"),
         contents: bytemuck::bytes_of(&job),
@@ -189,25 +229,52 @@ fn run_batch(
         label: Some("driveline"),
         layout: &bgl,
         entries: &[
-            wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 1, resource: state_buf.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 2, resource: control_buf.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 3, resource: check_buf.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 4, resource: job_buf.as_entire_binding() },
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: params_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: state_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: control_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: check_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: job_buf.as_entire_binding(),
+            },
         ],
     });
     timings.upload_s += t0.elapsed().as_secs_f64();
     timings.batches += 1;
 
     let t1 = std::time::Instant::now();
-    let max_steps = instances.iter().map(|i| i.schedule.max_steps(dt_s)).max().unwrap_or(0);
+    let max_steps = instances
+        .iter()
+        .map(|i| i.schedule.max_steps(dt_s))
+        .max()
+        .unwrap_or(0);
     let max_dispatches = max_steps.div_ceil(steps as u64) + 2;
     let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
     for d in 0..max_dispatches {
-        ctx.queue.write_buffer(&check_buf, 0, bytemuck::cast_slice(&[0u32, 0u32]));
-        let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+        ctx.queue
+            .write_buffer(&check_buf, 0, bytemuck::cast_slice(&[0u32, 0u32]));
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("step"),
+            });
         {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("integrate"), timestamp_writes: None });
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("integrate"),
+                timestamp_writes: None,
+            });
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &bind, &[]);
             pass.dispatch_workgroups(groups, 1, 1);
@@ -230,9 +297,19 @@ fn run_batch(
     timings.dispatch_s += t1.elapsed().as_secs_f64();
 
     let t2 = std::time::Instant::now();
-    let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
+    let mut enc = ctx
+        .device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("readback"),
+        });
     enc.copy_buffer_to_buffer(&state_buf, 0, &state_read, 0, (state.len() * 4) as u64);
-    enc.copy_buffer_to_buffer(&control_buf, 0, &control_read, 0, (control.len() * 4) as u64);
+    enc.copy_buffer_to_buffer(
+        &control_buf,
+        0,
+        &control_read,
+        0,
+        (control.len() * 4) as u64,
+    );
     ctx.queue.submit([enc.finish()]);
     let state_bytes = read_buffer(ctx, &state_read)?;
     let control_bytes = read_buffer(ctx, &control_read)?;
@@ -246,11 +323,23 @@ fn run_batch(
             STATUS_COMPLETED => InstanceStatus::Completed,
             STATUS_NON_FINITE => InstanceStatus::NonFinite { t_s: t },
             STATUS_STEP_LIMIT => InstanceStatus::StepLimit { t_s: t },
-            other => return Err(BatchError::Fatal(IntegrateError::Device(format!("instance {k} ended with status {other}")))),
+            other => {
+                return Err(BatchError::Fatal(IntegrateError::Device(format!(
+                    "instance {k} ended with status {other}"
+                ))))
+            }
         };
         let s = &state[k * layout.state_stride()..(k + 1) * layout.state_stride()];
-        let windows = layout.window_sums(s).iter().map(|w| w.finish(inst.slip_req_rpm, inst.plant.alpha_ref)).collect();
-        out.push(InstanceResult { status, windows, steps: c[0] as u64 });
+        let windows = layout
+            .window_sums(s)
+            .iter()
+            .map(|w| w.finish(inst.slip_req_rpm, inst.plant.alpha_ref))
+            .collect();
+        out.push(InstanceResult {
+            status,
+            windows,
+            steps: c[0] as u64,
+        });
     }
     timings.readback_s += t2.elapsed().as_secs_f64();
     Ok(out)
