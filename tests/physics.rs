@@ -335,19 +335,7 @@ fn rk4_has_observed_order_four() {
         slip_dir: 1.0,
         stator_free: inst.modes0.stator_free,
     };
-    let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
-    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-    for j in 0..n {
-        let h = 1e-6 * inst.y0[j].abs().max(1e-3);
-        let mut y = inst.y0.clone();
-        y[j] += h;
-        inst.plant.rhs(0.0, &y, &modes, &mut fp);
-        y[j] -= 2.0 * h;
-        inst.plant.rhs(0.0, &y, &modes, &mut fm);
-        for i in 0..n {
-            a[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
-        }
-    }
+    let a = sweep::integrate::step_size::jacobian(&inst.plant, &inst.y0, &modes);
     let x0 = nalgebra::DVector::from_fn(n, |i, _| 1e-3 * (1.0 + i as f64).sin());
     let t_end = 0.02;
     let exact = (&a * t_end).exp() * &x0;
