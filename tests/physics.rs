@@ -323,7 +323,7 @@ fn thesis_law_is_unstable_on_this_plant() {
 #[test]
 fn rk4_has_observed_order_four() {
     // The driveline linearised at its locked equilibrium, ẋ = A x: smooth and linear, exact solution
-    // x(T) = exp(A T) x0. Errors at T = 0.02 s for h, h/2, h/4 in the asymptotic range (|λ|max h ≤ 0.7).
+    // x(T) = exp(A T) x0, T = 0.02 s.
     let inst = Instance::prepare(
         &steady_1250(0.0),
         &Scenario::Steady(SteadySettings::default()),
