@@ -1,6 +1,31 @@
 //! # sweep — parameter sweeps of an automatic-transmission driveline
 //!
-//! (crate documentation is completed as the pipeline stages land)
+//! The problem: for a car driveline with a lock-up torque converter (MODEL.md section 1), find per
+//! engine-speed window the slip setpoint `s_k` that trades the fuel index
+//! `F = ∫T_eo ω_p dt / ∫T_ss ω_d dt` against the NVH index `N = rms(α_d − ᾱ_d)/rms(α_p − ᾱ_p)`
+//! (MODEL 5), by simulating every candidate rather than searching with a genetic algorithm.
+//!
+//! The pipeline, one stage per module, each borrowing the previous stage's type:
+//!
+//! 1. **Grid** ([`grid`]): a TOML file → [`grid::SweepPlan`], the validated Cartesian product of
+//!    parameter overrides addressed by dotted paths into [`model::params::DrivelineParams`].
+//! 2. **Prepare** ([`scenario`]): each parameter set + scenario (`steady`, `ramp`) →
+//!    [`scenario::Instance`]: the compiled SI plant ([`model::plant::Plant`]), its equilibrium
+//!    start state ([`model::equilibrium`]) and the measurement schedule.
+//! 3. **Integrate** ([`integrate`]): classic RK4 with a fixed step for a whole batch, mode switches
+//!    (clutch stick/slip, stator lock/free) at step boundaries, on the f64 CPU reference
+//!    ([`integrate::cpu`]) or the f32 WGSL device path ([`integrate::gpu`]); the step is given or
+//!    chosen from the linearised spectral radius and an accuracy rule ([`integrate::step_size`]).
+//! 4. **Measure** ([`metrics`]): integrands at every RK4 stage, summed per crank revolution and per
+//!    window with compensated sums → [`metrics::InstanceResult`] (a status and per-window
+//!    [`metrics::WindowMetrics`]). No trajectory is stored, except by [`trace`].
+//! 5. **Run** ([`run`]): batches, a durable journal, resume and shards → a results folder
+//!    (`manifest.json`, `metrics.csv`, `summary.md`) written atomically ([`export`]).
+//! 6. **Decide** ([`pareto`], [`smooth`]): exact Pareto fronts per window, table rules, and a
+//!    clarabel QP that smooths the slip table under bounds, rate limits and the NVH bound.
+//!
+//! The converter alone is exercised by [`jig`] (thesis 3.1) and
+//! [`model::converter::characteristic`]; [`bench`] times the backends on the same instances.
 #![forbid(unsafe_code)]
 
 pub mod bench;

@@ -297,57 +297,85 @@ pub struct WindowMetrics {
     pub end_stop_fraction: f64,
 }
 
+/// The CSV columns of [`WindowMetrics`], in the order of [`WindowMetrics::values`].
+pub const METRIC_COLUMNS: [&str; 30] = [
+    "revolutions",
+    "duration_s",
+    "mean_speed_rpm",
+    "fuel_index",
+    "loss_power_w",
+    "converter_loss_w",
+    "nvh_index",
+    "nvh_abs",
+    "alpha_engine_rms",
+    "alpha_diff_rms",
+    "level_engine_db",
+    "level_input_db",
+    "level_diff_db",
+    "level_rim_db",
+    "isolation_input_db",
+    "isolation_diff_db",
+    "isolation_rim_db",
+    "slip_mean_rpm",
+    "slip_req_rpm",
+    "slip_err_mean_rpm",
+    "slip_err_rms_rpm",
+    "slip_err_max_rpm",
+    "u_mean",
+    "engine_torque_mean",
+    "pump_torque_mean",
+    "lockup_torque_mean",
+    "stick_fraction",
+    "stator_free_fraction",
+    "stage2_fraction",
+    "end_stop_fraction",
+];
+
 impl WindowMetrics {
     /// The column names of [`WindowMetrics::columns`].
     pub fn columns_names() -> Vec<&'static str> {
-        let dummy = WindowSums::<f64>::default();
-        let mut d = dummy.clone();
-        d.revolutions = 1;
-        d.counts.steps = 1;
-        d.sums[ig::TIME].sum = 1.0;
-        d.sums[ig::ANGLE].sum = 1.0;
-        d.finish(0.0, 1.0)
-            .expect("one revolution")
-            .columns()
-            .into_iter()
-            .map(|(n, _)| n)
-            .collect()
+        METRIC_COLUMNS.to_vec()
+    }
+
+    /// The values in the order of [`METRIC_COLUMNS`].
+    pub fn values(&self) -> [f64; 30] {
+        [
+            self.revolutions as f64,
+            self.duration_s,
+            self.mean_speed_rpm,
+            self.fuel_index,
+            self.loss_power_w,
+            self.converter_loss_w,
+            self.nvh_index,
+            self.nvh_abs,
+            self.alpha_engine_rms,
+            self.alpha_diff_rms,
+            self.level_engine_db,
+            self.level_input_db,
+            self.level_diff_db,
+            self.level_rim_db,
+            self.isolation_input_db,
+            self.isolation_diff_db,
+            self.isolation_rim_db,
+            self.slip_mean_rpm,
+            self.slip_req_rpm,
+            self.slip_err_mean_rpm,
+            self.slip_err_rms_rpm,
+            self.slip_err_max_rpm,
+            self.u_mean,
+            self.engine_torque_mean,
+            self.pump_torque_mean,
+            self.lockup_torque_mean,
+            self.stick_fraction,
+            self.stator_free_fraction,
+            self.stage2_fraction,
+            self.end_stop_fraction,
+        ]
     }
 
     /// Column names and values in a fixed order (CSV export).
     pub fn columns(&self) -> Vec<(&'static str, f64)> {
-        vec![
-            ("revolutions", self.revolutions as f64),
-            ("duration_s", self.duration_s),
-            ("mean_speed_rpm", self.mean_speed_rpm),
-            ("fuel_index", self.fuel_index),
-            ("loss_power_w", self.loss_power_w),
-            ("converter_loss_w", self.converter_loss_w),
-            ("nvh_index", self.nvh_index),
-            ("nvh_abs", self.nvh_abs),
-            ("alpha_engine_rms", self.alpha_engine_rms),
-            ("alpha_diff_rms", self.alpha_diff_rms),
-            ("level_engine_db", self.level_engine_db),
-            ("level_input_db", self.level_input_db),
-            ("level_diff_db", self.level_diff_db),
-            ("level_rim_db", self.level_rim_db),
-            ("isolation_input_db", self.isolation_input_db),
-            ("isolation_diff_db", self.isolation_diff_db),
-            ("isolation_rim_db", self.isolation_rim_db),
-            ("slip_mean_rpm", self.slip_mean_rpm),
-            ("slip_req_rpm", self.slip_req_rpm),
-            ("slip_err_mean_rpm", self.slip_err_mean_rpm),
-            ("slip_err_rms_rpm", self.slip_err_rms_rpm),
-            ("slip_err_max_rpm", self.slip_err_max_rpm),
-            ("u_mean", self.u_mean),
-            ("engine_torque_mean", self.engine_torque_mean),
-            ("pump_torque_mean", self.pump_torque_mean),
-            ("lockup_torque_mean", self.lockup_torque_mean),
-            ("stick_fraction", self.stick_fraction),
-            ("stator_free_fraction", self.stator_free_fraction),
-            ("stage2_fraction", self.stage2_fraction),
-            ("end_stop_fraction", self.end_stop_fraction),
-        ]
+        METRIC_COLUMNS.iter().copied().zip(self.values()).collect()
     }
 }
 

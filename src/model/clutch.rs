@@ -48,7 +48,8 @@ impl<T: Real> LockupClutch<T> {
         dir * u * self.capacity * (T::c(2.0) * x / self.dv).tanh()
     }
 
-    /// The bare law `u·T_lu,max·tanh(2s/dV)` (thesis eq. 2.1), used only to cross-check the stick mode.
+    /// The bare law `u·T_lu,max·tanh(2s/dV)` (thesis eq. 2.1): the `tanh` friction law, a reference
+    /// for the stick mode (stiff near zero slip, needs dt ≈ 2e-6 s).
     pub fn bare_torque(&self, u: T, slip: T) -> T {
         u * self.capacity * (T::c(2.0) * slip / self.dv).tanh()
     }

@@ -539,11 +539,14 @@ impl DrivelineParams {
         positive("engine.inertia", e.inertia)?;
         non_negative("engine.friction_torque", e.friction_torque)?;
         non_negative("engine.oscillating_inertia", e.oscillating_inertia)?;
-        if e.wot_speed_rpm.len() != e.wot_torque.len() || e.wot_speed_rpm.len() < 2 {
+        let max_points = crate::model::engine::WOT_POINTS;
+        if e.wot_speed_rpm.len() != e.wot_torque.len()
+            || !(2..=max_points).contains(&e.wot_speed_rpm.len())
+        {
             return Err(ParamError::Inconsistent {
                 path: "engine.wot_torque".into(),
                 reason: format!(
-                    "needs as many entries as engine.wot_speed_rpm (at least 2); got {} and {}",
+                    "needs as many entries as engine.wot_speed_rpm, between 2 and {max_points}; got {} and {}",
                     e.wot_torque.len(),
                     e.wot_speed_rpm.len()
                 ),
