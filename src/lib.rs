@@ -41,4 +41,5 @@ pub mod real;
 pub mod run;
 pub mod scenario;
 pub mod smooth;
+pub mod table;
 pub mod trace;

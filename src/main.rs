@@ -117,6 +117,34 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Pareto fronts per window and the slip look-up table (optionally QP-smoothed) of a results
+    /// folder; writes pareto.csv, slip_table.csv, slip_table.json and a summary.md section.
+    /// Exit 0: every window feasible; 2: some window infeasible or the QP unsolved; 1: error.
+    Table {
+        /// A complete results folder of `sweep run`.
+        dir: PathBuf,
+        /// Rule: least fuel_index subject to nvh_index <= X.
+        #[arg(long, value_name = "X", group = "rule")]
+        nvh_max: Option<f64>,
+        /// Rule: least nvh_index subject to fuel_index <= Y.
+        #[arg(long, value_name = "Y", group = "rule")]
+        fuel_max: Option<f64>,
+        /// Rule: the knee of each front (the default when neither the grid nor a flag names one).
+        #[arg(long, group = "rule")]
+        knee: bool,
+        /// Smooth the table with weight LAMBDA on second differences (QP, MODEL 6).
+        #[arg(long, value_name = "LAMBDA")]
+        smooth: Option<f64>,
+        /// Rate limit between neighbouring windows, rpm (default: the grid's, else none).
+        #[arg(long, value_name = "DELTA")]
+        max_step: Option<f64>,
+        /// Least slip of the smoothed table, rpm (default: the grid's, else the least swept slip).
+        #[arg(long, value_name = "A")]
+        s_min: Option<f64>,
+        /// Greatest slip of the smoothed table, rpm (default: the grid's, else the greatest swept).
+        #[arg(long, value_name = "B")]
+        s_max: Option<f64>,
+    },
     /// Merge complete shard folders of one grid into one results folder.
     Merge {
         /// The shard folders.
@@ -278,6 +306,34 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 print!("{}", sweep::bench::table(&rows));
             }
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Table {
+            dir,
+            nvh_max,
+            fuel_max,
+            knee,
+            smooth,
+            max_step,
+            s_min,
+            s_max,
+        } => {
+            use sweep::table::{Rule, TableOptions};
+            let rule = match (nvh_max, fuel_max, knee) {
+                (Some(x), _, _) => Some(Rule::NvhMax(x)),
+                (_, Some(y), _) => Some(Rule::FuelMax(y)),
+                (_, _, true) => Some(Rule::Knee),
+                _ => None,
+            };
+            let opts = TableOptions {
+                rule,
+                lambda: smooth,
+                max_step,
+                s_min,
+                s_max,
+            };
+            let report = sweep::table::table(&dir, &opts)?;
+            print!("{}", sweep::table::text(&report));
+            Ok(ExitCode::from(report.exit_code()))
         }
         Command::Merge { dirs, out } => {
             let report = sweep::run::merge(&dirs, &out)?;

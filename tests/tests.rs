@@ -5,3 +5,4 @@ mod cases;
 mod cli;
 mod gpu_vs_cpu;
 mod physics;
+mod table;

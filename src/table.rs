@@ -1,0 +1,876 @@
+//! `sweep table`: Pareto fronts per window, the slip look-up table and its QP smoothing (MODEL 6),
+//! read from a complete results folder of `sweep run`.
+//!
+//! * **Rows**: `metrics.csv` rows with status `completed` and finite `F` and `N` (the first two
+//!   `[objectives] minimise` metrics, default `fuel_index`, `nvh_index`).
+//! * **Decision axes**: `[objectives] decision` from the manifest, else those of
+//!   `controller.slip_rpm`, `damper.phi1_deg`, `damper.phi2_deg` that are swept.
+//! * **Windows**: rows are grouped by the `window` column when it varies (ramp) and by every swept
+//!   axis that is not a decision axis (steady: one window per `operating.speed_rpm`), ordered by
+//!   window index, then by the grouping values (numerically where both are numbers).
+//! * **Fronts**: ranks 1 and 2 of [`non_dominated_sort`] per window → `pareto.csv`.
+//! * **Rule**: the command line's `--nvh-max`/`--fuel-max`/`--knee`, else the manifest's
+//!   `[table]`, else the knee. It is applied to the rank-1 front; a window where it selects nothing
+//!   keeps its [`Infeasible`] reason and no slip.
+//! * **Smoothing** (`--smooth LAMBDA` or `[table] smooth`): [`smooth_table`] over the feasible
+//!   windows in order (infeasible windows are left out of the QP and listed as skipped), targets
+//!   the chosen slips, weights 1, and `s_k^N` from [`interpolate_lower_bound`] when an NVH limit
+//!   is in force. The slip line of a window is its rows with the other decision axes at the chosen
+//!   point's values, one row per slip (least `N` on duplicates); `F` and `N` at the smoothed slip
+//!   are interpolated linearly on that line. `s_min`/`s_max` default to the swept slip range.
+//! * **Outputs**: `pareto.csv`, `slip_table.csv`, `slip_table.json`, and a `## Slip table`
+//!   section of `summary.md` (replaced on a rerun), all written atomically.
+//!
+//! [`TableReport::exit_code`]: 0 every window feasible (and the smoothing, if asked, solved);
+//! 2 the table was written but some window is infeasible or the QP has no solution.
+
+use std::cmp::Ordering;
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde_json::{json, Value as Json};
+
+use crate::export::{csv, write_atomic};
+use crate::pareto::{
+    knee, min_f_subject_to_n, min_n_subject_to_f, non_dominated_sort, FrontEntry, Infeasible, Point,
+};
+use crate::smooth::{
+    interpolate_lower_bound, smooth_table, ActiveConstraints, SmoothSettings, SmoothStatus,
+};
+
+/// The slip axis of the table.
+pub const SLIP: &str = "controller.slip_rpm";
+/// Default decision axes (those swept).
+pub const DEFAULT_DECISION: [&str; 3] = [SLIP, "damper.phi1_deg", "damper.phi2_deg"];
+/// Files written into the results folder.
+pub const PARETO_CSV: &str = "pareto.csv";
+pub const TABLE_CSV: &str = "slip_table.csv";
+pub const TABLE_JSON: &str = "slip_table.json";
+
+/// A setup error of `sweep table` (missing folder, no usable rows, unsupported rule, …).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct TableError(pub String);
+
+fn err<T>(s: impl Into<String>) -> Result<T, TableError> {
+    Err(TableError(s.into()))
+}
+
+/// A table rule.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rule {
+    /// Least F subject to N ≤ limit.
+    NvhMax(f64),
+    /// Least N subject to F ≤ limit.
+    FuelMax(f64),
+    /// The knee of the front.
+    Knee,
+}
+
+impl std::fmt::Display for Rule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Rule::NvhMax(x) => write!(f, "min F subject to N <= {x}"),
+            Rule::FuelMax(x) => write!(f, "min N subject to F <= {x}"),
+            Rule::Knee => write!(f, "knee of the front"),
+        }
+    }
+}
+
+/// Command-line options of `sweep table`; `None` defers to the manifest's `[table]`.
+#[derive(Clone, Debug, Default)]
+pub struct TableOptions {
+    pub rule: Option<Rule>,
+    /// `--smooth LAMBDA`.
+    pub lambda: Option<f64>,
+    pub max_step: Option<f64>,
+    pub s_min: Option<f64>,
+    pub s_max: Option<f64>,
+}
+
+/// One window's row of the table.
+#[derive(Clone, Debug, Serialize)]
+pub struct WindowRow {
+    pub key: String,
+    pub speed_rpm: Option<f64>,
+    /// Usable rows in the window.
+    pub points: usize,
+    pub front_sizes: Vec<usize>,
+    pub raw_id: Option<String>,
+    pub raw_slip_rpm: Option<f64>,
+    pub raw_f: Option<f64>,
+    pub raw_n: Option<f64>,
+    /// Decision values of the chosen instance (path → cell).
+    pub decision: BTreeMap<String, String>,
+    pub infeasible: Option<String>,
+    pub nvh_lower_bound_rpm: Option<f64>,
+    pub smoothed_slip_rpm: Option<f64>,
+    pub smoothed_f: Option<f64>,
+    pub smoothed_n: Option<f64>,
+    /// Whether the interpolated N at the smoothed slip meets the NVH limit (when one is in force).
+    pub smoothed_meets_limit: Option<bool>,
+    pub active: Option<ActiveConstraints>,
+}
+
+/// The smoothing stage's outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct SmoothOutcome {
+    pub settings: SmoothSettings,
+    pub status: SmoothStatus,
+    pub solved: bool,
+    pub iterations: u32,
+    pub objective: Option<f64>,
+    pub max_violation: Option<f64>,
+    /// Keys of infeasible windows left out of the QP.
+    pub skipped: Vec<String>,
+    /// Windows (keys) whose NVH bound exceeds s_max.
+    pub nvh_above_s_max: Vec<String>,
+}
+
+/// Everything `sweep table` computed and wrote.
+#[derive(Clone, Debug, Serialize)]
+pub struct TableReport {
+    pub dir: PathBuf,
+    pub objectives: [String; 2],
+    pub decision: Vec<String>,
+    pub grouping: Vec<String>,
+    pub rule: Rule,
+    /// `command line`, `grid [table]` or `default`.
+    pub rule_source: String,
+    pub windows: Vec<WindowRow>,
+    pub smoothing: Option<SmoothOutcome>,
+    /// Set when smoothing was asked for but could not be run (e.g. no feasible window).
+    pub smoothing_note: Option<String>,
+    pub files: Vec<String>,
+}
+
+impl TableReport {
+    /// 0: every window feasible and the QP (if asked) solved; 2 otherwise.
+    pub fn exit_code(&self) -> u8 {
+        let infeasible = self.windows.iter().any(|w| w.infeasible.is_some());
+        let unsolved =
+            self.smoothing_note.is_some() || self.smoothing.as_ref().is_some_and(|s| !s.solved);
+        if infeasible || unsolved {
+            2
+        } else {
+            0
+        }
+    }
+}
+
+struct Row {
+    id: String,
+    /// Cells of the swept axes, in header order.
+    axes: Vec<String>,
+    window: String,
+    lo: Option<f64>,
+    hi: Option<f64>,
+    f: f64,
+    n: f64,
+}
+
+fn parse_num(s: &str) -> Option<f64> {
+    s.trim().parse::<f64>().ok()
+}
+
+fn cmp_cell(a: &str, b: &str) -> Ordering {
+    match (parse_num(a), parse_num(b)) {
+        (Some(x), Some(y)) => x.total_cmp(&y),
+        _ => a.cmp(b),
+    }
+}
+
+/// Linear interpolation on a strictly increasing grid; `None` outside it (beyond rounding).
+fn interp(xs: &[f64], ys: &[f64], x: f64) -> Option<f64> {
+    let (first, last) = (*xs.first()?, *xs.last()?);
+    let tol = 1e-9 * (1.0 + (last - first).abs());
+    if x < first - tol || x > last + tol {
+        return None;
+    }
+    if xs.len() == 1 {
+        return Some(ys[0]);
+    }
+    let x = x.clamp(first, last);
+    let j = xs.partition_point(|&v| v < x).clamp(1, xs.len() - 1);
+    let (x0, x1, y0, y1) = (xs[j - 1], xs[j], ys[j - 1], ys[j]);
+    Some(y0 + (y1 - y0) * (x - x0) / (x1 - x0))
+}
+
+fn fmt_opt(x: Option<f64>) -> String {
+    x.map(|v| format!("{v}")).unwrap_or_default()
+}
+
+fn active_text(a: &ActiveConstraints) -> String {
+    let mut v = Vec::new();
+    for (on, name) in [
+        (a.lower, "s_min"),
+        (a.upper, "s_max"),
+        (a.nvh, "nvh"),
+        (a.rate_up, "rate_up"),
+        (a.rate_down, "rate_down"),
+    ] {
+        if on {
+            v.push(name);
+        }
+    }
+    v.join(";")
+}
+
+fn csv_safe(s: &str) -> String {
+    s.replace([',', '\n', '\r', '"'], " ")
+}
+
+/// The rule in the manifest's `[table]` (as serialised by [`crate::grid::TableSpec`]).
+fn manifest_rule(t: &Json, objectives: &[String; 2]) -> Result<Option<Rule>, TableError> {
+    if t.is_null() {
+        return Ok(None);
+    }
+    match t["rule"].as_str() {
+        Some("knee") => Ok(Some(Rule::Knee)),
+        Some("min_subject_to") => {
+            let minimise = t["minimise"].as_str().unwrap_or(&objectives[0]).to_string();
+            let st = t["subject_to"].as_array().cloned().unwrap_or_default();
+            if st.len() != 1 {
+                return err(format!(
+                    "the grid's [table] has {} subject_to constraints; sweep table supports exactly one (use --nvh-max, --fuel-max or --knee)",
+                    st.len()
+                ));
+            }
+            let metric = st[0][0].as_str().unwrap_or("");
+            let Some(limit) = st[0][1].as_f64() else {
+                return err("the grid's [table] subject_to limit is not a number");
+            };
+            if minimise == objectives[0] && metric == objectives[1] {
+                Ok(Some(Rule::NvhMax(limit)))
+            } else if minimise == objectives[1] && metric == objectives[0] {
+                Ok(Some(Rule::FuelMax(limit)))
+            } else {
+                err(format!(
+                    "unknown table rule in the grid: minimise {minimise} subject to {metric} (supported: minimise one of {}, {} subject to the other)",
+                    objectives[0], objectives[1]
+                ))
+            }
+        }
+        other => err(format!(
+            "unknown table rule {:?} in the manifest (expected \"min_subject_to\" or \"knee\")",
+            other.unwrap_or("(missing)")
+        )),
+    }
+}
+
+/// Reads `dir`, computes fronts, the table and (if asked) the smoothed table, and writes
+/// `pareto.csv`, `slip_table.csv`, `slip_table.json` and the `## Slip table` section of
+/// `summary.md`.
+pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError> {
+    if !dir.is_dir() {
+        return err(format!("results folder {} does not exist", dir.display()));
+    }
+    let metrics_p = dir.join(crate::run::METRICS);
+    let text = fs::read_to_string(&metrics_p).map_err(|e| {
+        TableError(format!(
+            "cannot read {} ({e}); is {} a complete results folder of `sweep run`?",
+            metrics_p.display(),
+            dir.display()
+        ))
+    })?;
+    let manifest: Json = match fs::read_to_string(dir.join(crate::run::MANIFEST)) {
+        Ok(s) => serde_json::from_str(&s).map_err(|e| {
+            TableError(format!(
+                "{}: invalid JSON: {e}",
+                dir.join(crate::run::MANIFEST).display()
+            ))
+        })?,
+        Err(_) => Json::Null,
+    };
+
+    // Header.
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| TableError(format!("{} is empty", metrics_p.display())))?
+        .split(',')
+        .collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let (Some(c_window), Some(c_status)) = (col("window"), col("status")) else {
+        return err(format!(
+            "{} has no `window`/`status` columns: not a metrics.csv of `sweep run`",
+            metrics_p.display()
+        ));
+    };
+    let axes: Vec<String> = header[1..c_window].iter().map(|s| s.to_string()).collect();
+    let (c_lo, c_hi) = (col("window_lo_rpm"), col("window_hi_rpm"));
+
+    let obj = &manifest["objectives"];
+    let minimise: Vec<String> = obj["minimise"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|v| v.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
+    let objectives: [String; 2] = if minimise.len() == 2 {
+        [minimise[0].clone(), minimise[1].clone()]
+    } else {
+        ["fuel_index".into(), "nvh_index".into()]
+    };
+    let (Some(c_f), Some(c_n)) = (col(&objectives[0]), col(&objectives[1])) else {
+        return err(format!(
+            "{} has no `{}`/`{}` columns",
+            metrics_p.display(),
+            objectives[0],
+            objectives[1]
+        ));
+    };
+    let decision: Vec<String> = match obj["decision"].as_array() {
+        Some(a) if !a.is_empty() => a
+            .iter()
+            .filter_map(|v| v.as_str().map(String::from))
+            .filter(|p| axes.contains(p))
+            .collect(),
+        _ => DEFAULT_DECISION
+            .iter()
+            .filter(|p| axes.iter().any(|a| a == *p))
+            .map(|p| p.to_string())
+            .collect(),
+    };
+    let slip_ix = axes.iter().position(|a| a == SLIP);
+    if slip_ix.is_none() || !decision.iter().any(|d| d == SLIP) {
+        return err(format!(
+            "{SLIP} is not a swept decision axis of this run (axes: {}); the slip table needs it",
+            axes.join(", ")
+        ));
+    }
+    let slip_ix = slip_ix.unwrap();
+    let grouping: Vec<usize> = (0..axes.len())
+        .filter(|&i| !decision.contains(&axes[i]))
+        .collect();
+
+    // Rows.
+    let mut rows = Vec::new();
+    for (ln, line) in lines.enumerate() {
+        if line.is_empty() {
+            continue;
+        }
+        let c: Vec<&str> = line.split(',').collect();
+        if c.len() != header.len() {
+            return err(format!(
+                "{}:{}: {} cells, expected {}",
+                metrics_p.display(),
+                ln + 2,
+                c.len(),
+                header.len()
+            ));
+        }
+        if c[c_status] != "completed" {
+            continue;
+        }
+        let (Some(f), Some(n)) = (parse_num(c[c_f]), parse_num(c[c_n])) else {
+            continue;
+        };
+        if !(f.is_finite() && n.is_finite()) || parse_num(c[1 + slip_ix]).is_none() {
+            continue;
+        }
+        rows.push(Row {
+            id: c[0].to_string(),
+            axes: c[1..c_window].iter().map(|s| s.to_string()).collect(),
+            window: c[c_window].to_string(),
+            lo: c_lo.and_then(|i| parse_num(c[i])),
+            hi: c_hi.and_then(|i| parse_num(c[i])),
+            f,
+            n,
+        });
+    }
+    if rows.is_empty() {
+        return err(format!(
+            "{} has no completed rows with finite {} and {}",
+            metrics_p.display(),
+            objectives[0],
+            objectives[1]
+        ));
+    }
+
+    // Windows.
+    let by_window = rows.iter().any(|r| r.window != rows[0].window);
+    let mut groups: BTreeMap<Vec<String>, Vec<usize>> = BTreeMap::new();
+    for (i, r) in rows.iter().enumerate() {
+        let mut k = Vec::new();
+        if by_window {
+            k.push(r.window.clone());
+        }
+        k.extend(grouping.iter().map(|&g| r.axes[g].clone()));
+        groups.entry(k).or_default().push(i);
+    }
+    let mut groups: Vec<(Vec<String>, Vec<usize>)> = groups.into_iter().collect();
+    groups.sort_by(|a, b| {
+        a.0.iter()
+            .zip(&b.0)
+            .map(|(x, y)| cmp_cell(x, y))
+            .find(|o| o.is_ne())
+            .unwrap_or(Ordering::Equal)
+    });
+    let mut group_names: Vec<String> = Vec::new();
+    if by_window {
+        group_names.push("window".into());
+    }
+    group_names.extend(grouping.iter().map(|&g| axes[g].clone()));
+    let varying_dims = (0..group_names.len())
+        .filter(|&d| groups.iter().any(|g| g.0[d] != groups[0].0[d]))
+        .count();
+    let speed_ix = axes.iter().position(|a| a == "operating.speed_rpm");
+
+    // Rule.
+    let (rule, rule_source) = match opts.rule {
+        Some(r) => (r, "command line"),
+        None => match manifest_rule(&manifest["table"], &objectives)? {
+            Some(r) => (r, "grid [table]"),
+            None => (Rule::Knee, "default"),
+        },
+    };
+    let nvh_limit = match rule {
+        Rule::NvhMax(x) => Some(x),
+        _ => None,
+    };
+    if let Rule::NvhMax(x) | Rule::FuelMax(x) = rule {
+        if !x.is_finite() {
+            return err(format!("the rule's limit {x} is not finite"));
+        }
+    }
+
+    // Fronts and raw table.
+    let mut pareto_rows = Vec::new();
+    let mut windows = Vec::new();
+    let mut lines_of: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
+    let dec_ix: Vec<usize> = decision
+        .iter()
+        .filter_map(|d| axes.iter().position(|a| a == d))
+        .collect();
+    for (key_cells, members) in &groups {
+        let key = group_names
+            .iter()
+            .zip(key_cells)
+            .map(|(n, v)| format!("{n}={v}"))
+            .collect::<Vec<_>>()
+            .join(" ");
+        let key = if key.is_empty() { "all".into() } else { key };
+        let first = &rows[members[0]];
+        let speed_rpm = match (speed_ix, by_window) {
+            (Some(s), _) if grouping.contains(&s) => parse_num(&first.axes[s]),
+            (_, true) => first.lo.zip(first.hi).map(|(a, b)| 0.5 * (a + b)),
+            _ => None,
+        };
+        let points: Vec<Point> = members
+            .iter()
+            .map(|&i| Point {
+                id: i as u64,
+                f: rows[i].f,
+                n: rows[i].n,
+            })
+            .collect();
+        let fronts = non_dominated_sort(&points, 2);
+        for (r, front) in fronts.fronts.iter().enumerate() {
+            for e in front {
+                let mut row = vec![
+                    csv_safe(&key),
+                    fmt_opt(speed_rpm),
+                    (r + 1).to_string(),
+                    format!("{}", e.f),
+                    format!("{}", e.n),
+                    e.ids
+                        .iter()
+                        .map(|&i| rows[i as usize].id.clone())
+                        .collect::<Vec<_>>()
+                        .join(";"),
+                ];
+                row.extend(
+                    dec_ix
+                        .iter()
+                        .map(|&d| rows[e.ids[0] as usize].axes[d].clone()),
+                );
+                pareto_rows.push(row);
+            }
+        }
+        let front1: &[FrontEntry] = fronts.fronts.first().map_or(&[], |f| f.as_slice());
+        let chosen: Result<&FrontEntry, Infeasible> = match rule {
+            Rule::NvhMax(x) => min_f_subject_to_n(front1, x),
+            Rule::FuelMax(x) => min_n_subject_to_f(front1, x),
+            Rule::Knee => knee(front1).map(|k| k.point),
+        };
+        let mut w = WindowRow {
+            key,
+            speed_rpm,
+            points: points.len(),
+            front_sizes: fronts.fronts.iter().map(|f| f.len()).collect(),
+            raw_id: None,
+            raw_slip_rpm: None,
+            raw_f: None,
+            raw_n: None,
+            decision: BTreeMap::new(),
+            infeasible: None,
+            nvh_lower_bound_rpm: None,
+            smoothed_slip_rpm: None,
+            smoothed_f: None,
+            smoothed_n: None,
+            smoothed_meets_limit: None,
+            active: None,
+        };
+        // The slip line: other decision axes at the chosen point's values.
+        let mut line: Vec<(f64, f64, f64)> = Vec::new();
+        match chosen {
+            Ok(e) => {
+                let r = &rows[e.ids[0] as usize];
+                w.raw_id = Some(r.id.clone());
+                w.raw_slip_rpm = parse_num(&r.axes[slip_ix]);
+                w.raw_f = Some(e.f);
+                w.raw_n = Some(e.n);
+                for &d in &dec_ix {
+                    w.decision.insert(axes[d].clone(), r.axes[d].clone());
+                }
+                for &i in members {
+                    let q = &rows[i];
+                    if dec_ix
+                        .iter()
+                        .all(|&d| d == slip_ix || q.axes[d] == r.axes[d])
+                    {
+                        line.push((parse_num(&q.axes[slip_ix]).unwrap(), q.f, q.n));
+                    }
+                }
+            }
+            Err(why) => w.infeasible = Some(why.to_string()),
+        }
+        line.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.2.total_cmp(&b.2)));
+        line.dedup_by(|b, a| a.0 == b.0);
+        let (xs, fs, ns): (Vec<f64>, Vec<f64>, Vec<f64>) = (
+            line.iter().map(|l| l.0).collect(),
+            line.iter().map(|l| l.1).collect(),
+            line.iter().map(|l| l.2).collect(),
+        );
+        if let (Some(lim), true) = (nvh_limit, w.infeasible.is_none()) {
+            w.nvh_lower_bound_rpm = interpolate_lower_bound(&xs, &ns, lim)
+                .map_err(|e| TableError(format!("window {}: {e}", w.key)))?;
+        }
+        lines_of.push((xs, fs, ns));
+        windows.push(w);
+    }
+
+    // Smoothing.
+    let grid_smooth = &manifest["table"]["smooth"];
+    let want_smooth = opts.lambda.is_some() || grid_smooth.is_object();
+    let mut smoothing = None;
+    let mut smoothing_note = None;
+    if want_smooth {
+        if varying_dims > 1 {
+            return err(format!(
+                "smoothing needs the windows to form one sequence, but {} grouping axes vary ({})",
+                varying_dims,
+                group_names.join(", ")
+            ));
+        }
+        let all_slips: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| parse_num(&r.axes[slip_ix]))
+            .collect();
+        let lo = all_slips.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = all_slips.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let gs = |k: &str| grid_smooth[k].as_f64();
+        let mut settings = SmoothSettings::new(
+            opts.s_min.or(gs("s_min")).unwrap_or(lo),
+            opts.s_max.or(gs("s_max")).unwrap_or(hi),
+        )
+        .with_lambda(opts.lambda.or(gs("lambda")).unwrap_or(1.0))
+        .with_max_step(opts.max_step.or(gs("max_step")));
+        settings.active_tol = 1e-6;
+        let feasible: Vec<usize> = (0..windows.len())
+            .filter(|&k| windows[k].raw_slip_rpm.is_some())
+            .collect();
+        let skipped: Vec<String> = (0..windows.len())
+            .filter(|k| !feasible.contains(k))
+            .map(|k| windows[k].key.clone())
+            .collect();
+        if feasible.is_empty() {
+            smoothing_note = Some("not run: no feasible window".to_string());
+        } else {
+            let targets: Vec<f64> = feasible
+                .iter()
+                .map(|&k| windows[k].raw_slip_rpm.unwrap())
+                .collect();
+            let weights = vec![1.0; targets.len()];
+            let lower: Vec<Option<f64>> = feasible
+                .iter()
+                .map(|&k| windows[k].nvh_lower_bound_rpm)
+                .collect();
+            let rep = smooth_table(&targets, &weights, &lower, &settings)
+                .map_err(|e| TableError(format!("smoothing: {e}")))?;
+            if rep.solved {
+                for (j, &k) in feasible.iter().enumerate() {
+                    let s = rep.slips[j];
+                    let (xs, fs, ns) = &lines_of[k];
+                    let w = &mut windows[k];
+                    w.smoothed_slip_rpm = Some(s);
+                    w.smoothed_f = interp(xs, fs, s);
+                    w.smoothed_n = interp(xs, ns, s);
+                    w.smoothed_meets_limit = nvh_limit
+                        .zip(w.smoothed_n)
+                        .map(|(lim, n)| n <= lim * (1.0 + 1e-9));
+                    w.active = Some(rep.active[j]);
+                }
+            }
+            smoothing = Some(SmoothOutcome {
+                settings,
+                status: rep.status,
+                solved: rep.solved,
+                iterations: rep.iterations,
+                objective: rep.objective,
+                max_violation: rep.max_violation,
+                skipped,
+                nvh_above_s_max: rep
+                    .infeasible_windows
+                    .iter()
+                    .map(|&j| windows[feasible[j]].key.clone())
+                    .collect(),
+            });
+        }
+    }
+
+    let report = TableReport {
+        dir: dir.to_path_buf(),
+        objectives: objectives.clone(),
+        decision: decision.clone(),
+        grouping: group_names,
+        rule,
+        rule_source: rule_source.into(),
+        windows,
+        smoothing,
+        smoothing_note,
+        files: vec![PARETO_CSV.into(), TABLE_CSV.into(), TABLE_JSON.into()],
+    };
+    write_outputs(
+        &report,
+        &pareto_rows,
+        &dec_ix.iter().map(|&d| axes[d].as_str()).collect::<Vec<_>>(),
+    )?;
+    Ok(report)
+}
+
+fn io(p: &Path) -> impl FnOnce(std::io::Error) -> TableError + '_ {
+    move |e| TableError(format!("cannot write {}: {e}", p.display()))
+}
+
+fn write_outputs(
+    r: &TableReport,
+    pareto_rows: &[Vec<String>],
+    decision: &[&str],
+) -> Result<(), TableError> {
+    let dir = &r.dir;
+    let mut h = vec![
+        "window",
+        "speed_rpm",
+        "rank",
+        &r.objectives[0],
+        &r.objectives[1],
+        "ids",
+    ];
+    h.extend(decision.iter().copied());
+    let p = dir.join(PARETO_CSV);
+    write_atomic(&p, csv(&h, pareto_rows.iter().cloned()).as_bytes()).map_err(io(&p))?;
+
+    let th = [
+        "window",
+        "speed_rpm",
+        "points",
+        "raw_id",
+        "raw_slip_rpm",
+        "raw_F",
+        "raw_N",
+        "nvh_lower_bound_rpm",
+        "smoothed_slip_rpm",
+        "smoothed_F",
+        "smoothed_N",
+        "smoothed_meets_limit",
+        "active",
+        "infeasible",
+    ];
+    let rows = r.windows.iter().map(|w| {
+        vec![
+            csv_safe(&w.key),
+            fmt_opt(w.speed_rpm),
+            w.points.to_string(),
+            w.raw_id.clone().unwrap_or_default(),
+            fmt_opt(w.raw_slip_rpm),
+            fmt_opt(w.raw_f),
+            fmt_opt(w.raw_n),
+            fmt_opt(w.nvh_lower_bound_rpm),
+            fmt_opt(w.smoothed_slip_rpm),
+            fmt_opt(w.smoothed_f),
+            fmt_opt(w.smoothed_n),
+            w.smoothed_meets_limit
+                .map(|b| b.to_string())
+                .unwrap_or_default(),
+            w.active.as_ref().map(active_text).unwrap_or_default(),
+            csv_safe(w.infeasible.as_deref().unwrap_or("")),
+        ]
+    });
+    let p = dir.join(TABLE_CSV);
+    write_atomic(&p, csv(&th, rows).as_bytes()).map_err(io(&p))?;
+
+    let j = json!({
+        "tool": format!("sweep {}", env!("CARGO_PKG_VERSION")),
+        "rule": r.rule.to_string(),
+        "rule_spec": r.rule,
+        "rule_source": r.rule_source,
+        "objectives": r.objectives,
+        "decision": r.decision,
+        "grouping": r.grouping,
+        "smoothing": r.smoothing,
+        "smoothing_note": r.smoothing_note,
+        "windows": r.windows,
+    });
+    let p = dir.join(TABLE_JSON);
+    let text = serde_json::to_string_pretty(&j).expect("serialisable") + "\n";
+    write_atomic(&p, text.as_bytes()).map_err(io(&p))?;
+
+    let p = dir.join(crate::run::SUMMARY);
+    let old = fs::read_to_string(&p).unwrap_or_default();
+    let base = match old.find("\n## Slip table") {
+        Some(i) => &old[..i],
+        None => old.trim_end(),
+    };
+    let mut s = base.trim_end().to_string();
+    s.push_str("\n\n");
+    s.push_str(&markdown(r));
+    write_atomic(&p, s.as_bytes()).map_err(io(&p))?;
+    Ok(())
+}
+
+fn f4(x: Option<f64>) -> String {
+    x.map(|v| format!("{v:.4}")).unwrap_or_else(|| "–".into())
+}
+
+fn f1(x: Option<f64>) -> String {
+    x.map(|v| format!("{v:.1}")).unwrap_or_else(|| "–".into())
+}
+
+/// The `## Slip table` section of summary.md.
+pub fn markdown(r: &TableReport) -> String {
+    let mut s = format!(
+        "## Slip table\n\nRule: {} ({}); objectives F = `{}`, N = `{}`; decision axes: {}.\n",
+        r.rule,
+        r.rule_source,
+        r.objectives[0],
+        r.objectives[1],
+        r.decision.join(", ")
+    );
+    if let Some(sm) = &r.smoothing {
+        s.push_str(&format!(
+            "Smoothing: λ = {}, s ∈ [{}, {}] rpm, Δs_max = {}; status {:?}, {} iterations, objective {}{}.\n",
+            sm.settings.lambda,
+            sm.settings.s_min,
+            sm.settings.s_max,
+            sm.settings.max_step.map_or("none".into(), |v| format!("{v} rpm")),
+            sm.status,
+            sm.iterations,
+            sm.objective.map_or("–".into(), |v| format!("{v:.6}")),
+            if sm.skipped.is_empty() {
+                String::new()
+            } else {
+                format!("; infeasible windows left out: {}", sm.skipped.join(", "))
+            }
+        ));
+    }
+    if let Some(n) = &r.smoothing_note {
+        s.push_str(&format!("Smoothing {n}.\n"));
+    }
+    s.push_str("\n| window | raw slip (rpm) | F | N | smoothed slip (rpm) | F interp. | N interp. | active | infeasible |\n|---|---|---|---|---|---|---|---|---|\n");
+    for w in &r.windows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            w.key,
+            f1(w.raw_slip_rpm),
+            f4(w.raw_f),
+            f4(w.raw_n),
+            f1(w.smoothed_slip_rpm),
+            f4(w.smoothed_f),
+            f4(w.smoothed_n),
+            w.active.as_ref().map(active_text).unwrap_or_default(),
+            w.infeasible.as_deref().unwrap_or(""),
+        ));
+    }
+    s.push_str(&format!(
+        "\nFiles: `{PARETO_CSV}` (ranks 1–2 per window), `{TABLE_CSV}`, `{TABLE_JSON}` (`sweep table`).\n"
+    ));
+    s
+}
+
+/// A short plain-text table for stdout.
+pub fn text(r: &TableReport) -> String {
+    let mut s = format!("rule: {} ({})\n", r.rule, r.rule_source);
+    if let Some(sm) = &r.smoothing {
+        s.push_str(&format!(
+            "smoothing: lambda {}, [{}, {}] rpm, max step {}: {:?}, {} iterations, objective {}\n",
+            sm.settings.lambda,
+            sm.settings.s_min,
+            sm.settings.s_max,
+            sm.settings
+                .max_step
+                .map_or("none".into(), |v| v.to_string()),
+            sm.status,
+            sm.iterations,
+            sm.objective.map_or("–".into(), |v| format!("{v:.6}"))
+        ));
+    }
+    if let Some(n) = &r.smoothing_note {
+        s.push_str(&format!("smoothing {n}\n"));
+    }
+    s.push_str(&format!(
+        "{:<28} {:>6} {:>9} {:>9} {:>8} {:>9} {:>9}  {}\n",
+        "window", "slip", "F", "N", "smooth", "F~", "N~", "active / infeasible"
+    ));
+    for w in &r.windows {
+        let note = match (&w.infeasible, &w.active) {
+            (Some(why), _) => format!("INFEASIBLE: {why}"),
+            (None, Some(a)) => active_text(a),
+            _ => String::new(),
+        };
+        s.push_str(&format!(
+            "{:<28} {:>6} {:>9} {:>9} {:>8} {:>9} {:>9}  {}\n",
+            w.key,
+            f1(w.raw_slip_rpm),
+            f4(w.raw_f),
+            f4(w.raw_n),
+            f1(w.smoothed_slip_rpm),
+            f4(w.smoothed_f),
+            f4(w.smoothed_n),
+            note
+        ));
+    }
+    s.push_str(&format!(
+        "wrote {}/{{{}}}\n",
+        r.dir.display(),
+        r.files.join(",")
+    ));
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interp_is_linear_and_bounded() {
+        let xs = [0.0, 10.0, 20.0];
+        let ys = [1.0, 3.0, 2.0];
+        assert_eq!(interp(&xs, &ys, 5.0), Some(2.0));
+        assert_eq!(interp(&xs, &ys, 20.0), Some(2.0));
+        assert_eq!(interp(&xs, &ys, 0.0), Some(1.0));
+        assert_eq!(interp(&xs, &ys, 21.0), None);
+    }
+
+    #[test]
+    fn cells_order_numerically() {
+        assert_eq!(cmp_cell("900", "1250"), Ordering::Less);
+        assert_eq!(cmp_cell("a", "b"), Ordering::Less);
+    }
+}

@@ -1,0 +1,287 @@
+//! `sweep table` end to end (issue 5): a tiny steady sweep run by the real binary on the CPU
+//! backend, then fronts, the table rule, QP smoothing and an impossible NVH limit.
+//!
+//! Exit codes of `sweep table`: 0 every window feasible (and the QP, if asked, solved); 2 the
+//! files were written but some window is infeasible (or the QP has no solution); 1 an error.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use serde_json::Value as Json;
+
+const BIN: &str = env!("CARGO_BIN_EXE_sweep");
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+const GRID: &str = r#"
+[sweep]
+name = "table-test"
+scenario = "steady"
+step = 1e-4
+
+[sweep.steady]
+settle_s = 0.5
+window_revs = 4
+
+[base]
+"operating.torque" = 150
+
+[axes]
+"operating.speed_rpm" = [1250, 1350]
+"controller.slip_rpm" = [0, 10, 20, 30, 40, 50]
+"#;
+
+fn sweep(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .current_dir(ROOT)
+        .output()
+        .expect("the sweep binary runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "stdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// The results folder of the tiny sweep, run once for the whole file.
+fn results() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let d = std::env::temp_dir().join(format!("sweep-table-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&d);
+        fs::create_dir_all(&d).unwrap();
+        let grid = d.join("grid.toml");
+        fs::write(&grid, GRID).unwrap();
+        let out = d.join("run");
+        let o = sweep(&[
+            "run",
+            grid.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        out
+    })
+}
+
+/// A private copy of the results folder (tests run in parallel and write into it).
+fn copy_of(name: &str) -> PathBuf {
+    let src = results();
+    let d = src.with_file_name(name);
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    for f in ["metrics.csv", "manifest.json", "summary.md"] {
+        fs::copy(src.join(f), d.join(f)).unwrap();
+    }
+    d
+}
+
+fn csv_rows(p: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let t = fs::read_to_string(p).unwrap();
+    let mut l = t.lines();
+    let h = l.next().unwrap().split(',').map(String::from).collect();
+    let rows = l
+        .map(|r| r.split(',').map(String::from).collect())
+        .collect();
+    (h, rows)
+}
+
+fn col(h: &[String], name: &str) -> usize {
+    h.iter()
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+fn json(p: &Path) -> Json {
+    serde_json::from_str(&fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// (slip, F, N) of each completed row, per speed.
+fn samples(dir: &Path) -> Vec<(f64, Vec<(f64, f64, f64)>)> {
+    let (h, rows) = csv_rows(&dir.join("metrics.csv"));
+    let (cs, cv, cf, cn) = (
+        col(&h, "operating.speed_rpm"),
+        col(&h, "controller.slip_rpm"),
+        col(&h, "fuel_index"),
+        col(&h, "nvh_index"),
+    );
+    let mut out: Vec<(f64, Vec<(f64, f64, f64)>)> = Vec::new();
+    for r in rows {
+        let v = |i: usize| r[i].parse::<f64>().unwrap();
+        let speed = v(cs);
+        let p = (v(cv), v(cf), v(cn));
+        match out.iter_mut().find(|(s, _)| *s == speed) {
+            Some((_, ps)) => ps.push(p),
+            None => out.push((speed, vec![p])),
+        }
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
+}
+
+/// An NVH limit strictly between the least and greatest N of every window.
+fn middle_limit(s: &[(f64, Vec<(f64, f64, f64)>)]) -> f64 {
+    let lo = s
+        .iter()
+        .map(|(_, p)| p.iter().map(|x| x.2).fold(f64::INFINITY, f64::min))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let hi = s
+        .iter()
+        .map(|(_, p)| p.iter().map(|x| x.2).fold(f64::NEG_INFINITY, f64::max))
+        .fold(f64::INFINITY, f64::min);
+    assert!(lo < hi, "N ranges of the windows do not overlap: {lo} {hi}");
+    0.5 * (lo + hi)
+}
+
+#[test]
+fn table_fronts_rule_and_smoothing() {
+    let dir = copy_of("feasible");
+    let s = samples(&dir);
+    let limit = middle_limit(&s);
+    let lim = limit.to_string();
+    let o = sweep(&[
+        "table",
+        dir.to_str().unwrap(),
+        "--nvh-max",
+        &lim,
+        "--smooth",
+        "1.0",
+        "--max-step",
+        "20",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    for f in ["pareto.csv", "slip_table.csv", "slip_table.json"] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    assert!(fs::read_to_string(dir.join("summary.md"))
+        .unwrap()
+        .contains("## Slip table"));
+
+    // Fronts: per window and rank, F strictly ascending and N strictly descending; rank 1 is
+    // exactly the non-dominated samples.
+    let (h, rows) = csv_rows(&dir.join("pareto.csv"));
+    let (cw, cr, cf, cn) = (
+        col(&h, "speed_rpm"),
+        col(&h, "rank"),
+        col(&h, "fuel_index"),
+        col(&h, "nvh_index"),
+    );
+    for (speed, pts) in &s {
+        for rank in ["1", "2"] {
+            let front: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r[cw].parse::<f64>().unwrap() == *speed && r[cr] == rank)
+                .map(|r| (r[cf].parse().unwrap(), r[cn].parse().unwrap()))
+                .collect();
+            if rank == "1" {
+                assert!(!front.is_empty());
+                let nd = pts
+                    .iter()
+                    .filter(|p| {
+                        !pts.iter()
+                            .any(|q| q.1 <= p.1 && q.2 <= p.2 && (q.1 < p.1 || q.2 < p.2))
+                    })
+                    .count();
+                assert_eq!(front.len(), nd, "rank-1 size at {speed}");
+            }
+            for w in front.windows(2) {
+                assert!(
+                    w[0].0 < w[1].0 && w[0].1 > w[1].1,
+                    "{speed} rank {rank}: {w:?}"
+                );
+            }
+        }
+    }
+
+    // Rule: the chosen slip meets N <= limit with the least F among the samples that do.
+    let j = json(&dir.join("slip_table.json"));
+    let windows = j["windows"].as_array().unwrap();
+    assert_eq!(windows.len(), 2);
+    let smooth = &j["smoothing"];
+    assert_eq!(smooth["solved"], true, "{smooth}");
+    let mut slips = Vec::new();
+    for (w, (speed, pts)) in windows.iter().zip(&s) {
+        assert_eq!(w["speed_rpm"].as_f64(), Some(*speed));
+        assert!(w["infeasible"].is_null());
+        let raw = w["raw_slip_rpm"].as_f64().unwrap();
+        let (f, n) = (w["raw_f"].as_f64().unwrap(), w["raw_n"].as_f64().unwrap());
+        assert!(n <= limit);
+        let best = pts
+            .iter()
+            .filter(|p| p.2 <= limit)
+            .map(|p| p.1)
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(f, best);
+        assert!(pts.iter().any(|p| p.0 == raw && p.1 == f && p.2 == n));
+        // Smoothed slip: within [s_min, s_max] = the swept range and above the NVH bound.
+        let sm = w["smoothed_slip_rpm"].as_f64().unwrap();
+        assert!((-1e-6..=50.0 + 1e-6).contains(&sm), "{sm}");
+        let lb = w["nvh_lower_bound_rpm"].as_f64().unwrap();
+        assert!(lb <= raw + 1e-9);
+        assert!(sm >= lb - 1e-6, "{sm} < {lb}");
+        assert!(w["smoothed_f"].as_f64().is_some() && w["smoothed_n"].as_f64().is_some());
+        slips.push(sm);
+    }
+    for w in slips.windows(2) {
+        assert!((w[1] - w[0]).abs() <= 20.0 + 1e-6, "{slips:?}");
+    }
+    assert_eq!(smooth["settings"]["max_step"].as_f64(), Some(20.0));
+}
+
+#[test]
+fn impossible_limit_marks_every_window_infeasible() {
+    let dir = copy_of("infeasible");
+    let o = sweep(&[
+        "table",
+        dir.to_str().unwrap(),
+        "--nvh-max",
+        "1e-6",
+        "--smooth",
+        "1",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let j = json(&dir.join("slip_table.json"));
+    for w in j["windows"].as_array().unwrap() {
+        let why = w["infeasible"].as_str().unwrap();
+        assert!(why.contains("no point has N <="), "{why}");
+        assert!(w["raw_slip_rpm"].is_null() && w["smoothed_slip_rpm"].is_null());
+    }
+    assert!(j["smoothing_note"]
+        .as_str()
+        .unwrap()
+        .contains("no feasible window"));
+    let (h, rows) = csv_rows(&dir.join("slip_table.csv"));
+    let ci = col(&h, "infeasible");
+    assert!(rows.iter().all(|r| !r[ci].is_empty()));
+}
+
+#[test]
+fn table_errors_are_clear() {
+    let o = sweep(&["table", "/nonexistent/sweep-table-dir"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("does not exist"));
+
+    let dir = copy_of("no-rows");
+    let m = fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header = m.lines().next().unwrap();
+    fs::write(dir.join("metrics.csv"), format!("{header}\n")).unwrap();
+    let o = sweep(&["table", dir.to_str().unwrap(), "--knee"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no completed rows"));
+
+    // An unknown rule in the manifest's [table].
+    let dir = copy_of("bad-rule");
+    let mut j = json(&dir.join("manifest.json"));
+    j["table"] = serde_json::json!({ "rule": "maximise_joy", "subject_to": [] });
+    fs::write(dir.join("manifest.json"), j.to_string()).unwrap();
+    let o = sweep(&["table", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown table rule"));
+}
