@@ -96,3 +96,34 @@ pub fn random_instances(n: usize, seed: u64, settings: SteadySettings) -> Vec<In
     }
     out
 }
+
+/// The prepared steady instance at the 1250 rpm / 150 N m point with `slip_rpm`.
+pub fn steady_instance(slip_rpm: f64) -> Instance {
+    Instance::prepare(
+        &steady_1250(slip_rpm),
+        &Scenario::Steady(SteadySettings::default()),
+    )
+    .expect("equilibrium")
+}
+
+/// The `sweep` binary under test and the crate root it runs in (tests/cli.rs, tests/table.rs).
+pub const BIN: &str = env!("CARGO_BIN_EXE_sweep");
+pub const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// Runs `sweep ARGS` in the crate root.
+pub fn sweep(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(BIN)
+        .args(args)
+        .current_dir(ROOT)
+        .output()
+        .expect("the sweep binary runs")
+}
+
+/// Both output streams of a run, for assertion messages.
+pub fn text(o: &std::process::Output) -> String {
+    format!(
+        "stdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}

@@ -11,7 +11,7 @@ use sweep::model::params::{ControlLaw, DrivelineParams, FrictionLaw};
 use sweep::model::plant::Modes;
 use sweep::scenario::{Instance, Scenario, SteadySettings};
 
-use crate::cases::{ramp, run_steady, steady_1250, steady_window};
+use crate::cases::{ramp, run_steady, steady_1250, steady_instance, steady_window};
 
 // 1. Converter characteristic -----------------------------------------------------------------
 
@@ -324,11 +324,7 @@ fn thesis_law_is_unstable_on_this_plant() {
 fn rk4_has_observed_order_four() {
     // The driveline linearised at its locked equilibrium, ẋ = A x: smooth and linear, exact solution
     // x(T) = exp(A T) x0, T = 0.02 s.
-    let inst = Instance::prepare(
-        &steady_1250(0.0),
-        &Scenario::Steady(SteadySettings::default()),
-    )
-    .unwrap();
+    let inst = steady_instance(0.0);
     let n = inst.y0.len();
     let modes = Modes {
         stick: true,
@@ -431,11 +427,7 @@ fn bad_parameters_name_path_value_and_bound() {
 #[test]
 fn an_unstable_instance_ends_non_finite_with_its_time_and_spares_its_neighbours() {
     // A side shaft 10⁵ times stiffer puts |λ| near 2.5e6 s⁻¹: at dt = 1e-4 RK4 diverges.
-    let good = Instance::prepare(
-        &steady_1250(20.0),
-        &Scenario::Steady(SteadySettings::default()),
-    )
-    .unwrap();
+    let good = steady_instance(20.0);
     let mut p = steady_1250(20.0);
     p.side_shafts.stiffness_each = 8.0e8;
     let bad = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap();
@@ -466,11 +458,7 @@ fn an_unstable_instance_ends_non_finite_with_its_time_and_spares_its_neighbours(
 
 #[test]
 fn automatic_step_is_bound_by_the_mesh_mode_and_the_sixth_order() {
-    let inst = Instance::prepare(
-        &steady_1250(20.0),
-        &Scenario::Steady(SteadySettings::default()),
-    )
-    .unwrap();
+    let inst = steady_instance(20.0);
     let lambda = spectral_radius(&inst);
     // MODEL 7: |λ|max ≈ 6850 s⁻¹ from the 1.09 kHz mesh mode.
     assert!((lambda / 6850.0 - 1.0).abs() < 0.1, "|λ|max = {lambda}");
@@ -502,30 +490,39 @@ fn metrics_converge_in_the_step() {
 
 #[test]
 fn f32_and_f64_cpu_runs_agree() {
-    // Same instance in both precisions: f32 carries ~7 digits; over 6e4 steps with Kahan-summed
-    // accumulators F agrees to ~1e-4 and the rms-based N to ~1 %.
-    let inst = Instance::prepare(
-        &steady_1250(20.0),
-        &Scenario::Steady(SteadySettings::default()),
-    )
-    .unwrap();
+    // Same instance in both precisions. f32 carries 24 bits; with the compensated RK4 state update
+    // and Kahan-summed accumulators nothing accumulates rounding over the 6e4 steps, so the metrics
+    // agree closely (measured: ΔF 3.1e-7, relative ΔN 2.9e-7, rim level 3.9e-5 dB, slip 1.0e-4 rpm).
+    // The bounds below are ~10× those or more; without the compensated update ΔF was
+    // 8.5e-4 on instances near the damper resonance.
+    let inst = steady_instance(20.0);
     let a = cpu::run_instance::<f64>(&inst, 1e-4, |_| {});
     let b = cpu::run_instance::<f32>(&inst, 1e-4, |_| {});
     let (a, b) = (a.windows[0].clone().unwrap(), b.windows[0].clone().unwrap());
+    let d = [
+        (a.fuel_index - b.fuel_index).abs(),
+        (a.nvh_index / b.nvh_index - 1.0).abs(),
+        (a.level_rim_db - b.level_rim_db).abs(),
+        (a.slip_mean_rpm - b.slip_mean_rpm).abs(),
+    ];
+    eprintln!(
+        "f32 vs f64: ΔF {:.1e}, ΔN/N {:.1e}, Δrim {:.1e} dB, Δslip {:.1e} rpm",
+        d[0], d[1], d[2], d[3]
+    );
+    assert!(d[0] < 3e-6, "F {} vs {}", a.fuel_index, b.fuel_index);
+    assert!(d[1] < 1e-4, "N {} vs {}", a.nvh_index, b.nvh_index);
     assert!(
-        (a.fuel_index - b.fuel_index).abs() < 1e-4,
-        "F {} vs {}",
-        a.fuel_index,
-        b.fuel_index
+        d[2] < 0.01,
+        "rim level {} vs {}",
+        a.level_rim_db,
+        b.level_rim_db
     );
     assert!(
-        (a.nvh_index / b.nvh_index - 1.0).abs() < 0.01,
-        "N {} vs {}",
-        a.nvh_index,
-        b.nvh_index
+        d[3] < 1e-3,
+        "mean slip {} vs {}",
+        a.slip_mean_rpm,
+        b.slip_mean_rpm
     );
-    assert!((a.level_rim_db - b.level_rim_db).abs() < 0.1);
-    assert!((a.slip_mean_rpm - b.slip_mean_rpm).abs() < 0.05);
 }
 
 #[test]

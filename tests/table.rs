@@ -6,13 +6,11 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 use serde_json::Value as Json;
 
-const BIN: &str = env!("CARGO_BIN_EXE_sweep");
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+use crate::cases::{sweep, text};
 
 const GRID: &str = r#"
 [sweep]
@@ -31,22 +29,6 @@ window_revs = 4
 "operating.speed_rpm" = [1250, 1350]
 "controller.slip_rpm" = [0, 10, 20, 30, 40, 50]
 "#;
-
-fn sweep(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .current_dir(ROOT)
-        .output()
-        .expect("the sweep binary runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "stdout:\n{}\nstderr:\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
 
 /// The results folder of the tiny sweep, run once for the whole file.
 fn results() -> &'static Path {

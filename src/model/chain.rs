@@ -183,15 +183,7 @@ impl Vehicle<f64> {
             return self.wheel_radius * w_rim;
         }
         let g = |v: f64| self.tyre_torque(w_rim, v) - self.wheel_radius * self.road_force(v);
-        let (mut lo, mut hi) = (1e-9, self.wheel_radius * w_rim);
-        for _ in 0..200 {
-            let mid = 0.5 * (lo + hi);
-            if g(mid) > 0.0 {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let (lo, hi) = crate::model::solve::bisect(1e-9, self.wheel_radius * w_rim, |v| g(v) > 0.0);
         0.5 * (lo + hi)
     }
 }

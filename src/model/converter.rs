@@ -246,9 +246,8 @@ impl Converter<f64> {
             };
             self.flow(w_p, w_t, w_s, q).flow_rhs
         };
-        let mut lo = 1e-12;
-        let g_lo = g(lo);
-        if g_lo <= 0.0 {
+        let lo = 1e-12;
+        if g(lo) <= 0.0 {
             return None;
         }
         let mut hi = 1e-3;
@@ -258,17 +257,7 @@ impl Converter<f64> {
                 return None;
             }
         }
-        for _ in 0..200 {
-            let mid = 0.5 * (lo + hi);
-            if g(mid) > 0.0 {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-            if hi - lo <= 1e-15 * hi {
-                break;
-            }
-        }
+        let (lo, hi) = crate::model::solve::bisect(lo, hi, |q| g(q) > 0.0);
         Some(0.5 * (lo + hi))
     }
 

@@ -54,15 +54,9 @@ impl Damper<f64> {
     /// The static twist φ (rad) at which the damper carries torque `t` (N m): the inverse of the
     /// monotone spring curve, by bisection.
     pub fn static_twist(&self, t: f64) -> f64 {
-        let (mut lo, mut hi) = (-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
-        for _ in 0..200 {
-            let mid = 0.5 * (lo + hi);
-            if self.torque(mid, 0.0) < t {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        let (lo, hi) =
+            crate::model::solve::bisect(-half_pi, half_pi, |phi| self.torque(phi, 0.0) < t);
         0.5 * (lo + hi)
     }
 }

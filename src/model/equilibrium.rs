@@ -122,25 +122,14 @@ fn command_for(clutch: &LockupClutch<f64>, t_d: f64, slip: f64) -> f64 {
 
 /// Bisection for the root of an increasing function on [lo, hi]. `None` (no steady state there, as
 /// for a load the converter cannot carry) counts as lying above the root; `f(lo)` must exist.
-fn bisect(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> Option<f64>) -> Option<f64> {
+fn bisect(lo: f64, hi: f64, f: impl Fn(f64) -> Option<f64>) -> Option<f64> {
     let above = |x: f64| f(x).is_none_or(|v| v >= 0.0);
     if above(lo) || !above(hi) {
         return None;
     }
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if above(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
+    let (lo, hi) = crate::model::solve::bisect(lo, hi, |x| !above(x));
     // Return the side that has a steady state.
-    if f(hi).is_some() {
-        Some(hi)
-    } else {
-        Some(lo)
-    }
+    Some(if f(hi).is_some() { hi } else { lo })
 }
 
 /// The equilibrium at mean engine speed `speed_rpm` under `load`.

@@ -10,3 +10,4 @@ pub mod engine;
 pub mod equilibrium;
 pub mod params;
 pub mod plant;
+pub mod solve;
