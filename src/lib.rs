@@ -22,13 +22,17 @@
 //! 5. **Run** ([`run`]): batches, a durable journal, resume and shards → a results folder
 //!    (`manifest.json`, `metrics.csv`, `summary.md`) written atomically ([`export`]).
 //! 6. **Decide** ([`pareto`], [`smooth`]): exact Pareto fronts per window, table rules, and a
-//!    clarabel QP that smooths the slip table under bounds, rate limits and the NVH bound.
+//!    clarabel QP that smooths the slip table under bounds, rate limits and the NVH bound;
+//!    [`table`] reads them off a results folder.
+//! 7. **Close the loop** ([`closed_loop`]): the table re-simulated at its smoothed slips, and put
+//!    into the controller (`controller.table_*`) on the ramp, against locked and constant slip.
 //!
 //! The converter alone is exercised by [`jig`] (thesis 3.1) and
 //! [`model::converter::characteristic`]; [`bench`] times the backends on the same instances.
 #![forbid(unsafe_code)]
 
 pub mod bench;
+pub mod closed_loop;
 pub mod error;
 pub mod export;
 pub mod grid;

@@ -144,6 +144,15 @@ enum Command {
         /// Greatest slip of the smoothed table, rpm (default: the grid's, else the greatest swept).
         #[arg(long, value_name = "B")]
         s_max: Option<f64>,
+        /// Skip the closing stage (re-simulation at the smoothed slips and the closed-loop ramp).
+        #[arg(long)]
+        no_closed_loop: bool,
+        /// Setpoint of the closed-loop ramp's constant-slip variant, rpm.
+        #[arg(long, value_name = "RPM", default_value_t = 50.0)]
+        constant_slip: f64,
+        /// Road grade sin χ of the closed-loop ramp (0: the thesis's flat road).
+        #[arg(long, value_name = "SIN", default_value_t = 0.0)]
+        ramp_grade: f64,
     },
     /// Merge complete shard folders of one grid into one results folder.
     Merge {
@@ -316,6 +325,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
             max_step,
             s_min,
             s_max,
+            no_closed_loop,
+            constant_slip,
+            ramp_grade,
         } => {
             use sweep::table::{Rule, TableOptions};
             let rule = match (nvh_max, fuel_max, knee) {
@@ -330,6 +342,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 max_step,
                 s_min,
                 s_max,
+                closed_loop: (!no_closed_loop).then(|| sweep::closed_loop::LoopOptions {
+                    constant_slip_rpm: constant_slip,
+                    grade_sin: ramp_grade,
+                    ..Default::default()
+                }),
             };
             let report = sweep::table::table(&dir, &opts)?;
             print!("{}", sweep::table::text(&report));
@@ -456,6 +473,18 @@ fn run_grid(
                 report.selected,
                 counts_text(&report.counts)
             );
+            // A grid with `[table]` gets its fronts, table and closed loop at once (a shard is
+            // only part of the study: `sweep table` runs on the merged folder).
+            if plan.table.is_some() && shard.is_none() {
+                let opts = sweep::table::TableOptions {
+                    closed_loop: Some(Default::default()),
+                    ..Default::default()
+                };
+                match sweep::table::table(&out, &opts) {
+                    Ok(t) => print!("{}", sweep::table::text(&t)),
+                    Err(e) => eprintln!("warning: the grid's [table] stage failed: {e}"),
+                }
+            }
         }
     }
     Ok(ExitCode::from(report.exit_code()))

@@ -32,9 +32,11 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use serde_json::{json, Value as Json};
 
+use crate::closed_loop::{close_the_loop, ClosedLoopReport, LoopOptions};
 use crate::export::{csv, write_atomic};
 use crate::pareto::{
-    knee, min_f_subject_to_n, min_n_subject_to_f, non_dominated_sort, FrontEntry, Infeasible, Point,
+    hypervolume, knee, min_f_subject_to_n, min_n_subject_to_f, non_dominated_sort, FrontEntry,
+    Infeasible, Point,
 };
 use crate::smooth::{
     interpolate_lower_bound, smooth_table, ActiveConstraints, SmoothSettings, SmoothStatus,
@@ -48,6 +50,7 @@ pub const DEFAULT_DECISION: [&str; 3] = [SLIP, "damper.phi1_deg", "damper.phi2_d
 pub const PARETO_CSV: &str = "pareto.csv";
 pub const TABLE_CSV: &str = "slip_table.csv";
 pub const TABLE_JSON: &str = "slip_table.json";
+pub const CLOSED_LOOP_CSV: &str = "closed_loop.csv";
 
 /// A setup error of `sweep table` (missing folder, no usable rows, unsupported rule, …).
 #[derive(Debug, thiserror::Error)]
@@ -89,12 +92,17 @@ pub struct TableOptions {
     pub max_step: Option<f64>,
     pub s_min: Option<f64>,
     pub s_max: Option<f64>,
+    /// Re-simulate the smoothed table and run the closed-loop ramp ([`crate::closed_loop`]); `None`
+    /// skips that stage.
+    pub closed_loop: Option<LoopOptions>,
 }
 
 /// One window's row of the table.
 #[derive(Clone, Debug, Serialize)]
 pub struct WindowRow {
     pub key: String,
+    /// The window's values of the grouping axes (path → cell), without the ramp's `window` index.
+    pub group: Vec<(String, String)>,
     pub speed_rpm: Option<f64>,
     /// Usable rows in the window.
     pub points: usize,
@@ -113,6 +121,81 @@ pub struct WindowRow {
     /// Whether the interpolated N at the smoothed slip meets the NVH limit (when one is in force).
     pub smoothed_meets_limit: Option<bool>,
     pub active: Option<ActiveConstraints>,
+    /// Hypervolume reference point `(F_ref, N_ref)`: the window's worst F and worst N (its nadir).
+    pub hv_reference: [f64; 2],
+    /// Hypervolume on coarser slip grids, finest first.
+    pub hv_convergence: Vec<HvStep>,
+}
+
+/// The window's hypervolume when only every `stride`-th swept slip is simulated (issue 5: how a
+/// dense sweep converges on the whole front; a stride leaving 3 slips is about what the thesis's
+/// genetic algorithm, population 8 × 15 generations, left per front).
+#[derive(Clone, Debug, Serialize)]
+pub struct HvStep {
+    pub stride: usize,
+    /// Slip spacing of the coarse grid, rpm, when the swept slips are evenly spaced.
+    pub slip_step_rpm: Option<f64>,
+    /// Distinct slips kept.
+    pub slips: usize,
+    /// Points on the coarse grid's front.
+    pub front_points: usize,
+    pub hypervolume: f64,
+    /// Hypervolume relative to the finest grid's.
+    pub ratio: f64,
+}
+
+/// Strides of [`HvStep`].
+pub const HV_STRIDES: [usize; 5] = [1, 2, 5, 10, 25];
+
+/// Hypervolume convergence of one window's points `(slip, F, N)` (all decision values) against the
+/// window's nadir.
+fn hv_convergence(pts: &[(f64, f64, f64)]) -> ([f64; 2], Vec<HvStep>) {
+    let reference = pts.iter().fold([f64::NEG_INFINITY; 2], |r, p| {
+        [r[0].max(p.1), r[1].max(p.2)]
+    });
+    let mut slips: Vec<f64> = pts.iter().map(|p| p.0).collect();
+    slips.sort_by(f64::total_cmp);
+    slips.dedup();
+    let spacing = match slips.as_slice() {
+        [a, b, ..] => {
+            let d = b - a;
+            slips
+                .windows(2)
+                .all(|w| ((w[1] - w[0]) - d).abs() <= 1e-9 * d.abs().max(1.0))
+                .then_some(d)
+        }
+        _ => None,
+    };
+    let mut out: Vec<HvStep> = Vec::new();
+    for stride in HV_STRIDES {
+        let kept: Vec<f64> = slips.iter().copied().step_by(stride).collect();
+        if kept.len() < 2 && stride > 1 {
+            break;
+        }
+        let points: Vec<Point> = pts
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| kept.binary_search_by(|s| s.total_cmp(&p.0)).is_ok())
+            .map(|(i, p)| Point {
+                id: i as u64,
+                f: p.1,
+                n: p.2,
+            })
+            .collect();
+        let front = non_dominated_sort(&points, 1);
+        let front1: &[FrontEntry] = front.fronts.first().map_or(&[], |f| f.as_slice());
+        let hv = hypervolume(front1, (reference[0], reference[1]));
+        let finest = out.first().map_or(hv, |s| s.hypervolume);
+        out.push(HvStep {
+            stride,
+            slip_step_rpm: spacing.map(|d| d * stride as f64),
+            slips: kept.len(),
+            front_points: front1.len(),
+            hypervolume: hv,
+            ratio: if finest > 0.0 { hv / finest } else { f64::NAN },
+        });
+    }
+    (reference, out)
 }
 
 /// The smoothing stage's outcome.
@@ -144,6 +227,10 @@ pub struct TableReport {
     pub smoothing: Option<SmoothOutcome>,
     /// Set when smoothing was asked for but could not be run (e.g. no feasible window).
     pub smoothing_note: Option<String>,
+    /// Re-simulation and closed-loop ramp, when asked for and possible.
+    pub closed_loop: Option<ClosedLoopReport>,
+    /// Why the closed-loop stage was not run, when it was asked for.
+    pub closed_loop_note: Option<String>,
     pub files: Vec<String>,
 }
 
@@ -471,6 +558,18 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
             })
             .collect();
         let fronts = non_dominated_sort(&points, 2);
+        let (hv_reference, hv_steps) = hv_convergence(
+            &members
+                .iter()
+                .map(|&i| {
+                    (
+                        parse_num(&rows[i].axes[slip_ix]).unwrap(),
+                        rows[i].f,
+                        rows[i].n,
+                    )
+                })
+                .collect::<Vec<_>>(),
+        );
         for (r, front) in fronts.fronts.iter().enumerate() {
             for e in front {
                 let mut row = vec![
@@ -501,6 +600,12 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         };
         let mut w = WindowRow {
             key,
+            group: group_names
+                .iter()
+                .zip(key_cells)
+                .filter(|(n, _)| n.as_str() != "window")
+                .map(|(n, v)| (n.clone(), v.clone()))
+                .collect(),
             speed_rpm,
             points: points.len(),
             front_sizes: fronts.fronts.iter().map(|f| f.len()).collect(),
@@ -516,6 +621,8 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
             smoothed_n: None,
             smoothed_meets_limit: None,
             active: None,
+            hv_reference,
+            hv_convergence: hv_steps,
         };
         // The slip line: other decision axes at the chosen point's values.
         let mut line: Vec<(f64, f64, f64)> = Vec::new();
@@ -635,7 +742,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         }
     }
 
-    let report = TableReport {
+    let mut report = TableReport {
         dir: dir.to_path_buf(),
         objectives: objectives.clone(),
         decision: decision.clone(),
@@ -645,8 +752,19 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         windows,
         smoothing,
         smoothing_note,
+        closed_loop: None,
+        closed_loop_note: None,
         files: vec![PARETO_CSV.into(), TABLE_CSV.into(), TABLE_JSON.into()],
     };
+    if let Some(o) = &opts.closed_loop {
+        match close_the_loop(&report, &manifest, o) {
+            Ok(c) => {
+                report.closed_loop = Some(c);
+                report.files.push(CLOSED_LOOP_CSV.into());
+            }
+            Err(e) => report.closed_loop_note = Some(e.to_string()),
+        }
+    }
     write_outputs(
         &report,
         &pareto_rows,
@@ -727,7 +845,14 @@ fn write_outputs(
         "smoothing": r.smoothing,
         "smoothing_note": r.smoothing_note,
         "windows": r.windows,
+        "closed_loop": r.closed_loop,
+        "closed_loop_note": r.closed_loop_note,
     });
+    if let Some(c) = &r.closed_loop {
+        let (h, rows) = crate::closed_loop::csv_rows(c);
+        let p = dir.join(CLOSED_LOOP_CSV);
+        write_atomic(&p, csv(&h, rows).as_bytes()).map_err(io(&p))?;
+    }
     let p = dir.join(TABLE_JSON);
     let text = serde_json::to_string_pretty(&j).expect("serialisable") + "\n";
     write_atomic(&p, text.as_bytes()).map_err(io(&p))?;
@@ -798,9 +923,65 @@ pub fn markdown(r: &TableReport) -> String {
             w.infeasible.as_deref().unwrap_or(""),
         ));
     }
+    s.push_str(&hv_markdown(r));
+    if let Some(c) = &r.closed_loop {
+        s.push_str(&crate::closed_loop::markdown(c));
+    }
+    if let Some(n) = &r.closed_loop_note {
+        s.push_str(&format!("\nClosed loop not run: {n}.\n"));
+    }
     s.push_str(&format!(
         "\nFiles: `{PARETO_CSV}` (ranks 1–2 per window), `{TABLE_CSV}`, `{TABLE_JSON}` (`sweep table`).\n"
     ));
+    s
+}
+
+/// The `### Hypervolume convergence` part of the summary: per window, the hypervolume of the front
+/// on coarser slip grids relative to the full grid's.
+fn hv_markdown(r: &TableReport) -> String {
+    let strides: Vec<usize> = HV_STRIDES
+        .iter()
+        .copied()
+        .filter(|&k| {
+            r.windows
+                .iter()
+                .any(|w| w.hv_convergence.iter().any(|h| h.stride == k))
+        })
+        .collect();
+    if strides.len() < 2 {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\n### Hypervolume convergence\n\nHypervolume of each window's front against the window's nadir \
+         (worst F, worst N), when only every k-th swept slip is simulated, relative to the full grid \
+         (in brackets: slips kept / points on the front).\n\n| window | HV (full grid) |",
+    );
+    for k in &strides[1..] {
+        s.push_str(&format!(" stride {k} |"));
+    }
+    s.push_str(&format!(
+        "\n|---|---|{}\n",
+        "---|".repeat(strides.len() - 1)
+    ));
+    for w in &r.windows {
+        let Some(full) = w.hv_convergence.first() else {
+            continue;
+        };
+        s.push_str(&format!(
+            "| {} | {:.4e} ({}/{}) |",
+            w.key, full.hypervolume, full.slips, full.front_points
+        ));
+        for k in &strides[1..] {
+            match w.hv_convergence.iter().find(|h| h.stride == *k) {
+                Some(h) => s.push_str(&format!(
+                    " {:.4} ({}/{}) |",
+                    h.ratio, h.slips, h.front_points
+                )),
+                None => s.push_str(" – |"),
+            }
+        }
+        s.push('\n');
+    }
     s
 }
 
@@ -845,6 +1026,41 @@ pub fn text(r: &TableReport) -> String {
             f4(w.smoothed_n),
             note
         ));
+    }
+    if let Some(c) = &r.closed_loop {
+        for x in &c.resimulated {
+            s.push_str(&format!(
+                "re-simulated {:<28} slip {:>5.1}: F {} (interp. {}), N {} (interp. {}){}\n",
+                x.key,
+                x.slip_rpm,
+                f4(x.f_sim),
+                f4(x.f_interp),
+                f4(x.n_sim),
+                f4(x.n_interp),
+                x.error
+                    .as_deref()
+                    .map(|e| format!("  {e}"))
+                    .unwrap_or_default()
+            ));
+        }
+        s.push_str(&format!(
+            "closed-loop ramp, means over {} windows in {:.0}-{:.0} rpm:\n",
+            c.compared_windows.len(),
+            c.span_rpm[0],
+            c.span_rpm[1]
+        ));
+        for v in &c.variants {
+            s.push_str(&format!(
+                "  {:<15} F {}  N {}  {}\n",
+                v.name,
+                f4(v.f_mean),
+                f4(v.n_mean),
+                v.error.as_deref().unwrap_or(&v.status)
+            ));
+        }
+    }
+    if let Some(n) = &r.closed_loop_note {
+        s.push_str(&format!("closed loop not run: {n}\n"));
     }
     s.push_str(&format!(
         "wrote {}/{{{}}}\n",

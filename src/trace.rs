@@ -62,7 +62,9 @@ pub fn trace(inst: &Instance, dt_s: f64, every: u64) -> (InstanceResult, Vec<Vec
             },
             a.w_d * RPM,
             (y[idx::W_P] - y[idx::W_T]) * RPM,
-            inst.slip_req_rpm,
+            it.plant
+                .controller
+                .setpoint_rpm(y[it.plant.layout.governor_lag2()]),
             a.u,
             a.t_e,
             a.t_m,

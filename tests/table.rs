@@ -267,3 +267,156 @@ fn table_errors_are_clear() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown table rule"));
 }
+
+/// The closing stage (issue 5): the table re-simulated at its smoothed slips, and put into the
+/// controller on the ramp against locked and constant-slip operation.
+#[test]
+fn closed_loop_puts_the_table_in_the_controller() {
+    let dir = copy_of("closed-loop");
+    let s = samples(&dir);
+    let lim = middle_limit(&s).to_string();
+    let d = dir.to_str().unwrap();
+    let o = sweep(&[
+        "table",
+        d,
+        "--nvh-max",
+        &lim,
+        "--smooth",
+        "1",
+        "--max-step",
+        "20",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let j = json(&dir.join("slip_table.json"));
+    let c = &j["closed_loop"];
+    assert!(c.is_object(), "no closed_loop in slip_table.json: {j}");
+
+    // Re-simulation: one per smoothed window. Where the smoothed slip is a swept slip (the
+    // unconstrained QP returns its targets, the chosen swept slips), the re-simulated instance is the
+    // swept one again and F, N agree to rounding (f64, same step); 1e-3 rpm off the grid moves F by
+    // < 1e-6 and N by < 1e-5 relative (dF/ds ≈ 1e-3 /rpm, dN/ds ≈ −2e-3 /rpm here).
+    let resim = c["resimulated"].as_array().unwrap();
+    assert_eq!(resim.len(), s.len());
+    for r in resim {
+        let slip = r["slip_rpm"].as_f64().unwrap();
+        assert!((slip - (slip / 10.0).round() * 10.0).abs() < 1e-3, "{r}");
+        let (fs, fi) = (
+            r["f_sim"].as_f64().unwrap(),
+            r["f_interp"].as_f64().unwrap(),
+        );
+        let (ns, ni) = (
+            r["n_sim"].as_f64().unwrap(),
+            r["n_interp"].as_f64().unwrap(),
+        );
+        assert!((fs - fi).abs() < 1e-6, "{r}");
+        assert!((ns / ni - 1.0).abs() < 1e-5, "{r}");
+    }
+
+    // The ramp: four variants, all completed; the smoothed table lies between locked and
+    // constant slip on both metrics.
+    let variants = c["variants"].as_array().unwrap();
+    let names: Vec<&str> = variants
+        .iter()
+        .map(|v| v["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["locked", "constant", "raw table", "smoothed table"]);
+    assert!(variants.iter().all(|v| v["status"] == "completed"), "{c}");
+    assert_eq!(
+        c["smoothed_between"],
+        serde_json::json!([true, true]),
+        "{c}"
+    );
+    let mean = |name: &str, k: &str| {
+        variants.iter().find(|v| v["name"] == name).unwrap()[k]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(mean("locked", "f_mean") < mean("smoothed table", "f_mean"));
+    assert!(mean("locked", "n_mean") > mean("smoothed table", "n_mean"));
+
+    // The table-driven controller holds the table's setpoint: per-revolution error within 1 rpm in
+    // every compared window. Not the 0.5 rpm of MODEL 3: that is for a constant setpoint, and here
+    // the setpoint falls at ≈ 10 rpm/s along the ramp (table slope 0.2 rpm/rpm × 50 rpm/s), which the
+    // integral law follows with a velocity lag (measured: 0.67 rpm at worst, at the table's corner).
+    let (h, rows) = csv_rows(&dir.join("closed_loop.csv"));
+    let (cv, cc, cm, cr, ce) = (
+        col(&h, "variant"),
+        col(&h, "compared"),
+        col(&h, "slip_mean_rpm"),
+        col(&h, "slip_req_rpm"),
+        col(&h, "slip_err_max_rpm"),
+    );
+    let table_rows: Vec<&Vec<String>> = rows
+        .iter()
+        .filter(|r| r[cv] == "smoothed_table" && r[cc] == "true")
+        .collect();
+    assert!(table_rows.len() >= 5, "{rows:?}");
+    for r in &table_rows {
+        let v = |i: usize| r[i].parse::<f64>().unwrap();
+        assert!(v(ce) <= 1.0, "{r:?}");
+        assert!((v(cm) - v(cr)).abs() <= 1.0, "{r:?}");
+    }
+    // The setpoint moved along the ramp (it is a table, not a constant).
+    let reqs: Vec<f64> = table_rows.iter().map(|r| r[cr].parse().unwrap()).collect();
+    let spread = reqs.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+        - reqs.iter().cloned().fold(f64::INFINITY, f64::min);
+    assert!(spread > 5.0, "{reqs:?}");
+    let summary = fs::read_to_string(dir.join("summary.md")).unwrap();
+    assert!(summary.contains("### Closed loop") && summary.contains("### Hypervolume convergence"));
+}
+
+/// A look-up-table setpoint is CPU-only for now: `--backend gpu` refuses the plan before creating the
+/// folder, and `auto` takes the CPU and says why in the manifest.
+#[test]
+fn table_setpoint_runs_on_the_cpu_and_gpu_refuses_it() {
+    let d = std::env::temp_dir().join(format!("sweep-table-gpu-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    let grid = d.join("grid.toml");
+    fs::write(
+        &grid,
+        r#"
+[sweep]
+name = "table-setpoint"
+scenario = "steady"
+[sweep.steady]
+settle_s = 2
+window_revs = 8
+[base]
+"controller.table_speed_rpm" = [1000, 1500]
+"controller.table_slip_rpm" = [30, 20]
+[axes]
+"operating.speed_rpm" = [1250]
+"#,
+    )
+    .unwrap();
+    let g = grid.to_str().unwrap();
+    let out = d.join("gpu");
+    let o = sweep(&["run", g, "--backend", "gpu", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("look-up table"), "{}", text(&o));
+    assert!(!out.exists());
+
+    let out = d.join("auto");
+    let o = sweep(&[
+        "run",
+        g,
+        "--backend",
+        "auto",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let m = json(&out.join("manifest.json"));
+    assert_eq!(m["backend"]["kind"], "cpu-f64");
+    assert!(m["backend"]["description"]
+        .as_str()
+        .unwrap()
+        .contains("look-up table"));
+    // 1250 rpm is halfway along the table: s_req = 25 rpm, held within MODEL 3's 0.5 rpm.
+    let (h, rows) = csv_rows(&out.join("metrics.csv"));
+    let v = |k: &str| rows[0][col(&h, k)].parse::<f64>().unwrap();
+    assert!((v("slip_req_rpm") - 25.0).abs() < 0.1, "{rows:?}");
+    assert!(v("slip_err_max_rpm") < 0.5, "{rows:?}");
+    fs::remove_dir_all(&d).unwrap();
+}

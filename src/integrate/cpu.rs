@@ -118,6 +118,13 @@ pub fn run_instance<T: Real>(
     let mut windows: Vec<WindowSums<T>> = vec![WindowSums::default(); n_windows];
     let mut rev = RevolutionSums::<T>::default();
     let slip_req = T::c(inst.slip_req_rpm);
+    // A table-driven setpoint varies: the per-revolution error is taken against its mean over the
+    // revolution (∫s_req dt / ∫dt, left-point rule; s_req follows the slow mean speed), and a
+    // window reports the time-weighted mean setpoint.
+    let table = inst.plant.controller.has_table();
+    let lag2 = inst.plant.layout.governor_lag2();
+    let mut rev_setpoint_dt = T::zero();
+    let mut window_setpoint = vec![(0.0f64, 0.0f64); n_windows];
     let max_steps = inst.schedule.max_steps(dt_s);
     let mut measuring = false;
     let mut weighted = [T::zero(); ig::COUNT];
@@ -133,6 +140,9 @@ pub fn run_instance<T: Real>(
         let t = it.time();
         rev.counts.record(&it.plant, &it.y, &it.modes);
         let before = half_cycle(it.y[idx::THETA]);
+        if table {
+            rev_setpoint_dt += it.plant.controller.setpoint_rpm(it.y[lag2]) * it.dt;
+        }
         it.step(&mut weighted);
         observe(&it);
         if !it.is_finite() {
@@ -145,6 +155,17 @@ pub fn run_instance<T: Real>(
             continue;
         }
         // A revolution ended at this step.
+        let rev_time = rev.sums[ig::TIME];
+        let setpoint = if table {
+            rev_setpoint_dt / rev_time
+        } else {
+            slip_req
+        };
+        let mut close = |k: usize, windows: &mut [WindowSums<T>]| {
+            windows[k].add_revolution(&rev, setpoint);
+            window_setpoint[k].0 += (setpoint * rev_time).f64();
+            window_setpoint[k].1 += rev_time.f64();
+        };
         match &inst.schedule {
             Schedule::Steady {
                 settle_s,
@@ -152,7 +173,7 @@ pub fn run_instance<T: Real>(
                 ..
             } => {
                 if measuring {
-                    windows[0].add_revolution(&rev, slip_req);
+                    close(0, &mut windows);
                     if windows[0].revolutions >= *revolutions {
                         break InstanceStatus::Completed;
                     }
@@ -163,18 +184,27 @@ pub fn run_instance<T: Real>(
             Schedule::Ramp { .. } => {
                 let n_rpm = rev.mean_speed().f64() * 30.0 / std::f64::consts::PI;
                 if let Some(k) = inst.schedule.window_of(n_rpm) {
-                    windows[k].add_revolution(&rev, slip_req);
+                    close(k, &mut windows);
                 }
             }
         }
         rev = RevolutionSums::default();
+        rev_setpoint_dt = T::zero();
     };
     let alpha_ref = inst.plant.alpha_ref;
     InstanceResult {
         status,
         windows: windows
             .iter()
-            .map(|w| w.finish(inst.slip_req_rpm, alpha_ref))
+            .zip(&window_setpoint)
+            .map(|(w, &(s_dt, time))| {
+                let setpoint = if table && time > 0.0 {
+                    s_dt / time
+                } else {
+                    inst.slip_req_rpm
+                };
+                w.finish(setpoint, alpha_ref)
+            })
             .collect(),
         steps: it.step,
     }

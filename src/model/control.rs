@@ -6,6 +6,61 @@ use crate::real::Real;
 
 const RAD_S_TO_RPM: f64 = 30.0 / std::f64::consts::PI;
 
+/// Most points a slip look-up table may have (`controller.table_speed_rpm`); a fixed capacity keeps
+/// [`Eccc`] `Copy` and allocation-free on the integration path.
+pub const MAX_TABLE_POINTS: usize = 128;
+
+/// The slip setpoint as a function of mean engine speed (the ECCC look-up table, issue 5):
+/// `s_req(n̄) = s_i + (n̄ − n_i)(s_{i+1} − s_i)/(n_{i+1} − n_i)` on `[n_i, n_{i+1}]`, held at the ends.
+/// `len == 0`: no table.
+#[derive(Clone, Copy, Debug)]
+pub struct SlipTable<T> {
+    pub len: usize,
+    /// Table speeds, rad/s, strictly increasing.
+    pub speed: [T; MAX_TABLE_POINTS],
+    /// Setpoints, rpm.
+    pub slip_rpm: [T; MAX_TABLE_POINTS],
+}
+
+impl SlipTable<f64> {
+    fn from_params(p: &ControllerParams) -> Self {
+        let mut t = Self {
+            len: p.table_speed_rpm.len(),
+            speed: [0.0; MAX_TABLE_POINTS],
+            slip_rpm: [0.0; MAX_TABLE_POINTS],
+        };
+        for (k, (&n, &s)) in p.table_speed_rpm.iter().zip(&p.table_slip_rpm).enumerate() {
+            t.speed[k] = n / RAD_S_TO_RPM;
+            t.slip_rpm[k] = s;
+        }
+        t
+    }
+    fn cast<T: Real>(&self) -> SlipTable<T> {
+        SlipTable {
+            len: self.len,
+            speed: self.speed.map(T::c),
+            slip_rpm: self.slip_rpm.map(T::c),
+        }
+    }
+}
+
+impl<T: Real> SlipTable<T> {
+    /// `s_req(n̄)` in rpm for the mean engine speed `w_mean` (rad/s); needs `len ≥ 1`.
+    #[inline]
+    pub fn at(&self, w_mean: T) -> T {
+        let n = self.len;
+        let (xs, ys) = (&self.speed[..n], &self.slip_rpm[..n]);
+        if w_mean <= xs[0] {
+            return ys[0];
+        }
+        if w_mean >= xs[n - 1] {
+            return ys[n - 1];
+        }
+        let k = xs.partition_point(|&v| v <= w_mean).clamp(1, n - 1);
+        ys[k - 1] + (w_mean - xs[k - 1]) * (ys[k] - ys[k - 1]) / (xs[k] - xs[k - 1])
+    }
+}
+
 /// How the command is formed; `Locked` is `s_req = 0` of any feedback law (controller off, u = 1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Law {
@@ -18,8 +73,10 @@ pub enum Law {
 #[derive(Clone, Copy, Debug)]
 pub struct Eccc<T> {
     pub law: Law,
-    /// s_req, rpm.
+    /// s_req, rpm (constant setpoint; unused when `table.len > 0`).
     pub slip_req_rpm: T,
+    /// Setpoint as a function of mean engine speed; `len == 0` for a constant setpoint.
+    pub table: SlipTable<T>,
     pub k_ff: T,
     pub kp: T,
     pub ki: T,
@@ -34,15 +91,17 @@ pub struct Eccc<T> {
 impl Eccc<f64> {
     pub fn from_params(p: &ControllerParams, capacity: f64) -> Self {
         let (k_ff, kp, ki) = p.resolved_gains();
+        let table = SlipTable::from_params(p);
         let law = match p.law {
             ControlLaw::Fixed => Law::Fixed,
-            _ if p.slip_rpm == 0.0 => Law::Locked,
+            _ if p.slip_rpm == 0.0 && table.len == 0 => Law::Locked,
             ControlLaw::Default => Law::RpmError,
             ControlLaw::Thesis => Law::NormalisedError,
         };
         Self {
             law,
             slip_req_rpm: p.slip_rpm,
+            table,
             k_ff,
             kp,
             ki,
@@ -55,6 +114,7 @@ impl Eccc<f64> {
         Eccc {
             law: self.law,
             slip_req_rpm: T::c(self.slip_req_rpm),
+            table: self.table.cast(),
             k_ff: T::c(self.k_ff),
             kp: T::c(self.kp),
             ki: T::c(self.ki),
@@ -66,19 +126,36 @@ impl Eccc<f64> {
 }
 
 impl<T: Real> Eccc<T> {
+    /// Whether the setpoint comes from a look-up table.
+    #[inline(always)]
+    pub fn has_table(&self) -> bool {
+        self.table.len > 0
+    }
+
+    /// The setpoint s_req in rpm at mean engine speed `w_mean` (rad/s): the table's value, or the
+    /// constant setpoint.
+    #[inline(always)]
+    pub fn setpoint_rpm(&self, w_mean: T) -> T {
+        if self.has_table() {
+            self.table.at(w_mean)
+        } else {
+            self.slip_req_rpm
+        }
+    }
+
     /// Command and integrator rate from the filtered speeds ω̄_p, ω̄_t (rad/s), the integrator x_I and
-    /// the engine's mean torque T_m:
+    /// the engine's mean torque T_m, for the setpoint `slip_req_rpm` (see [`Self::setpoint_rpm`]):
     /// `u = sat[0,1](k_ff·T_m/T_lu,max + x_I + K_P e)`, `ẋ_I = K_I e`, with `e = s̄ − s_req` in rpm
     /// (default law) or `e = s̄/s_req − 1` (thesis law, sign corrected), `s̄ = ω̄_p − ω̄_t`; no
     /// integration while saturated in the direction of the error (anti-windup).
     #[inline(always)]
-    pub fn command(&self, w_p_filt: T, w_t_filt: T, x_i: T, t_m: T) -> (T, T) {
+    pub fn command(&self, w_p_filt: T, w_t_filt: T, x_i: T, t_m: T, slip_req_rpm: T) -> (T, T) {
         let slip_rpm = (w_p_filt - w_t_filt) * T::c(RAD_S_TO_RPM);
         let e = match self.law {
             Law::Locked => return (T::one(), T::zero()),
             Law::Fixed => return (self.command, T::zero()),
-            Law::RpmError => slip_rpm - self.slip_req_rpm,
-            Law::NormalisedError => slip_rpm / self.slip_req_rpm - T::one(),
+            Law::RpmError => slip_rpm - slip_req_rpm,
+            Law::NormalisedError => slip_rpm / slip_req_rpm - T::one(),
         };
         let raw = self.k_ff * t_m * self.inv_capacity + x_i + self.kp * e;
         let u = raw.max(T::zero()).min(T::one());
@@ -138,14 +215,33 @@ mod tests {
         let c = Eccc::from_params(&p, 400.0);
         let rpm = std::f64::consts::PI / 30.0;
         // 30 rpm measured vs 20 requested: e = +10 rpm, integrator rises.
-        let (u, dx) = c.command(100.0 + 30.0 * rpm, 100.0, 0.1, 150.0);
+        let (u, dx) = c.command(100.0 + 30.0 * rpm, 100.0, 0.1, 150.0, 20.0);
         assert!((u - (150.0 / 400.0 + 0.1)).abs() < 1e-12);
         assert!((dx - 0.015 * 10.0).abs() < 1e-9);
         // Saturated at 1 with positive error: no wind-up.
-        let (u, dx) = c.command(100.0 + 30.0 * rpm, 100.0, 0.9, 150.0);
+        let (u, dx) = c.command(100.0 + 30.0 * rpm, 100.0, 0.9, 150.0, 20.0);
         assert_eq!((u, dx), (1.0, 0.0));
         // Locked: s_req = 0.
         let c0 = Eccc::from_params(&ControllerParams::default(), 400.0);
-        assert_eq!(c0.command(110.0, 100.0, 0.0, 0.0), (1.0, 0.0));
+        assert_eq!(c0.command(110.0, 100.0, 0.0, 0.0, 0.0), (1.0, 0.0));
+    }
+
+    #[test]
+    fn table_setpoint_interpolates_linearly_and_holds_at_the_ends() {
+        let p = ControllerParams {
+            table_speed_rpm: vec![1000.0, 1200.0, 1500.0],
+            table_slip_rpm: vec![40.0, 20.0, 20.0],
+            ..Default::default()
+        };
+        let c = Eccc::from_params(&p, 400.0);
+        // A table with slip_rpm = 0 is still a feedback law, not "locked".
+        assert_eq!(c.law, Law::RpmError);
+        let at = |n_rpm: f64| c.setpoint_rpm(n_rpm * std::f64::consts::PI / 30.0);
+        assert!((at(900.0) - 40.0).abs() < 1e-12);
+        assert!((at(1100.0) - 30.0).abs() < 1e-9);
+        assert!((at(1350.0) - 20.0).abs() < 1e-9);
+        assert!((at(2000.0) - 20.0).abs() < 1e-12);
+        let c32 = c.cast::<f32>();
+        assert!((c32.setpoint_rpm(1150.0f32 * std::f32::consts::PI / 30.0) - 25.0).abs() < 1e-3);
     }
 }

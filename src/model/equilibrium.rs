@@ -153,8 +153,9 @@ pub fn equilibrium(
     let slip_for = |grade: f64| -> Option<f64> {
         match k.controller.law {
             Law::Locked => Some(0.0),
+            // A table's setpoint at the start speed (the governor's lags start at ω_p).
             Law::RpmError | Law::NormalisedError => {
-                Some(k.controller.slip_req_rpm * std::f64::consts::PI / 30.0)
+                Some(k.controller.setpoint_rpm(w_p) * std::f64::consts::PI / 30.0)
             }
             Law::Fixed => {
                 let u = k.controller.command;

@@ -404,6 +404,13 @@ pub struct ControllerParams {
     pub filter_tau: f64,
     /// Command for the `fixed` law, in [0, 1]. Default 1.
     pub command: f64,
+    /// Slip look-up table (issue 5, the thesis's end product): engine speeds, rpm, strictly increasing.
+    /// When given, the setpoint is `s_req = table(n̄)`, linear between points and held at the ends, with
+    /// n̄ the governor's mean engine speed (two lags of τ_g, so the firing ripple does not modulate the
+    /// setpoint), and `slip_rpm` is unused. Empty (the default): the constant `slip_rpm`.
+    pub table_speed_rpm: Vec<f64>,
+    /// Slip setpoints at `table_speed_rpm`, rpm (as many entries).
+    pub table_slip_rpm: Vec<f64>,
 }
 
 impl Default for ControllerParams {
@@ -416,6 +423,8 @@ impl Default for ControllerParams {
             ki: None,
             filter_tau: 0.01,
             command: 1.0,
+            table_speed_rpm: Vec::new(),
+            table_slip_rpm: Vec::new(),
         }
     }
 }
@@ -696,6 +705,56 @@ impl DrivelineParams {
             (0.0..=1.0).contains(&ct.command),
             "within [0, 1]",
         )?;
+        let max_points = crate::model::control::MAX_TABLE_POINTS;
+        if ct.table_speed_rpm.len() != ct.table_slip_rpm.len()
+            || ct.table_speed_rpm.len() > max_points
+        {
+            return Err(ParamError::Inconsistent {
+                path: "controller.table_slip_rpm".into(),
+                reason: format!(
+                    "needs as many entries as controller.table_speed_rpm, at most {max_points}; got {} and {}",
+                    ct.table_slip_rpm.len(),
+                    ct.table_speed_rpm.len()
+                ),
+            });
+        }
+        if !ct.table_speed_rpm.is_empty() && ct.law == ControlLaw::Fixed {
+            return Err(ParamError::Inconsistent {
+                path: "controller.table_slip_rpm".into(),
+                reason: "a slip table needs a feedback law (`default` or `thesis`), not `fixed`"
+                    .into(),
+            });
+        }
+        for (k, &n) in ct.table_speed_rpm.iter().enumerate() {
+            let prev = if k == 0 {
+                f64::NEG_INFINITY
+            } else {
+                ct.table_speed_rpm[k - 1]
+            };
+            check(
+                &format!("controller.table_speed_rpm.{k}"),
+                n,
+                n > prev && n > 0.0,
+                &if k == 0 {
+                    "> 0 rpm".to_string()
+                } else {
+                    format!("> {prev} (strictly increasing)")
+                },
+            )?;
+        }
+        let thesis = ct.law == ControlLaw::Thesis;
+        for (k, &s) in ct.table_slip_rpm.iter().enumerate() {
+            check(
+                &format!("controller.table_slip_rpm.{k}"),
+                s,
+                s <= 500.0 && if thesis { s > 0.0 } else { s >= 0.0 },
+                if thesis {
+                    "within (0, 500] rpm (the thesis law divides by the setpoint)"
+                } else {
+                    "within [0, 500] rpm"
+                },
+            )?;
+        }
         let (ff, kp, ki) = ct.resolved_gains();
         non_negative("controller.k_ff", ff)?;
         non_negative("controller.kp", kp)?;
@@ -967,6 +1026,46 @@ mod tests {
             msg.contains("clutch.capacity") && msg.contains("> 0"),
             "{msg}"
         );
+    }
+
+    #[test]
+    fn slip_table_is_validated_by_entry() {
+        let with = |speeds: Vec<f64>, slips: Vec<f64>| {
+            let mut p = DrivelineParams::default();
+            p.set_path("controller.table_speed_rpm", json!(speeds))
+                .unwrap();
+            p.set_path("controller.table_slip_rpm", json!(slips))
+                .unwrap();
+            p.validate()
+        };
+        with(vec![1000.0, 1500.0], vec![30.0, 20.0]).unwrap();
+        let e = with(vec![1000.0, 1500.0], vec![30.0])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("controller.table_slip_rpm") && e.contains("as many entries"),
+            "{e}"
+        );
+        let e = with(vec![1000.0, 900.0], vec![30.0, 20.0])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("controller.table_speed_rpm.1") && e.contains("strictly increasing"),
+            "{e}"
+        );
+        let e = with(vec![1000.0, 1500.0], vec![30.0, -1.0])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("controller.table_slip_rpm.1") && e.contains("[0, 500]"),
+            "{e}"
+        );
+        let mut p = DrivelineParams::default();
+        p.controller.table_speed_rpm = vec![1000.0];
+        p.controller.table_slip_rpm = vec![30.0];
+        p.controller.law = ControlLaw::Fixed;
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("feedback law"), "{e}");
     }
 
     #[test]

@@ -316,7 +316,8 @@ impl<T: Real> Plant<T> {
         // Slip controller (MODEL 3).
         let c = &self.controller;
         let (w_pf, w_tf) = (y[l.w_p_filtered()], y[l.w_t_filtered()]);
-        let (u, dx_i) = c.command(w_pf, w_tf, y[l.slip_integrator()], t_m);
+        let s_req = c.setpoint_rpm(lag2);
+        let (u, dx_i) = c.command(w_pf, w_tf, y[l.slip_integrator()], t_m, s_req);
         dy[l.w_p_filtered()] = (w_p - w_pf) * c.inv_tau_f;
         dy[l.w_t_filtered()] = (w_t - w_tf) * c.inv_tau_f;
         dy[l.slip_integrator()] = dx_i;
@@ -501,6 +502,7 @@ impl<T: Real> Plant<T> {
             y[l.w_t_filtered()],
             y[l.slip_integrator()],
             t_m,
+            self.controller.setpoint_rpm(lag2),
         );
         u > T::zero()
     }

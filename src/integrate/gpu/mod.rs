@@ -70,6 +70,9 @@ pub fn run(
     instances: &[Instance],
     dt_s: f64,
 ) -> Result<(Vec<InstanceResult>, GpuTimings), IntegrateError> {
+    if let Some(why) = super::gpu_unsupported(instances) {
+        return Err(IntegrateError::Unsupported(why));
+    }
     let mut results: Vec<Option<InstanceResult>> = vec![None; instances.len()];
     let mut timings = GpuTimings::default();
     // Group by device layout (chain length, window count): one pipeline each.

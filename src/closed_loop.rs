@@ -1,0 +1,461 @@
+//! Closing the loop (issue 5; MODEL 6 "then re-simulated on request"): the slip table of
+//! `sweep table` put back into the model, in two ways.
+//!
+//! * **Re-simulation**: every window of a `steady` study is run again at its operating point with
+//!   the smoothed slip as the setpoint, so the interpolated `F`, `N` of the table can be compared with
+//!   simulated ones (interpolation is linear between swept slips; `N(s)` is not).
+//! * **Closed-loop ramp**: the `ramp` scenario (MODEL 4: the governor's reference rises, here by
+//!   default 900 → 1600 rpm in 14 s) with the controller's setpoint looked up from the table as a
+//!   function of the governor's mean engine speed (`controller.table_speed_rpm` /
+//!   `controller.table_slip_rpm`, linear, held at the ends), against a fully locked clutch and a
+//!   constant slip. Per ramp window: `F`, `N`, the slip held and its error.
+//!
+//! Both run on the CPU reference (f64): the table-driven setpoint is not on the device path, and
+//! the handful of instances takes well under a second per core.
+
+use serde::Serialize;
+use serde_json::Value as Json;
+
+use crate::integrate::cpu::run_all;
+use crate::metrics::WindowMetrics;
+use crate::model::params::{DrivelineParams, LoadSpec};
+use crate::scenario::{Instance, RampSettings, Scenario};
+use crate::table::{TableReport, SLIP};
+
+/// Settings of the closed-loop ramp.
+#[derive(Clone, Debug, Serialize)]
+pub struct LoopOptions {
+    /// Setpoint of the constant-slip variant, rpm. Default 50 (the thesis's ramp setpoint).
+    pub constant_slip_rpm: f64,
+    pub ramp: RampSettings,
+    /// Road grade sin χ of the ramp. Default 0 (the thesis ramp is on a flat road).
+    pub grade_sin: f64,
+    /// Integration step, s (default: the study's).
+    pub step_s: Option<f64>,
+}
+
+impl Default for LoopOptions {
+    fn default() -> Self {
+        Self {
+            constant_slip_rpm: 50.0,
+            ramp: RampSettings::default(),
+            grade_sin: 0.0,
+            step_s: None,
+        }
+    }
+}
+
+/// One window re-simulated at its smoothed slip.
+#[derive(Clone, Debug, Serialize)]
+pub struct Resimulated {
+    pub key: String,
+    pub slip_rpm: f64,
+    pub f_interp: Option<f64>,
+    pub n_interp: Option<f64>,
+    /// `None` with `error` set when the instance could not be set up or did not complete.
+    pub f_sim: Option<f64>,
+    pub n_sim: Option<f64>,
+    pub error: Option<String>,
+}
+
+/// One ramp run: a setpoint policy and its per-window metrics.
+#[derive(Clone, Debug, Serialize)]
+pub struct RampVariant {
+    /// `locked`, `constant`, `raw table`, `smoothed table`.
+    pub name: String,
+    /// What the controller was given, in words.
+    pub setpoint: String,
+    pub status: String,
+    /// Index-aligned with [`ClosedLoopReport::windows_rpm`].
+    pub windows: Vec<Option<WindowMetrics>>,
+    /// Means of `F` and `N` over the comparison windows (those inside the table's speed span that
+    /// every variant reached).
+    pub f_mean: Option<f64>,
+    pub n_mean: Option<f64>,
+    pub error: Option<String>,
+}
+
+/// Everything the closing stage computed.
+#[derive(Clone, Debug, Serialize)]
+pub struct ClosedLoopReport {
+    pub options: LoopOptions,
+    pub step_s: f64,
+    pub windows_rpm: Vec<[f64; 2]>,
+    /// Speed span of the table, rpm (first and last table speed, widened by half a ramp window).
+    pub span_rpm: [f64; 2],
+    /// Ramp windows the means are taken over.
+    pub compared_windows: Vec<usize>,
+    pub variants: Vec<RampVariant>,
+    pub resimulated: Vec<Resimulated>,
+    /// Whether the smoothed table's mean `F` and mean `N` both lie between the locked and the
+    /// constant-slip variants' (`None` when a variant is missing).
+    pub smoothed_between: Option<[bool; 2]>,
+}
+
+/// Error of the closing stage (no usable table, bad manifest).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct LoopError(pub String);
+
+fn cell_value(cell: &str) -> Json {
+    match cell.parse::<f64>() {
+        Ok(x) => serde_json::json!(x),
+        Err(_) => Json::String(cell.to_string()),
+    }
+}
+
+/// Parameters and step of the study, from its manifest.
+fn study_base(manifest: &Json) -> Result<(DrivelineParams, f64), LoopError> {
+    let base: DrivelineParams = serde_json::from_value(manifest["resolved_base"].clone())
+        .map_err(|e| LoopError(format!("manifest.json: `resolved_base` unreadable: {e}")))?;
+    let dt = manifest["step"]["dt_s"]
+        .as_f64()
+        .ok_or_else(|| LoopError("manifest.json: no `step.dt_s`".into()))?;
+    Ok((base, dt))
+}
+
+/// The table as `(speeds, slips)`, in rpm, from the windows that have a speed and a value.
+fn table_points(
+    report: &TableReport,
+    pick: impl Fn(&crate::table::WindowRow) -> Option<f64>,
+) -> (Vec<f64>, Vec<f64>) {
+    let mut pts: Vec<(f64, f64)> = report
+        .windows
+        .iter()
+        .filter_map(|w| Some((w.speed_rpm?, pick(w)?)))
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    pts.dedup_by(|b, a| a.0 == b.0);
+    pts.into_iter().unzip()
+}
+
+/// Re-simulates every smoothed window of a steady study and runs the closed-loop ramp.
+pub fn close_the_loop(
+    report: &TableReport,
+    manifest: &Json,
+    opts: &LoopOptions,
+) -> Result<ClosedLoopReport, LoopError> {
+    let (base, study_dt) = study_base(manifest)?;
+    let dt = opts.step_s.unwrap_or(study_dt);
+    let scenario: Option<Scenario> = serde_json::from_value(manifest["scenario"].clone()).ok();
+    let (raw_n, raw_s) = table_points(report, |w| w.raw_slip_rpm);
+    let (sm_n, sm_s) = table_points(report, |w| w.smoothed_slip_rpm);
+    if raw_n.is_empty() {
+        return Err(LoopError(
+            "no window has both an engine speed and a chosen slip: nothing to close the loop with"
+                .into(),
+        ));
+    }
+
+    // Re-simulation (steady studies only: a ramp study's windows are not operating points).
+    let mut resim_setup: Vec<(usize, Result<Instance, String>)> = Vec::new();
+    if let Some(sc @ Scenario::Steady(_)) = &scenario {
+        for (k, w) in report.windows.iter().enumerate() {
+            let Some(s) = w.smoothed_slip_rpm else {
+                continue;
+            };
+            let mut p = base.clone();
+            let set = (|| {
+                for (path, cell) in &w.group {
+                    p.set_path(path, cell_value(cell))?;
+                }
+                for (path, cell) in &w.decision {
+                    if path != SLIP {
+                        p.set_path(path, cell_value(cell))?;
+                    }
+                }
+                p.set_path(SLIP, serde_json::json!(s))
+            })();
+            let inst = set
+                .map_err(|e| e.to_string())
+                .and_then(|_| Instance::prepare(&p, sc).map_err(|e| e.to_string()));
+            resim_setup.push((k, inst));
+        }
+    }
+
+    // Ramp variants.
+    let ramp = Scenario::Ramp(opts.ramp.clone());
+    let windows_rpm = opts.ramp.windows_rpm();
+    let half = 0.5 * opts.ramp.window_rpm;
+    let span_rpm = [raw_n[0] - half, raw_n[raw_n.len() - 1] + half];
+    let mut specs: Vec<(String, String, f64, Option<(Vec<f64>, Vec<f64>)>)> = vec![
+        (
+            "locked".into(),
+            "s_req = 0 (clutch fully applied)".into(),
+            0.0,
+            None,
+        ),
+        (
+            "constant".into(),
+            format!("s_req = {} rpm", opts.constant_slip_rpm),
+            opts.constant_slip_rpm,
+            None,
+        ),
+        (
+            "raw table".into(),
+            format!(
+                "{} points, {:.0}–{:.0} rpm",
+                raw_n.len(),
+                raw_n[0],
+                raw_n[raw_n.len() - 1]
+            ),
+            0.0,
+            Some((raw_n.clone(), raw_s.clone())),
+        ),
+    ];
+    if !sm_n.is_empty() {
+        specs.push((
+            "smoothed table".into(),
+            format!(
+                "{} points, {:.0}–{:.0} rpm",
+                sm_n.len(),
+                sm_n[0],
+                sm_n[sm_n.len() - 1]
+            ),
+            0.0,
+            Some((sm_n, sm_s)),
+        ));
+    }
+    let ramp_setup: Vec<Result<Instance, String>> = specs
+        .iter()
+        .map(|(_, _, slip, table)| {
+            let mut p = base.clone();
+            p.operating.load = LoadSpec::Grade;
+            p.operating.grade_sin = opts.grade_sin;
+            p.controller.slip_rpm = *slip;
+            let (ns, ss) = table.clone().unwrap_or_default();
+            p.controller.table_speed_rpm = ns;
+            p.controller.table_slip_rpm = ss;
+            Instance::prepare(&p, &ramp).map_err(|e| e.to_string())
+        })
+        .collect();
+
+    // Integrate everything that could be set up, together (rayon over instances).
+    let ready: Vec<Instance> = resim_setup
+        .iter()
+        .filter_map(|(_, r)| r.as_ref().ok().cloned())
+        .chain(ramp_setup.iter().filter_map(|r| r.as_ref().ok().cloned()))
+        .collect();
+    let mut results = run_all::<f64>(&ready, dt).into_iter();
+
+    let resimulated = resim_setup
+        .into_iter()
+        .map(|(k, setup)| {
+            let w = &report.windows[k];
+            let mut r = Resimulated {
+                key: w.key.clone(),
+                slip_rpm: w.smoothed_slip_rpm.unwrap_or(f64::NAN),
+                f_interp: w.smoothed_f,
+                n_interp: w.smoothed_n,
+                f_sim: None,
+                n_sim: None,
+                error: None,
+            };
+            match setup {
+                Err(e) => r.error = Some(e),
+                Ok(_) => {
+                    let res = results.next().expect("one result per instance");
+                    match res.windows.first().cloned().flatten() {
+                        Some(m) if res.status.label() == "completed" => {
+                            r.f_sim = Some(m.fuel_index);
+                            r.n_sim = Some(m.nvh_index);
+                        }
+                        _ => r.error = Some(format!("instance ended {}", res.status.label())),
+                    }
+                }
+            }
+            r
+        })
+        .collect();
+
+    let mut variants: Vec<RampVariant> = specs
+        .into_iter()
+        .zip(ramp_setup)
+        .map(|((name, setpoint, _, _), setup)| match setup {
+            Err(e) => RampVariant {
+                name,
+                setpoint,
+                status: "not run".into(),
+                windows: vec![None; windows_rpm.len()],
+                f_mean: None,
+                n_mean: None,
+                error: Some(e),
+            },
+            Ok(_) => {
+                let res = results.next().expect("one result per instance");
+                RampVariant {
+                    name,
+                    setpoint,
+                    status: res.status.label().to_string(),
+                    windows: res.windows,
+                    f_mean: None,
+                    n_mean: None,
+                    error: None,
+                }
+            }
+        })
+        .collect();
+
+    // Comparison windows: inside the table span and reached by every variant that ran.
+    let compared_windows: Vec<usize> = (0..windows_rpm.len())
+        .filter(|&k| {
+            let [lo, hi] = windows_rpm[k];
+            lo >= span_rpm[0] - 1e-9
+                && hi <= span_rpm[1] + 1e-9
+                && variants
+                    .iter()
+                    .filter(|v| v.error.is_none())
+                    .all(|v| v.windows[k].is_some())
+        })
+        .collect();
+    for v in &mut variants {
+        if v.error.is_some() || compared_windows.is_empty() {
+            continue;
+        }
+        let n = compared_windows.len() as f64;
+        let get = |k: usize| v.windows[k].as_ref().expect("compared windows are reached");
+        v.f_mean = Some(
+            compared_windows
+                .iter()
+                .map(|&k| get(k).fuel_index)
+                .sum::<f64>()
+                / n,
+        );
+        v.n_mean = Some(
+            compared_windows
+                .iter()
+                .map(|&k| get(k).nvh_index)
+                .sum::<f64>()
+                / n,
+        );
+    }
+    let mean_of = |name: &str| {
+        variants
+            .iter()
+            .find(|v| v.name == name)
+            .and_then(|v| v.f_mean.zip(v.n_mean))
+    };
+    let between = |x: f64, a: f64, b: f64| a.min(b) <= x && x <= a.max(b);
+    let smoothed_between = match (
+        mean_of("locked"),
+        mean_of("constant"),
+        mean_of("smoothed table"),
+    ) {
+        (Some(l), Some(c), Some(s)) => Some([between(s.0, l.0, c.0), between(s.1, l.1, c.1)]),
+        _ => None,
+    };
+    Ok(ClosedLoopReport {
+        options: opts.clone(),
+        step_s: dt,
+        windows_rpm,
+        span_rpm,
+        compared_windows,
+        variants,
+        resimulated,
+        smoothed_between,
+    })
+}
+
+/// Rows of `closed_loop.csv`: one per variant × ramp window that the run reached.
+pub fn csv_rows(r: &ClosedLoopReport) -> (Vec<&'static str>, Vec<Vec<String>>) {
+    let header = vec![
+        "variant",
+        "window_lo_rpm",
+        "window_hi_rpm",
+        "compared",
+        "mean_speed_rpm",
+        "fuel_index",
+        "nvh_index",
+        "slip_mean_rpm",
+        "slip_req_rpm",
+        "slip_err_max_rpm",
+        "u_mean",
+        "engine_torque_mean",
+    ];
+    let mut rows = Vec::new();
+    for v in &r.variants {
+        for (k, m) in v.windows.iter().enumerate() {
+            let Some(m) = m else { continue };
+            rows.push(vec![
+                v.name.replace(' ', "_"),
+                r.windows_rpm[k][0].to_string(),
+                r.windows_rpm[k][1].to_string(),
+                r.compared_windows.contains(&k).to_string(),
+                format!("{}", m.mean_speed_rpm),
+                format!("{}", m.fuel_index),
+                format!("{}", m.nvh_index),
+                format!("{}", m.slip_mean_rpm),
+                format!("{}", m.slip_req_rpm),
+                format!("{}", m.slip_err_max_rpm),
+                format!("{}", m.u_mean),
+                format!("{}", m.engine_torque_mean),
+            ]);
+        }
+    }
+    (header, rows)
+}
+
+fn opt4(x: Option<f64>) -> String {
+    x.map_or("–".into(), |v| format!("{v:.4}"))
+}
+
+/// The `### Closed loop` part of the summary's slip-table section.
+pub fn markdown(r: &ClosedLoopReport) -> String {
+    let o = &r.options;
+    let mut s = String::from("\n### Closed loop\n\n");
+    if !r.resimulated.is_empty() {
+        s.push_str(
+            "Re-simulated at the smoothed slips (CPU f64, the study's steady scenario):\n\n\
+             | window | slip (rpm) | F interp. | F simulated | N interp. | N simulated |\n|---|---|---|---|---|---|\n",
+        );
+        for x in &r.resimulated {
+            s.push_str(&format!(
+                "| {} | {:.1} | {} | {} | {} | {} |{}\n",
+                x.key,
+                x.slip_rpm,
+                opt4(x.f_interp),
+                opt4(x.f_sim),
+                opt4(x.n_interp),
+                opt4(x.n_sim),
+                x.error
+                    .as_deref()
+                    .map(|e| format!(" {e} |"))
+                    .unwrap_or_default()
+            ));
+        }
+        s.push('\n');
+    }
+    s.push_str(&format!(
+        "Ramp {}→{} rpm in {} s on grade sin χ = {}, step {} s, setpoint looked up at the governor's \
+         mean engine speed. Means over the {} ramp windows of {} rpm in {:.0}–{:.0} rpm (the table's span):\n\n\
+         | variant | setpoint | status | mean F | mean N |\n|---|---|---|---|---|\n",
+        o.ramp.from_rpm,
+        o.ramp.to_rpm,
+        o.ramp.duration_s,
+        o.grade_sin,
+        r.step_s,
+        r.compared_windows.len(),
+        o.ramp.window_rpm,
+        r.span_rpm[0],
+        r.span_rpm[1],
+    ));
+    for v in &r.variants {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} |\n",
+            v.name,
+            v.setpoint,
+            v.error.as_deref().unwrap_or(&v.status),
+            opt4(v.f_mean),
+            opt4(v.n_mean)
+        ));
+    }
+    if let Some([f, n]) = r.smoothed_between {
+        s.push_str(&format!(
+            "\nSmoothed table between locked and constant slip: F {}, N {}.\n",
+            if f { "yes" } else { "NO" },
+            if n { "yes" } else { "NO" }
+        ));
+    }
+    s.push_str("\nPer window: `closed_loop.csv`.\n");
+    s
+}
