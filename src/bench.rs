@@ -148,3 +148,73 @@ pub fn table(rows: &[BenchRow]) -> String {
     s.push('\n');
     s
 }
+
+/// Operation counts per RHS and per step ([`crate::flops`]) of the benchmark's instances: locked,
+/// slipping at 20 and 40 rpm, and the mean over [`workload`]'s 16 setpoints.
+pub fn cost_rows(dt_s: f64) -> Vec<(String, crate::flops::CostModel)> {
+    let settings = SteadySettings {
+        settle_s: 0.2,
+        window_revs: 4,
+    };
+    let at = |slip: f64| {
+        let mut p = DrivelineParams::default();
+        p.controller.slip_rpm = slip;
+        let inst = Instance::prepare(&p, &Scenario::Steady(settings.clone()))
+            .expect("default model has an equilibrium");
+        crate::flops::cost_model(&inst, dt_s)
+    };
+    let mut rows: Vec<(String, crate::flops::CostModel)> = [0.0, 20.0, 40.0]
+        .iter()
+        .map(|&s| (format!("slip {s} rpm"), at(s)))
+        .collect();
+    let all: Vec<crate::flops::CostModel> = (0..16).map(|k| at(4.0 * k as f64)).collect();
+    let mean = |f: &dyn Fn(&crate::flops::CostModel) -> f64| {
+        all.iter().map(f).sum::<f64>() / all.len() as f64
+    };
+    let mut m = all[0];
+    m.steps = all.iter().map(|c| c.steps).sum::<u64>() / all.len() as u64;
+    macro_rules! avg {
+        ($($part:ident . $f:ident),*) => { $( m.$part.$f = mean(&|c| c.$part.$f); )* };
+    }
+    avg!(
+        per_rhs.add,
+        per_rhs.mul,
+        per_rhs.div,
+        per_rhs.sqrt,
+        per_rhs.transcendental,
+        per_rhs.compare,
+        per_rhs.flops,
+        per_rhs.weighted,
+        per_step.add,
+        per_step.mul,
+        per_step.div,
+        per_step.sqrt,
+        per_step.transcendental,
+        per_step.compare,
+        per_step.flops,
+        per_step.weighted
+    );
+    rows.push(("bench workload (slips 0–60, mean)".into(), m));
+    rows
+}
+
+/// [`cost_rows`] as a Markdown table.
+pub fn cost_table(rows: &[(String, crate::flops::CostModel)]) -> String {
+    let mut s = String::from(
+        "| instance | per | add/sub | mul | div | sqrt | transcendental | compare | FLOPs | weighted |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for (name, c) in rows {
+        for (per, o) in [("RHS", &c.per_rhs), ("step", &c.per_step)] {
+            s.push_str(&format!(
+                "| {name} | {per} | {:.0} | {:.0} | {:.1} | {:.1} | {:.1} | {:.0} | {:.0} | {:.0} |\n",
+                o.add, o.mul, o.div, o.sqrt, o.transcendental, o.compare, o.flops, o.weighted
+            ));
+        }
+    }
+    s.push_str(&format!(
+        "\nweighted = add + mul + compare + {} × (div + sqrt) + {} × transcendental (FMA-slot equivalents on a SIMD CPU without hardware transcendentals).\n",
+        crate::flops::DIV_WEIGHT,
+        crate::flops::TRANSCENDENTAL_WEIGHT
+    ));
+    s
+}

@@ -35,6 +35,7 @@ pub mod bench;
 pub mod closed_loop;
 pub mod error;
 pub mod export;
+pub mod flops;
 pub mod grid;
 pub mod integrate;
 pub mod jig;

@@ -116,6 +116,9 @@ enum Command {
         /// Print the rows as JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// Only count the floating-point operations per RHS and per step (the cost model), no timing.
+        #[arg(long)]
+        flops: bool,
     },
     /// Pareto fronts per window and the slip look-up table (optionally QP-smoothed) of a results
     /// folder; writes pareto.csv, slip_table.csv, slip_table.json and a summary.md section.
@@ -289,7 +292,17 @@ fn run(cli: Cli) -> Result<ExitCode> {
             steps,
             cpu_max,
             json,
+            flops,
         } => {
+            if flops {
+                let rows = sweep::bench::cost_rows(1e-4);
+                if json {
+                    println!("{}", serde_json::to_string_pretty(&rows)?);
+                } else {
+                    print!("{}", sweep::bench::cost_table(&rows));
+                }
+                return Ok(ExitCode::SUCCESS);
+            }
             let backend: sweep::integrate::Backend = backend.parse().map_err(anyhow::Error::msg)?;
             let mut ctx = match backend {
                 sweep::integrate::Backend::Cpu => None,
