@@ -167,10 +167,10 @@ fn damper_torque(phi: f32, phi_dot: f32) -> f32 {
 // (LockupClutch::slip_torque).
 fn lockup_slip_torque(u: f32, slip: f32, dir: f32) -> f32 {
     if (P(P_BARE_TANH) > 0.5) {
-        return u * P(P_CAP) * tanh(2.0 * slip / P(P_DV));
+        return u * P(P_CAP) * tanh(slip * P(P_TWO_OVER_DV));
     }
     let x = max(dir * slip, 2.0 * P(P_DV));
-    return dir * u * P(P_CAP) * tanh(2.0 * x / P(P_DV));
+    return dir * u * P(P_CAP) * tanh(x * P(P_TWO_OVER_DV));
 }
 
 // MODEL 2.6: T = k dz(δ, b) + c δ̇ in contact (Connection::torque). The chain itself, chain_rhs(),
@@ -190,7 +190,7 @@ fn road_force(v: f32) -> f32 {
 
 fn tyre_torque(w_rim: f32, v: f32) -> f32 {
     let ct = P(P_TYRE) / max(v, 1.0);
-    return ct * (w_rim - v / P(P_RW));
+    return ct * (w_rim - v * P(P_INV_RW));
 }
 
 // The right-hand side for fixed modes (Plant::rhs): reads ys, writes dy.
@@ -275,13 +275,13 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     let w_rim = ys[I_RIM];
     let veh_v = ys[I_V];
     if (P(P_RIGID_TYRES) > 0.5) {
-        let a_rim = (t_ss - P(P_RW) * road_force(P(P_RW) * w_rim)) / P(P_INERTIA + N_CONN);
+        let a_rim = (t_ss - P(P_RW) * road_force(P(P_RW) * w_rim)) * P(P_INV_INERTIA + N_CONN);
         dy[I_RIM] = a_rim;
         dy[I_V] = P(P_RW) * a_rim;
     } else {
         let t_tyre = tyre_torque(w_rim, veh_v);
-        dy[I_RIM] = (t_ss - t_tyre) / P(P_INERTIA + N_CONN);
-        dy[I_V] = (t_tyre / P(P_RW) - road_force(veh_v)) / P(P_MASS);
+        dy[I_RIM] = (t_ss - t_tyre) * P(P_INV_INERTIA + N_CONN);
+        dy[I_V] = (t_tyre * P(P_INV_RW) - road_force(veh_v)) * P(P_INV_MASS);
     }
 
     // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (MODEL 2.1–2.3, FactoredBlock::solve).
@@ -309,14 +309,14 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     let a_t = (r1 - b1 * q_dot) * inv_d1;
     dy[I_THETA] = w_p;
     dy[I_W_P] = a_p;
-    dy[I_W_C] = select((t_slip - t_d) / P(P_J_C), a_p, m.stick);
+    dy[I_W_C] = select((t_slip - t_d) * P(P_INV_J_C), a_p, m.stick);
     dy[I_PHI] = phi_dot;
     dy[I_W_T] = a_t;
     dy[I_W_S] = a_s;
     dy[I_Q] = q_dot;
     if (diff_rotor == 0u) {
-        alpha_d = a_t / P(P_DIFF_FACTOR);
-        w_d = w_t / P(P_DIFF_FACTOR);
+        alpha_d = a_t * P(P_INV_DIFF_FACTOR);
+        w_d = w_t * P(P_INV_DIFF_FACTOR);
     }
 
     a.t_e = eng.x;

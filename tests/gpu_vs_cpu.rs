@@ -180,8 +180,8 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
         );
     }
     // Impacting instances: their own sensitivity is measured by re-running the f64 reference from
-    // initial states perturbed by one f32 ulp (ω_p × (1 ± 2⁻²³), ω_t × (1 + 2⁻²³)); the device may
-    // depart from f64 by the tolerance plus 3× the largest of those departures.
+    // initial states perturbed by one f32 ulp (ω_p × (1 ± 2⁻²³), ω_t × (1 + 2⁻²³)) and by the CPU f32
+    // mirror; the device may depart from f64 by the tolerance plus 3× the largest of those departures.
     let eps = f32::EPSILON as f64;
     let perturbations = [
         (sweep::model::plant::idx::W_P, eps),
@@ -209,8 +209,17 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
                 .iter()
                 .map(|r| (f(window(&r[j])) - v64).abs())
                 .fold(0.0, f64::max);
-            let band = tol + 3.0 * sensitivity;
-            assert!((gv - v64).abs() <= band, "{name}, impacting instance {k}: GPU {gv} CPU64 {v64}, f64 sensitivity {sensitivity}");
+            // A chaotic impact also amplifies f32 rounding along the way, which a perturbed start does
+            // not sample: the CPU f32 mirror's own departure from f64 measures it (seen: instance 865,
+            // CPU32 − CPU64 = 3.2e-3 in F while the perturbed starts moved F by 7e-6). A translation
+            // bug would put the device outside both.
+            let f32_departure = (f(window(&c32[k])) - v64).abs();
+            let band = tol + 3.0 * sensitivity.max(f32_departure);
+            assert!(
+                (gv - v64).abs() <= band,
+                "{name}, impacting instance {k}: GPU {gv} CPU64 {v64} CPU32 {}, f64 sensitivity {sensitivity}",
+                f(window(&c32[k]))
+            );
         }
     }
 }

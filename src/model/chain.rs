@@ -11,6 +11,9 @@ pub struct Connection<T> {
     pub stiffness: T,
     pub damping: T,
     pub ratio: T,
+    /// 1/i, precomputed: the right-hand side multiplies instead of dividing (a division costs ≈ 10
+    /// multiplications on a SIMD CPU, see `crate::flops`).
+    pub inv_ratio: T,
     /// b/2, rad (output side).
     pub half_backlash: T,
 }
@@ -44,6 +47,7 @@ impl Connection<f64> {
             stiffness: T::c(self.stiffness),
             damping: T::c(self.damping),
             ratio: T::c(self.ratio),
+            inv_ratio: T::c(self.inv_ratio),
             half_backlash: T::c(self.half_backlash),
         }
     }
@@ -67,10 +71,13 @@ impl Connection<f64> {
 pub struct Chain<T> {
     pub connections: Vec<Connection<T>>,
     pub inertia: Vec<T>,
+    /// 1/J of each rotor, precomputed.
+    pub inv_inertia: Vec<T>,
     /// Rotor that carries the differential (input of the side shafts).
     pub diff_rotor: usize,
     /// ω_differential = ω_{diff_rotor} / diff_factor (≠ 1 only when the final stage was rigid).
     pub diff_factor: T,
+    pub inv_diff_factor: T,
 }
 
 impl Chain<f64> {
@@ -89,6 +96,7 @@ impl Chain<f64> {
                     stiffness: s.stiffness,
                     damping: s.damping,
                     ratio: factor * s.ratio,
+                    inv_ratio: 1.0 / (factor * s.ratio),
                     half_backlash: 0.5 * s.backlash_deg.to_radians(),
                 });
                 inertia.push(s.output_inertia);
@@ -100,6 +108,7 @@ impl Chain<f64> {
             stiffness: 2.0 * p.side_shafts.stiffness_each,
             damping: 2.0 * p.side_shafts.damping_each,
             ratio: factor,
+            inv_ratio: 1.0 / factor,
             half_backlash: 0.5 * p.side_shafts.backlash_deg.to_radians(),
         });
         let mut rim = 2.0 * p.wheels.inertia_each;
@@ -109,9 +118,11 @@ impl Chain<f64> {
         inertia.push(rim);
         Self {
             connections,
+            inv_inertia: inertia.iter().map(|j| 1.0 / j).collect(),
             inertia,
             diff_rotor,
             diff_factor: factor,
+            inv_diff_factor: 1.0 / factor,
         }
     }
 
@@ -119,8 +130,10 @@ impl Chain<f64> {
         Chain {
             connections: self.connections.iter().map(Connection::cast).collect(),
             inertia: self.inertia.iter().map(|&j| T::c(j)).collect(),
+            inv_inertia: self.inv_inertia.iter().map(|&j| T::c(j)).collect(),
             diff_rotor: self.diff_rotor,
             diff_factor: T::c(self.diff_factor),
+            inv_diff_factor: T::c(self.inv_diff_factor),
         }
     }
 
@@ -134,8 +147,10 @@ impl Chain<f64> {
 #[derive(Clone, Copy, Debug)]
 pub struct Vehicle<T> {
     pub mass: T,
+    pub inv_mass: T,
     /// r_w, m.
     pub wheel_radius: T,
+    pub inv_wheel_radius: T,
     /// ½ ρ_a c_d A_f, kg/m.
     pub drag: T,
     /// m g f_r0, N.
@@ -154,7 +169,9 @@ impl Vehicle<f64> {
         let mg = v.mass * v.gravity;
         Self {
             mass: v.mass,
+            inv_mass: 1.0 / v.mass,
             wheel_radius,
+            inv_wheel_radius: 1.0 / wheel_radius,
             drag: 0.5 * v.air_density * v.drag_coefficient * v.frontal_area,
             rolling0: mg * v.rolling_f0,
             rolling1: mg * v.rolling_f1,
@@ -166,7 +183,9 @@ impl Vehicle<f64> {
     pub fn cast<T: Real>(&self) -> Vehicle<T> {
         Vehicle {
             mass: T::c(self.mass),
+            inv_mass: T::c(self.inv_mass),
             wheel_radius: T::c(self.wheel_radius),
+            inv_wheel_radius: T::c(self.inv_wheel_radius),
             drag: T::c(self.drag),
             rolling0: T::c(self.rolling0),
             rolling1: T::c(self.rolling1),
@@ -200,7 +219,7 @@ impl<T: Real> Vehicle<T> {
     #[inline(always)]
     pub fn tyre_torque(&self, w_rim: T, v: T) -> T {
         let ct = self.tyre_coeff / v.max(T::one());
-        ct * (w_rim - v / self.wheel_radius)
+        ct * (w_rim - v * self.inv_wheel_radius)
     }
 }
 
@@ -214,6 +233,7 @@ mod tests {
             stiffness: 100.0,
             damping: 2.0,
             ratio: 1.0,
+            inv_ratio: 1.0,
             half_backlash: 0.01,
         };
         assert_eq!(c.torque(0.005, 5.0), 0.0);

@@ -10,8 +10,11 @@ pub struct LockupClutch<T> {
     pub capacity: T,
     /// dV, rad/s.
     pub dv: T,
+    /// 2/dV, s/rad (the tanh argument's scale, precomputed).
+    pub two_over_dv: T,
     /// J_c, kg m².
     pub plate_inertia: T,
+    pub inv_plate_inertia: T,
     /// The bare tanh law without stick mode (reference only).
     pub bare_tanh: bool,
 }
@@ -21,7 +24,9 @@ impl LockupClutch<f64> {
         Self {
             capacity: p.capacity,
             dv: p.dv_rpm * std::f64::consts::PI / 30.0,
+            two_over_dv: 2.0 / (p.dv_rpm * std::f64::consts::PI / 30.0),
             plate_inertia: p.plate_inertia,
+            inv_plate_inertia: 1.0 / p.plate_inertia,
             bare_tanh: p.friction_law == FrictionLaw::Tanh,
         }
     }
@@ -29,7 +34,9 @@ impl LockupClutch<f64> {
         LockupClutch {
             capacity: T::c(self.capacity),
             dv: T::c(self.dv),
+            two_over_dv: T::c(self.two_over_dv),
             plate_inertia: T::c(self.plate_inertia),
+            inv_plate_inertia: T::c(self.inv_plate_inertia),
             bare_tanh: self.bare_tanh,
         }
     }
@@ -45,12 +52,12 @@ impl<T: Real> LockupClutch<T> {
             return self.bare_torque(u, slip);
         }
         let x = (dir * slip).max(T::c(2.0) * self.dv);
-        dir * u * self.capacity * (T::c(2.0) * x / self.dv).tanh()
+        dir * u * self.capacity * (x * self.two_over_dv).tanh()
     }
 
     /// The bare law `u·T_lu,max·tanh(2s/dV)` (thesis eq. 2.1): the `tanh` friction law, a reference
     /// for the stick mode (stiff near zero slip, needs dt ≈ 2e-6 s).
     pub fn bare_torque(&self, u: T, slip: T) -> T {
-        u * self.capacity * (T::c(2.0) * slip / self.dv).tanh()
+        u * self.capacity * (slip * self.two_over_dv).tanh()
     }
 }

@@ -24,6 +24,9 @@ pub struct Engine<T> {
     /// Full-load curve: speeds (rad/s) and torques (N m); entries past `wot_len` repeat the last point.
     pub wot_speed: [T; WOT_POINTS],
     pub wot_torque: [T; WOT_POINTS],
+    /// Slope of segment k, `(T_k − T_{k−1})/(ω_k − ω_{k−1})`, N m s/rad (entry 0 unused; 0 past the
+    /// last point).
+    pub wot_slope: [T; WOT_POINTS],
     pub wot_len: usize,
 }
 
@@ -40,6 +43,10 @@ impl Engine<f64> {
             wot_speed[k] = p.wot_speed_rpm[j] * std::f64::consts::PI / 30.0;
             wot_torque[k] = p.wot_torque[j];
         }
+        let mut wot_slope = [0.0; WOT_POINTS];
+        for k in 1..n {
+            wot_slope[k] = (wot_torque[k] - wot_torque[k - 1]) / (wot_speed[k] - wot_speed[k - 1]);
+        }
         Self {
             inertia: p.inertia,
             friction_torque: p.friction_torque,
@@ -49,6 +56,7 @@ impl Engine<f64> {
             phase_sin: p.order_phase_deg.map(|d| d.to_radians().sin()),
             wot_speed,
             wot_torque,
+            wot_slope,
             wot_len: n,
         }
     }
@@ -63,6 +71,7 @@ impl Engine<f64> {
             phase_sin: self.phase_sin.map(T::c),
             wot_speed: self.wot_speed.map(T::c),
             wot_torque: self.wot_torque.map(T::c),
+            wot_slope: self.wot_slope.map(T::c),
             wot_len: self.wot_len,
         }
     }
@@ -98,8 +107,7 @@ impl<T: Real> Engine<T> {
         }
         for k in 1..self.wot_len {
             if w < self.wot_speed[k] {
-                let f = (w - self.wot_speed[k - 1]) / (self.wot_speed[k] - self.wot_speed[k - 1]);
-                return self.wot_torque[k - 1] + f * (self.wot_torque[k] - self.wot_torque[k - 1]);
+                return self.wot_torque[k - 1] + (w - self.wot_speed[k - 1]) * self.wot_slope[k];
             }
         }
         self.wot_torque[self.wot_len - 1]

@@ -346,18 +346,18 @@ impl<T: Real> Plant<T> {
             let con = &ch.connections[j];
             let w_in = y[l.rotor_speed(j)];
             let w_out = y[l.rotor_speed(j + 1)];
-            let rate = w_in / con.ratio - w_out;
+            let rate = w_in * con.inv_ratio - w_out;
             let t_j = con.torque(y[l.twist(j)], rate);
             dy[l.twist(j)] = rate;
             if j == 0 {
-                hub_load = t_j / con.ratio;
+                hub_load = t_j * con.inv_ratio;
             } else {
                 // Rotor j (j ≥ 1) is driven by connection j − 1 and loaded by connection j.
-                let a = (t_conn_prev - t_j / con.ratio) / ch.inertia[j];
+                let a = (t_conn_prev - t_j * con.inv_ratio) * ch.inv_inertia[j];
                 dy[l.rotor_speed(j)] = a;
                 if j == ch.diff_rotor {
-                    alpha_d = a / ch.diff_factor;
-                    w_d = w_in / ch.diff_factor;
+                    alpha_d = a * ch.inv_diff_factor;
+                    w_d = w_in * ch.inv_diff_factor;
                 }
             }
             if j == n - 1 {
@@ -371,13 +371,14 @@ impl<T: Real> Plant<T> {
         let v = y[l.vehicle_speed()];
         if veh.rigid_tyres {
             let a_rim = (t_ss - veh.wheel_radius * veh.road_force(veh.wheel_radius * w_rim))
-                / ch.inertia[n];
+                * ch.inv_inertia[n];
             dy[l.rim()] = a_rim;
             dy[l.vehicle_speed()] = veh.wheel_radius * a_rim;
         } else {
             let t_tyre = veh.tyre_torque(w_rim, v);
-            dy[l.rim()] = (t_ss - t_tyre) / ch.inertia[n];
-            dy[l.vehicle_speed()] = (t_tyre / veh.wheel_radius - veh.road_force(v)) / veh.mass;
+            dy[l.rim()] = (t_ss - t_tyre) * ch.inv_inertia[n];
+            dy[l.vehicle_speed()] =
+                (t_tyre * veh.inv_wheel_radius - veh.road_force(v)) * veh.inv_mass;
         }
 
         // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (MODEL 2.1–2.3).
@@ -394,15 +395,15 @@ impl<T: Real> Plant<T> {
         dy[idx::W_C] = if m.stick {
             a_p
         } else {
-            (t_slip - t_d) / self.clutch.plate_inertia
+            (t_slip - t_d) * self.clutch.inv_plate_inertia
         };
         dy[idx::PHI] = phi_dot;
         dy[idx::W_T] = a_t;
         dy[idx::W_S] = a_s;
         dy[idx::Q] = q_dot;
         if ch.diff_rotor == 0 {
-            alpha_d = a_t / ch.diff_factor;
-            w_d = w_t / ch.diff_factor;
+            alpha_d = a_t * ch.inv_diff_factor;
+            w_d = w_t * ch.inv_diff_factor;
         }
 
         let t_lu = if m.stick {

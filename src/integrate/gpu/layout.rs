@@ -56,7 +56,7 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
     let one = |x: f32| vec![x];
     let mut conn = Vec::new();
     for k in &p.chain.connections {
-        conn.extend([k.stiffness, k.damping, k.ratio, k.half_backlash]);
+        conn.extend([k.stiffness, k.damping, k.inv_ratio, k.half_backlash]);
     }
     let mut blocks = Vec::new();
     for b in &p.blocks {
@@ -85,6 +85,7 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
         ("SPSI6", one(e.phase_sin[2])),
         ("WOT_W", e.wot_speed.to_vec()),
         ("WOT_T", e.wot_torque.to_vec()),
+        ("WOT_SLOPE", e.wot_slope.to_vec()),
         ("WOT_LEN", one(e.wot_len as f32)),
         ("RHO", one(c.rho)),
         ("RP", one(c.r[0])),
@@ -105,7 +106,9 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
         ("J_EP", one(p.j_ep)),
         ("CAP", one(cl.capacity)),
         ("DV", one(cl.dv)),
+        ("TWO_OVER_DV", one(cl.two_over_dv)),
         ("J_C", one(cl.plate_inertia)),
+        ("INV_J_C", one(cl.inv_plate_inertia)),
         ("BARE_TANH", one(if cl.bare_tanh { 1.0 } else { 0.0 })),
         ("K1", one(d.k1)),
         ("C1", one(d.c1)),
@@ -117,13 +120,14 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
         ("C_STOP", one(d.c_stop)),
         ("DAMP_RAMP", one(d.damping_ramp)),
         ("CONN", conn),
-        ("INERTIA", p.chain.inertia.clone()),
+        ("INV_INERTIA", p.chain.inv_inertia.clone()),
         ("DIFF_ROTOR", one(p.chain.diff_rotor as f32)),
-        ("DIFF_FACTOR", one(p.chain.diff_factor)),
+        ("INV_DIFF_FACTOR", one(p.chain.inv_diff_factor)),
         ("LOC_R", p.location_ratio.to_vec()),
         ("REF_SLIP", one(p.reference_slip)),
-        ("MASS", one(v.mass)),
+        ("INV_MASS", one(v.inv_mass)),
         ("RW", one(v.wheel_radius)),
+        ("INV_RW", one(v.inv_wheel_radius)),
         ("DRAG", one(v.drag)),
         ("ROLL0", one(v.rolling0)),
         ("ROLL1", one(v.rolling1)),
@@ -404,12 +408,15 @@ impl DeviceLayout {
         g.push_str(&rev_io(true));
         g.push_str(&rev_io(false));
         // Full-load curve (Engine::wot): an unrolled if-chain over the points.
-        let (w, t) = (off("WOT_W"), off("WOT_T"));
+        let (w, t, sl) = (off("WOT_W"), off("WOT_T"), off("WOT_SLOPE"));
         let mut wot = format!("fn wot_torque(w: f32) -> f32 {{\n    let n = u32(P(P_WOT_LEN));\n    if (w <= P({w}u)) {{ return P({t}u); }}\n");
         for k in 1..WOT_POINTS {
             wot.push_str(&format!(
-                "    if (n > {k}u && w < P({}u)) {{ return P({}u) + (w - P({}u)) / (P({}u) - P({}u)) * (P({}u) - P({}u)); }}\n",
-                w + k, t + k - 1, w + k - 1, w + k, w + k - 1, t + k, t + k - 1
+                "    if (n > {k}u && w < P({}u)) {{ return P({}u) + (w - P({}u)) * P({}u); }}\n",
+                w + k,
+                t + k - 1,
+                w + k - 1,
+                sl + k
             ));
         }
         wot.push_str(&format!("    return P({}u);\n}}\n", t + WOT_POINTS - 1));
@@ -426,16 +433,16 @@ impl DeviceLayout {
         g.push_str("        default: { return 0.0; }\n    }\n}\n");
         // Chain (Plant::rhs, MODEL 2.6): connections unrolled with their state indices.
         let conn = off("CONN");
-        let inertia = off("INERTIA");
+        let inv_inertia = off("INV_INERTIA");
         let mut ch = String::from("struct ChainOut { hub_load: f32, t_ss: f32, alpha_d: f32, w_d: f32, }\nfn chain_rhs() -> ChainOut {\n    var o: ChainOut;\n    let diff_rotor = u32(P(P_DIFF_ROTOR));\n    var t_prev = 0.0;\n");
         for j in 0..self.connections {
             let (wi, wo, tw) = (l.rotor_speed(j), l.rotor_speed(j + 1), l.twist(j));
             let c0 = conn + 4 * j;
-            ch.push_str(&format!("    {{\n        let ratio = P({}u);\n        let w_in = ys[{wi}];\n        let rate = w_in / ratio - ys[{wo}];\n        let t_j = connection_torque(ys[{tw}], rate, P({c0}u), P({}u), P({}u));\n        dy[{tw}] = rate;\n", c0 + 2, c0 + 1, c0 + 3));
+            ch.push_str(&format!("    {{\n        let inv_ratio = P({}u);\n        let w_in = ys[{wi}];\n        let rate = w_in * inv_ratio - ys[{wo}];\n        let t_j = connection_torque(ys[{tw}], rate, P({c0}u), P({}u), P({}u));\n        dy[{tw}] = rate;\n", c0 + 2, c0 + 1, c0 + 3));
             if j == 0 {
-                ch.push_str("        o.hub_load = t_j / ratio;\n");
+                ch.push_str("        o.hub_load = t_j * inv_ratio;\n");
             } else {
-                ch.push_str(&format!("        let acc = (t_prev - t_j / ratio) / P({}u);\n        dy[{wi}] = acc;\n        if (diff_rotor == {j}u) {{ o.alpha_d = acc / P(P_DIFF_FACTOR); o.w_d = w_in / P(P_DIFF_FACTOR); }}\n", inertia + j));
+                ch.push_str(&format!("        let acc = (t_prev - t_j * inv_ratio) * P({}u);\n        dy[{wi}] = acc;\n        if (diff_rotor == {j}u) {{ o.alpha_d = acc * P(P_INV_DIFF_FACTOR); o.w_d = w_in * P(P_INV_DIFF_FACTOR); }}\n", inv_inertia + j));
             }
             if j == self.connections - 1 {
                 ch.push_str("        o.t_ss = t_j;\n");
