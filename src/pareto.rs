@@ -138,42 +138,46 @@ pub fn non_dominated_sort(points: &[Point], max_rank: usize) -> ParetoFronts {
     let n_finite = finite.len();
 
     // Sort by (f, n, id) ascending; total_cmp is a total order and, after `canonical`,
-    // agrees with `<`/`==` on finite values.
-    finite.sort_by(|a, b| {
+    // agrees with `<`/`==` on finite values. The key is the whole tuple, so an unstable sort gives
+    // the same order as a stable one.
+    finite.sort_unstable_by(|a, b| {
         a.0.total_cmp(&b.0)
             .then(a.1.total_cmp(&b.1))
             .then(a.2.cmp(&b.2))
     });
 
-    // Merge runs of equal (f, n) into entries, keeping the sorted order.
-    let mut remaining: Vec<FrontEntry> = Vec::new();
-    for (f, n, id) in finite {
+    // Runs of equal (f, n) become groups `(f, n, ids[start..end])`, in the sorted order; ids are
+    // copied into a `FrontEntry` only when their group joins a front (most rows of a large window
+    // never do).
+    let ids: Vec<u64> = finite.iter().map(|x| x.2).collect();
+    let mut remaining: Vec<(f64, f64, usize, usize)> = Vec::new();
+    for (k, &(f, n, _)) in finite.iter().enumerate() {
         match remaining.last_mut() {
-            Some(last) if last.f == f && last.n == n => last.ids.push(id),
-            _ => remaining.push(FrontEntry {
-                f,
-                n,
-                ids: vec![id],
-            }),
+            Some(last) if last.0 == f && last.1 == n => last.3 = k + 1,
+            _ => remaining.push((f, n, k, k + 1)),
         }
     }
 
     let mut fronts = Vec::new();
     let mut ranked = 0usize;
     while fronts.len() < max_rank && !remaining.is_empty() {
-        // Sweep: entry e is non-dominated iff e.n < min{n of all earlier entries}.
+        // Sweep: group g is non-dominated iff g.n < min{n of all earlier groups}.
         let mut front = Vec::new();
         let mut rest = Vec::with_capacity(remaining.len());
         let mut min_n = f64::INFINITY;
-        for e in remaining {
-            if e.n < min_n {
-                min_n = e.n;
-                front.push(e);
+        for g in remaining {
+            if g.1 < min_n {
+                min_n = g.1;
+                ranked += g.3 - g.2;
+                front.push(FrontEntry {
+                    f: g.0,
+                    n: g.1,
+                    ids: ids[g.2..g.3].to_vec(),
+                });
             } else {
-                rest.push(e);
+                rest.push(g);
             }
         }
-        ranked += front.iter().map(|e| e.ids.len()).sum::<usize>();
         fronts.push(front);
         remaining = rest;
     }
