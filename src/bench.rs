@@ -28,9 +28,26 @@ pub struct BenchRow {
     /// GPU only: upload (buffers, parameters) and readback, s; dispatches issued.
     pub upload_s: f64,
     pub readback_s: f64,
+    /// GPU only: host reduction of the accumulators to metrics, s.
+    pub reduce_s: f64,
     pub dispatches: u64,
     /// Device bytes per instance (GPU) or host state bytes (CPU).
     pub bytes_per_instance: usize,
+    /// Peak resident memory of the process after this row (VmHWM; on a software adapter the device
+    /// buffers live in it too), bytes; 0 where /proc is unavailable.
+    pub peak_rss_bytes: u64,
+}
+
+/// The process's peak resident set size (Linux `VmHWM`), bytes.
+pub fn peak_rss_bytes() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+        })
+        .map_or(0, |kb| kb * 1024)
 }
 
 /// `n` instances that each take about `steps` steps of `dt_s`.
@@ -82,8 +99,10 @@ pub fn run(
                         instance_steps_per_s: total as f64 / t.dispatch_s,
                         upload_s: t.upload_s,
                         readback_s: t.readback_s,
+                        reduce_s: t.reduce_s,
                         dispatches: t.dispatches,
                         bytes_per_instance: DeviceLayout::of(&insts[0]).bytes_per_instance(),
+                        peak_rss_bytes: peak_rss_bytes(),
                     });
                 }
                 Err(e) => eprintln!("bench: GPU run of {n} instances failed: {e}"),
@@ -102,8 +121,10 @@ pub fn run(
                 instance_steps_per_s: total as f64 / dt,
                 upload_s: 0.0,
                 readback_s: 0.0,
+                reduce_s: 0.0,
                 dispatches: 0,
                 bytes_per_instance: 8 * 6 * insts[0].y0.len(),
+                peak_rss_bytes: peak_rss_bytes(),
             });
         }
     }
@@ -113,11 +134,11 @@ pub fn run(
 /// The rows as a Markdown table, with the GPU/CPU ratio per instance count.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "| backend | instances | steps/instance | integrate s | instance-steps/s | upload s | readback s | dispatches | bytes/instance |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| backend | instances | steps/instance | integrate s | instance-steps/s | upload s | readback s | reduce s | dispatches | bytes/instance | peak RSS MB |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {:.3} | {:.3e} | {:.3} | {:.3} | {} | {} |\n",
+            "| {} | {} | {} | {:.3} | {:.3e} | {:.3} | {:.3} | {:.3} | {} | {} | {:.0} |\n",
             r.backend,
             r.instances,
             r.steps_per_instance,
@@ -125,8 +146,10 @@ pub fn table(rows: &[BenchRow]) -> String {
             r.instance_steps_per_s,
             r.upload_s,
             r.readback_s,
+            r.reduce_s,
             r.dispatches,
-            r.bytes_per_instance
+            r.bytes_per_instance,
+            r.peak_rss_bytes as f64 / 1e6
         ));
     }
     let mut counts: Vec<usize> = rows.iter().map(|r| r.instances).collect();

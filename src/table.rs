@@ -213,6 +213,21 @@ pub struct SmoothOutcome {
     pub nvh_above_s_max: Vec<String>,
 }
 
+/// Wall time of the stages of `sweep table`, s.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct TableTimings {
+    /// Reading and parsing metrics.csv and the manifest.
+    pub read_s: f64,
+    /// Pareto fronts, table rule, slip lines and hypervolume convergence of every window.
+    pub fronts_s: f64,
+    /// The QP.
+    pub smooth_s: f64,
+    /// Re-simulation and closed-loop ramp.
+    pub closed_loop_s: f64,
+    /// Writing the files (not known when they are written, so absent from them).
+    pub write_s: f64,
+}
+
 /// Everything `sweep table` computed and wrote.
 #[derive(Clone, Debug, Serialize)]
 pub struct TableReport {
@@ -231,6 +246,8 @@ pub struct TableReport {
     pub closed_loop: Option<ClosedLoopReport>,
     /// Why the closed-loop stage was not run, when it was asked for.
     pub closed_loop_note: Option<String>,
+    /// Wall time of each stage, s.
+    pub timings: TableTimings,
     pub files: Vec<String>,
 }
 
@@ -352,6 +369,8 @@ fn manifest_rule(t: &Json, objectives: &[String; 2]) -> Result<Option<Rule>, Tab
 /// `pareto.csv`, `slip_table.csv`, `slip_table.json` and the `## Slip table` section of
 /// `summary.md`.
 pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError> {
+    let t_read = std::time::Instant::now();
+    let mut timings = TableTimings::default();
     if !dir.is_dir() {
         return err(format!("results folder {} does not exist", dir.display()));
     }
@@ -527,7 +546,9 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         }
     }
 
+    timings.read_s = t_read.elapsed().as_secs_f64();
     // Fronts and raw table.
+    let t_fronts = std::time::Instant::now();
     let mut pareto_rows = Vec::new();
     let mut windows = Vec::new();
     let mut lines_of: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
@@ -663,7 +684,9 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         windows.push(w);
     }
 
+    timings.fronts_s = t_fronts.elapsed().as_secs_f64();
     // Smoothing.
+    let t_smooth = std::time::Instant::now();
     let grid_smooth = &manifest["table"]["smooth"];
     let want_smooth = opts.lambda.is_some() || grid_smooth.is_object();
     let mut smoothing = None;
@@ -742,6 +765,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         }
     }
 
+    timings.smooth_s = t_smooth.elapsed().as_secs_f64();
     let mut report = TableReport {
         dir: dir.to_path_buf(),
         objectives: objectives.clone(),
@@ -754,8 +778,10 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         smoothing_note,
         closed_loop: None,
         closed_loop_note: None,
+        timings,
         files: vec![PARETO_CSV.into(), TABLE_CSV.into(), TABLE_JSON.into()],
     };
+    let t_loop = std::time::Instant::now();
     if let Some(o) = &opts.closed_loop {
         match close_the_loop(&report, &manifest, o) {
             Ok(c) => {
@@ -765,11 +791,14 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
             Err(e) => report.closed_loop_note = Some(e.to_string()),
         }
     }
+    report.timings.closed_loop_s = t_loop.elapsed().as_secs_f64();
+    let t_write = std::time::Instant::now();
     write_outputs(
         &report,
         &pareto_rows,
         &dec_ix.iter().map(|&d| axes[d].as_str()).collect::<Vec<_>>(),
     )?;
+    report.timings.write_s = t_write.elapsed().as_secs_f64();
     Ok(report)
 }
 
@@ -930,6 +959,11 @@ pub fn markdown(r: &TableReport) -> String {
     if let Some(n) = &r.closed_loop_note {
         s.push_str(&format!("\nClosed loop not run: {n}.\n"));
     }
+    let t = &r.timings;
+    s.push_str(&format!(
+        "\nStages (s): read {:.3}, fronts {:.3}, smoothing {:.3}, closed loop {:.3}.\n",
+        t.read_s, t.fronts_s, t.smooth_s, t.closed_loop_s
+    ));
     s.push_str(&format!(
         "\nFiles: `{PARETO_CSV}` (ranks 1–2 per window), `{TABLE_CSV}`, `{TABLE_JSON}` (`sweep table`).\n"
     ));
@@ -1062,6 +1096,11 @@ pub fn text(r: &TableReport) -> String {
     if let Some(n) = &r.closed_loop_note {
         s.push_str(&format!("closed loop not run: {n}\n"));
     }
+    let t = &r.timings;
+    s.push_str(&format!(
+        "stages (s): read {:.3}, fronts {:.3}, smoothing {:.3}, closed loop {:.3}, write {:.3}\n",
+        t.read_s, t.fronts_s, t.smooth_s, t.closed_loop_s, t.write_s
+    ));
     s.push_str(&format!(
         "wrote {}/{{{}}}\n",
         r.dir.display(),

@@ -41,6 +41,8 @@ pub struct GpuTimings {
     pub upload_s: f64,
     pub dispatch_s: f64,
     pub readback_s: f64,
+    /// Host reduction of the read-back accumulators to metrics (WindowSums::finish), s.
+    pub reduce_s: f64,
     pub dispatches: u64,
     pub batches: u64,
 }
@@ -318,6 +320,8 @@ fn run_batch(
     let control_bytes = read_buffer(ctx, &control_read)?;
     let state: &[f32] = bytemuck::cast_slice(&state_bytes);
     let control: &[u32] = bytemuck::cast_slice(&control_bytes);
+    timings.readback_s += t2.elapsed().as_secs_f64();
+    let t3 = std::time::Instant::now();
     let mut out = Vec::with_capacity(n);
     for (k, inst) in instances.iter().enumerate() {
         let c = &control[k * CONTROL_STRIDE..(k + 1) * CONTROL_STRIDE];
@@ -344,6 +348,6 @@ fn run_batch(
             steps: c[0] as u64,
         });
     }
-    timings.readback_s += t2.elapsed().as_secs_f64();
+    timings.reduce_s += t3.elapsed().as_secs_f64();
     Ok(out)
 }
