@@ -269,6 +269,7 @@ fn sweeps_larger_than_the_buffer_limits_are_split_into_batches() {
     );
     let (whole, t1) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
     assert_eq!(t1.batches, 1);
+    let limits = ctx.limits.clone();
     // Pretend the adapter binds at most 7 instances' state per buffer.
     let per_instance =
         sweep::integrate::gpu::layout::DeviceLayout::of(&insts[0]).state_stride() as u64 * 4;
@@ -280,4 +281,26 @@ fn sweeps_larger_than_the_buffer_limits_are_split_into_batches() {
         t2.batches
     );
     assert_eq!(whole, split, "batching does not change any result");
+
+    // An allocation failure (here: a memory budget of 5 instances, which fails the way a device's
+    // out-of-memory error does) halves the batch and retries, with a message, until it fits.
+    ctx.limits = limits;
+    let l = sweep::integrate::gpu::layout::DeviceLayout::of(&insts[0]);
+    let per_instance = 4 * (l.param_stride + 2 * l.state_stride() + 8) as u64;
+    ctx.memory_budget_bytes = Some(5 * per_instance + 32);
+    let (retried, t3) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
+    assert!(
+        t3.batches >= 8,
+        "40 instances in batches of at most 5, got {}",
+        t3.batches
+    );
+    assert_eq!(
+        whole, retried,
+        "retrying smaller batches does not change any result"
+    );
+    // Not even one instance fits: a clear error, not a panic.
+    ctx.memory_budget_bytes = Some(per_instance / 2);
+    let e = gpu::run(&mut ctx, &insts, 1e-4).unwrap_err().to_string();
+    assert!(e.contains("above the budget"), "{e}");
+    ctx.memory_budget_bytes = None;
 }

@@ -21,6 +21,10 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// Device memory one batch may allocate, bytes (`None`: whatever the device grants). A batch
+    /// above it fails like an allocation failure and is split and retried, so the path a real
+    /// out-of-memory error takes is exercised, and a shared GPU can be capped.
+    pub memory_budget_bytes: Option<u64>,
     pipelines: HashMap<(usize, usize), (wgpu::ComputePipeline, wgpu::BindGroupLayout)>,
 }
 
@@ -75,6 +79,7 @@ impl GpuContext {
             queue,
             info,
             limits,
+            memory_budget_bytes: None,
             pipelines: HashMap::new(),
         })
     }

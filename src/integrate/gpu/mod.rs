@@ -175,6 +175,19 @@ fn run_batch(
     let (pipeline, bgl) = ctx.pipeline(layout)?.clone();
     let device = &ctx.device;
 
+    // Device bytes of the batch: parameters, state and control (each with its readback twin but
+    // the parameters), check counters and the job uniform.
+    let bytes = 4
+        * n as u64
+        * (layout.param_stride + 2 * layout.state_stride() + 2 * CONTROL_STRIDE) as u64
+        + 32;
+    if let Some(budget) = ctx.memory_budget_bytes {
+        if bytes > budget {
+            return Err(BatchError::OutOfMemory(format!(
+                "{n} instances need {bytes} bytes of device memory, above the budget of {budget}"
+            )));
+        }
+    }
     let scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
     let params = pack_params(layout, instances, dt_s);
     let mut state = Vec::with_capacity(n * layout.state_stride());
