@@ -11,7 +11,8 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::integrate::cpu;
-use crate::integrate::gpu::{self, layout::DeviceLayout, GpuContext};
+use crate::integrate::gpu::layout::{DeviceLayout, ShaderVariant};
+use crate::integrate::gpu::{self, GpuContext};
 use crate::metrics::InstanceResult;
 use crate::model::params::DrivelineParams;
 use crate::scenario::{Instance, Scenario, SteadySettings};
@@ -71,28 +72,40 @@ fn steps_of(r: &[InstanceResult]) -> u64 {
     r.iter().map(|x| x.steps).sum()
 }
 
-/// Runs the benchmark for each instance count on the CPU reference and, if `ctx` is given, the GPU.
+/// Runs the benchmark for each instance count on the CPU reference and, if `ctx` is given, the GPU
+/// in each of `variants` (the tuned shader first; more than one is an ablation: same instances,
+/// same run).
 pub fn run(
     ctx: Option<&mut GpuContext>,
     counts: &[usize],
     steps: u64,
     dt_s: f64,
     cpu_max: usize,
+    variants: &[ShaderVariant],
 ) -> Vec<BenchRow> {
     let mut rows = Vec::new();
     let mut ctx = ctx;
     if let Some(c) = ctx.as_deref_mut() {
         // Warm-up: the first dispatch compiles the pipeline (seconds on a software adapter).
-        let _ = gpu::run(c, &workload(64, 100, dt_s), dt_s);
+        for &v in variants {
+            c.variant = v;
+            let _ = gpu::run(c, &workload(64, 100, dt_s), dt_s);
+        }
     }
     for &n in counts {
         let insts = workload(n, steps, dt_s);
-        if let Some(c) = ctx.as_deref_mut() {
+        for &variant in variants {
+            let Some(c) = ctx.as_deref_mut() else { break };
+            c.variant = variant;
+            let label = match variant {
+                ShaderVariant::PrivateParams => String::new(),
+                v => format!(" [{}]", serde_json::to_value(v).unwrap().as_str().unwrap()),
+            };
             match gpu::run(c, &insts, dt_s) {
                 Ok((r, t)) => {
                     let total = steps_of(&r);
                     rows.push(BenchRow {
-                        backend: format!("gpu-f32 {}", c.info.name),
+                        backend: format!("gpu-f32 {}{label}", c.info.name),
                         instances: n,
                         steps_per_instance: total / n as u64,
                         integrate_s: t.dispatch_s,
@@ -107,6 +120,9 @@ pub fn run(
                 }
                 Err(e) => eprintln!("bench: GPU run of {n} instances failed: {e}"),
             }
+        }
+        if let Some(c) = ctx.as_deref_mut() {
+            c.variant = ShaderVariant::default();
         }
         if n <= cpu_max {
             let t0 = Instant::now();
@@ -157,7 +173,7 @@ pub fn table(rows: &[BenchRow]) -> String {
     for n in counts {
         let g = rows
             .iter()
-            .find(|r| r.instances == n && r.backend.starts_with("gpu"));
+            .find(|r| r.instances == n && r.backend.starts_with("gpu") && !r.backend.contains('['));
         let c = rows
             .iter()
             .find(|r| r.instances == n && r.backend.starts_with("cpu"));
@@ -165,6 +181,22 @@ pub fn table(rows: &[BenchRow]) -> String {
             s.push_str(&format!(
                 "\nGPU/CPU at {n} instances: {:.2}×",
                 g.instance_steps_per_s / c.instance_steps_per_s
+            ));
+        }
+    }
+    for r in rows.iter().filter(|r| r.backend.contains('[')) {
+        if let Some(g) = rows.iter().find(|g| {
+            g.instances == r.instances && g.backend.starts_with("gpu") && !g.backend.contains('[')
+        }) {
+            s.push_str(&format!(
+                "\nablation at {} instances: tuned shader {:.2}× the {}",
+                r.instances,
+                g.instance_steps_per_s / r.instance_steps_per_s,
+                r.backend
+                    .split('[')
+                    .nth(1)
+                    .unwrap_or("")
+                    .trim_end_matches(']')
             ));
         }
     }

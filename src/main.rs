@@ -119,6 +119,10 @@ enum Command {
         /// Only count the floating-point operations per RHS and per step (the cost model), no timing.
         #[arg(long)]
         flops: bool,
+        /// Also run the GPU rows with the shader the tuned one replaced (parameters read from the
+        /// storage buffer at every use), same instances, same run.
+        #[arg(long)]
+        ablation: bool,
     },
     /// Pareto fronts per window and the slip look-up table (optionally QP-smoothed) of a results
     /// folder; writes pareto.csv, slip_table.csv, slip_table.json and a summary.md section.
@@ -293,6 +297,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             cpu_max,
             json,
             flops,
+            ablation,
         } => {
             if flops {
                 let rows = sweep::bench::cost_rows(1e-4);
@@ -321,7 +326,20 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 },
             };
             let counts: Vec<usize> = instances.iter().map(|&n| n as usize).collect();
-            let rows = sweep::bench::run(ctx.as_mut(), &counts, steps, 1e-4, cpu_max as usize);
+            use sweep::integrate::gpu::layout::ShaderVariant;
+            let variants: &[ShaderVariant] = if ablation {
+                &[ShaderVariant::PrivateParams, ShaderVariant::StorageParams]
+            } else {
+                &[ShaderVariant::PrivateParams]
+            };
+            let rows = sweep::bench::run(
+                ctx.as_mut(),
+                &counts,
+                steps,
+                1e-4,
+                cpu_max as usize,
+                variants,
+            );
             if json {
                 println!("{}", serde_json::to_string_pretty(&rows)?);
             } else {

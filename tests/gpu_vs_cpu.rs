@@ -304,3 +304,24 @@ fn sweeps_larger_than_the_buffer_limits_are_split_into_batches() {
     assert!(e.contains("above the budget"), "{e}");
     ctx.memory_budget_bytes = None;
 }
+
+/// The benchmark's ablation variant (parameters read from the storage buffer at every use) does the
+/// same arithmetic as the tuned shader: identical results, so the ablation measures only speed.
+#[test]
+fn shader_variants_give_identical_results() {
+    use sweep::integrate::gpu::layout::ShaderVariant;
+    let Some(mut ctx) = context() else { return };
+    let insts = random_instances(
+        12,
+        11,
+        SteadySettings {
+            settle_s: 0.2,
+            window_revs: 2,
+        },
+    );
+    let (tuned, _) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
+    ctx.variant = ShaderVariant::StorageParams;
+    let (storage, _) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
+    ctx.variant = ShaderVariant::PrivateParams;
+    assert_eq!(tuned, storage);
+}

@@ -25,7 +25,12 @@ pub struct GpuContext {
     /// above it fails like an allocation failure and is split and retried, so the path a real
     /// out-of-memory error takes is exercised, and a shared GPU can be capped.
     pub memory_budget_bytes: Option<u64>,
-    pipelines: HashMap<(usize, usize), (wgpu::ComputePipeline, wgpu::BindGroupLayout)>,
+    /// Shader variant of the pipelines (the tuned one unless a benchmark ablates it).
+    pub variant: super::layout::ShaderVariant,
+    pipelines: HashMap<
+        (usize, usize, super::layout::ShaderVariant),
+        (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    >,
 }
 
 impl GpuContext {
@@ -80,6 +85,7 @@ impl GpuContext {
             info,
             limits,
             memory_budget_bytes: None,
+            variant: Default::default(),
             pipelines: HashMap::new(),
         })
     }
@@ -105,9 +111,9 @@ impl GpuContext {
         &mut self,
         layout: &DeviceLayout,
     ) -> Result<&(wgpu::ComputePipeline, wgpu::BindGroupLayout), IntegrateError> {
-        let key = (layout.connections, layout.windows);
+        let key = (layout.connections, layout.windows, self.variant);
         if !self.pipelines.contains_key(&key) {
-            let src = layout.shader_source();
+            let src = layout.shader_source_variant(self.variant);
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
             let module = self
                 .device

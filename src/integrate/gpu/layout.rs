@@ -12,6 +12,19 @@ use crate::model::plant::{idx, Layout, Plant};
 use crate::real::Kahan;
 use crate::scenario::{Instance, Schedule};
 
+/// How the shader reads an instance's parameters: the tuned form, or the form it replaced, kept so
+/// that `sweep bench --ablation` can measure the difference in one run (issue 7).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShaderVariant {
+    /// Parameters copied into a private array once per dispatch; constant-index reads after that
+    /// (on llvmpipe they stay in registers or the stack, not gathers from the storage buffer).
+    #[default]
+    PrivateParams,
+    /// Every parameter read is a storage-buffer load `params[instance·P_STRIDE + k]`.
+    StorageParams,
+}
+
 /// Threads per workgroup (`WORKGROUP_SIZE` in the shader header).
 pub const WORKGROUP_SIZE: u32 = 32;
 /// Mode counts kept per revolution and window (ModeCounts: steps, stick, stator_free, stage2, end_stop).
@@ -456,11 +469,36 @@ impl DeviceLayout {
 
     /// The full shader source: header + `shaders/driveline.wgsl`.
     pub fn shader_source(&self) -> String {
-        format!(
-            "{}\n{}",
-            self.wgsl_header(),
-            include_str!("../../../shaders/driveline.wgsl")
-        )
+        self.shader_source_variant(ShaderVariant::PrivateParams)
+    }
+
+    /// The shader in one of its [`ShaderVariant`]s.
+    pub fn shader_source_variant(&self, variant: ShaderVariant) -> String {
+        let body = include_str!("../../../shaders/driveline.wgsl");
+        let header = self.wgsl_header();
+        match variant {
+            ShaderVariant::PrivateParams => format!("{header}\n{body}"),
+            ShaderVariant::StorageParams => {
+                let private_read = "fn P(k: u32) -> f32 {\n    return prm[k];\n}";
+                assert!(
+                    body.contains(private_read),
+                    "driveline.wgsl defines P() as expected"
+                );
+                let copy_start = header
+                    .find("fn load_params(")
+                    .expect("header has load_params");
+                let copy_end = copy_start + header[copy_start..].find("\n}\n").expect("end") + 3;
+                format!(
+                    "{}var<private> prm_base: u32;\nfn load_params(base: u32) {{\n    prm_base = base;\n}}\n{}\n{}",
+                    &header[..copy_start],
+                    &header[copy_end..],
+                    body.replace(
+                        private_read,
+                        "fn P(k: u32) -> f32 {\n    return params[prm_base + k];\n}"
+                    )
+                )
+            }
+        }
     }
 
     /// Initial device state of one instance.
@@ -527,20 +565,26 @@ mod tests {
         Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap()
     }
 
-    /// The shader, with its generated header, parses and validates with naga (CPU only, no adapter).
+    /// The shader, with its generated header, parses and validates with naga (CPU only, no adapter),
+    /// in both variants.
     #[test]
     fn shader_validates_with_naga() {
         let l = DeviceLayout::of(&inst());
-        let src = l.shader_source();
-        let module = naga::front::wgsl::parse_str(&src)
-            .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
-        naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::empty(),
-        )
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
-        assert!(module.entry_points.iter().any(|e| e.name == "integrate"));
+        for variant in [ShaderVariant::PrivateParams, ShaderVariant::StorageParams] {
+            let src = l.shader_source_variant(variant);
+            let module = naga::front::wgsl::parse_str(&src)
+                .unwrap_or_else(|e| panic!("{variant:?}: {}", e.emit_to_string(&src)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{variant:?}: {}", e.emit_to_string(&src)));
+            assert!(module.entry_points.iter().any(|e| e.name == "integrate"));
+        }
+        assert!(l
+            .shader_source_variant(ShaderVariant::StorageParams)
+            .contains("return params[prm_base + k];"));
     }
 
     #[test]
