@@ -23,6 +23,8 @@
 //!    (`manifest.json`, `metrics.csv`, `summary.md`) written atomically ([`export`]).
 //! 6. **Decide** ([`pareto`], [`smooth`]): exact Pareto fronts per window, table rules, and a
 //!    clarabel QP that smooths the slip table under bounds, rate limits and the NVH bound.
+//! 7. **Show** ([`plot`]): heatmaps, Pareto fronts, isolation curves, the slip table and traces
+//!    as PNG/SVG (plotters, bundled font), into the results folder's `plots/`.
 //!
 //! The converter alone is exercised by [`jig`] (thesis 3.1) and
 //! [`model::converter::characteristic`]; [`bench`] times the backends on the same instances.
@@ -37,6 +39,7 @@ pub mod jig;
 pub mod metrics;
 pub mod model;
 pub mod pareto;
+pub mod plot;
 pub mod real;
 pub mod run;
 pub mod scenario;

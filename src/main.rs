@@ -64,6 +64,9 @@ enum Command {
         every: u64,
         #[arg(long, default_value = "trace.csv")]
         out: PathBuf,
+        /// Also draw the trace as stacked time plots: OUT with the extension .png (see `sweep plot --trace`).
+        #[arg(long)]
+        plot: bool,
     },
     /// Run a sweep described by a grid file and write a results folder.
     Run {
@@ -87,6 +90,9 @@ enum Command {
         /// Print the plan (instances, step, estimates) and stop; writes nothing.
         #[arg(long)]
         dry_run: bool,
+        /// Do not draw the plots (RESULTS_DIR/plots/, see `sweep plot`) at the end of the run.
+        #[arg(long)]
+        no_plots: bool,
     },
     /// Print what a grid would run: instances, step, estimated time and memory.
     Plan {
@@ -144,6 +150,36 @@ enum Command {
         /// Greatest slip of the smoothed table, rpm (default: the grid's, else the greatest swept).
         #[arg(long, value_name = "B")]
         s_max: Option<f64>,
+    },
+    /// Pictures of a results folder into RESULTS_DIR/plots/: heatmaps of F, N (and --metric) over
+    /// pairs of swept axes, order-2 level/isolation vs engine speed, and (after `sweep table`) the
+    /// Pareto fronts and the slip table. With --trace, a `sweep trace` CSV as stacked time plots.
+    /// Exit 0: every figure written; 2: some figure failed (warnings); 1: error.
+    Plot {
+        /// A complete results folder of `sweep run`.
+        #[arg(required_unless_present = "trace")]
+        dir: Option<PathBuf>,
+        /// png, svg or both.
+        #[arg(long, default_value = "png")]
+        format: sweep::plot::Format,
+        /// Heatmaps of this metric column of metrics.csv too (repeatable), e.g. loss_power_w.
+        #[arg(long = "metric", value_name = "NAME")]
+        metrics: Vec<String>,
+        /// Only the heatmaps over these two axes (paths or unique suffixes, or `window`), x first.
+        #[arg(long, value_name = "X,Y", value_delimiter = ',', num_args = 2)]
+        axes: Vec<String>,
+        /// The axis with one isolation curve per value (default: controller.slip_rpm if swept).
+        #[arg(long, value_name = "AXIS")]
+        curves: Option<String>,
+        /// How a heatmap cell combines the rows that differ in other axes: mean, min or max.
+        #[arg(long, default_value = "mean")]
+        aggregate: sweep::plot::heatmap::Aggregate,
+        /// Plot this `sweep trace` CSV instead (to its path with the extension .png/.svg, or --out).
+        #[arg(long, value_name = "CSV", conflicts_with = "dir")]
+        trace: Option<PathBuf>,
+        /// With --trace: the output path without extension.
+        #[arg(long, requires = "trace")]
+        out: Option<PathBuf>,
     },
     /// Merge complete shard folders of one grid into one results folder.
     Merge {
@@ -232,6 +268,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             dt,
             every,
             out,
+            plot,
         } => {
             let mut p = DrivelineParams::default();
             apply_overrides(&mut p, &set)?;
@@ -247,6 +284,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 r.steps,
                 r.status.label()
             );
+            if plot {
+                for f in sweep::plot::plot_trace(&out, None, sweep::plot::Format::Png)? {
+                    eprintln!("plot: {}", f.display());
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Run {
@@ -257,7 +299,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
             shard,
             batch,
             dry_run,
-        } => run_grid(&grid, out, backend, resume, shard, batch, dry_run),
+            no_plots,
+        } => run_grid(
+            &grid, out, backend, resume, shard, batch, dry_run, !no_plots,
+        ),
         Command::Plan {
             grid,
             backend,
@@ -335,6 +380,34 @@ fn run(cli: Cli) -> Result<ExitCode> {
             print!("{}", sweep::table::text(&report));
             Ok(ExitCode::from(report.exit_code()))
         }
+        Command::Plot {
+            dir,
+            format,
+            metrics,
+            axes,
+            curves,
+            aggregate,
+            trace,
+            out,
+        } => {
+            if let Some(csv) = trace {
+                for f in sweep::plot::plot_trace(&csv, out.as_deref(), format)? {
+                    println!("plot: {}", f.display());
+                }
+                return Ok(ExitCode::SUCCESS);
+            }
+            let opts = sweep::plot::PlotOptions {
+                format,
+                metrics,
+                axes: (axes.len() == 2).then(|| (axes[0].clone(), axes[1].clone())),
+                curves,
+                aggregate,
+            };
+            let dir = dir.expect("clap requires DIR without --trace");
+            let report = sweep::plot::plot_results(&dir, &opts)?;
+            print!("{}", sweep::plot::text(&report));
+            Ok(ExitCode::from(report.exit_code()))
+        }
         Command::Merge { dirs, out } => {
             let report = sweep::run::merge(&dirs, &out)?;
             println!(
@@ -389,7 +462,9 @@ fn counts_text(counts: &std::collections::BTreeMap<String, usize>) -> String {
         .join(", ")
 }
 
-/// `sweep run`: plan, then [`sweep::run::run`] with progress on stderr and Ctrl-C stopping cleanly.
+/// `sweep run`: plan, then [`sweep::run::run`] with progress on stderr and Ctrl-C stopping cleanly;
+/// the plots of a complete folder at the end (a failure there is a warning, never the run's).
+#[allow(clippy::too_many_arguments)]
 fn run_grid(
     grid: &Path,
     out: Option<PathBuf>,
@@ -398,6 +473,7 @@ fn run_grid(
     shard: Option<Shard>,
     batch: Option<usize>,
     dry_run: bool,
+    plots: bool,
 ) -> Result<ExitCode> {
     let plan = SweepPlan::load(grid)?;
     let backend = backend.unwrap_or(plan.backend);
@@ -456,6 +532,12 @@ fn run_grid(
                 report.selected,
                 counts_text(&report.counts)
             );
+            if plots {
+                eprintln!(
+                    "{}",
+                    sweep::plot::after_run(&out, sweep::plot::Format::Png).0
+                );
+            }
         }
     }
     Ok(ExitCode::from(report.exit_code()))

@@ -1,0 +1,505 @@
+//! `sweep plot`: the pictures of a results folder, written into `RESULTS_DIR/plots/` as PNG and/or
+//! SVG, and of a `sweep trace` CSV. Also run at the end of `sweep run` ([`after_run`]).
+//!
+//! | file | from | what |
+//! |---|---|---|
+//! | `heatmap_<metric>__<x>__<y>` | metrics.csv | a metric over two axes ([`heatmap`]); F and N always, `--metric` adds more |
+//! | `isolation__<axis>` | metrics.csv | order-2 level and isolation vs engine speed, one curve per value of an axis ([`isolation`]) |
+//! | `fronts` | pareto.csv, slip_table.csv | the rank-1 fronts of every window ([`front`]) |
+//! | `front_<k>_<window>` | pareto.csv, slip_table.csv, metrics.csv | one window's front over its instances (thesis fig. 6.11) |
+//! | `slip_table` | slip_table.csv | raw and smoothed table with the NVH bound ([`slip_table`]) |
+//! | `index.json` | | the files written, the notes (plots left out and why), the warnings, timings |
+//!
+//! The files of `sweep table` are plotted when they exist: run `sweep table DIR`, then
+//! `sweep plot DIR`. A trace (`sweep plot --trace trace.csv`, or `sweep trace --plot`) becomes
+//! `trace.png` beside its CSV ([`trace`]).
+//!
+//! Errors: a missing or malformed input CSV is an error naming the file (and line and column); a
+//! figure that fails to draw is a warning (the others are still written; exit code 2).
+//!
+//! Speed: metrics.csv is streamed keeping only the columns plotted; heatmap cells and curve points
+//! are aggregated in one pass over the rows; scatter clouds are thinned to one point per 2 × 2 px
+//! and traces min/max-decimated per pixel column, so no figure draws more than about 10⁵ elements.
+
+pub mod colormap;
+pub mod data;
+pub mod decimate;
+pub mod front;
+pub mod heatmap;
+pub mod isolation;
+pub mod labels;
+pub mod raster;
+pub mod render;
+pub mod slip_table;
+pub mod trace;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+use serde_json::{json, Value as Json};
+
+use data::Metrics;
+use heatmap::{Aggregate, Grid, Heatmap};
+use render::save;
+
+/// The folder of a results folder the plots go into.
+pub const PLOTS_DIR: &str = "plots";
+/// The index of the plots folder.
+pub const INDEX: &str = "index.json";
+/// Most per-window front files (a ramp has one window per 10 rpm); more are evenly chosen.
+pub const MAX_FRONT_FILES: usize = 100;
+
+/// A plotting error: a missing or malformed input (named), or a figure that could not be drawn.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{0}")]
+pub struct PlotError(pub String);
+
+/// Output format(s).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    #[default]
+    Png,
+    Svg,
+    Both,
+}
+
+impl Format {
+    pub fn png(self) -> bool {
+        matches!(self, Self::Png | Self::Both)
+    }
+    pub fn svg(self) -> bool {
+        matches!(self, Self::Svg | Self::Both)
+    }
+}
+
+impl std::str::FromStr for Format {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "png" => Ok(Self::Png),
+            "svg" => Ok(Self::Svg),
+            "both" => Ok(Self::Both),
+            o => Err(format!("`{o}`: expected png, svg or both")),
+        }
+    }
+}
+
+/// What `sweep plot` draws.
+#[derive(Clone, Debug, Default)]
+pub struct PlotOptions {
+    pub format: Format,
+    /// Metric columns with heatmaps besides the two objectives.
+    pub metrics: Vec<String>,
+    /// Only the heatmaps over this pair of axes (x, y): full paths or unique suffixes.
+    pub axes: Option<(String, String)>,
+    /// The axis of the isolation curve family (default: the slip setpoint when swept).
+    pub curves: Option<String>,
+    pub aggregate: Aggregate,
+}
+
+/// What [`plot_results`] wrote.
+#[derive(Clone, Debug, Serialize)]
+pub struct PlotReport {
+    pub dir: PathBuf,
+    pub files: Vec<PathBuf>,
+    /// Plots left out, and why (e.g. no pareto.csv yet).
+    pub notes: Vec<String>,
+    /// Figures that failed to draw.
+    pub warnings: Vec<String>,
+    pub rows: usize,
+    pub load_s: f64,
+    pub elapsed_s: f64,
+}
+
+impl PlotReport {
+    /// 0: every figure written; 2: some failed (see warnings).
+    pub fn exit_code(&self) -> u8 {
+        if self.warnings.is_empty() {
+            0
+        } else {
+            2
+        }
+    }
+}
+
+/// The objectives of a results folder: pareto.csv's, else the manifest's `[objectives] minimise`,
+/// else F and N.
+fn objectives(dir: &Path, manifest: &Json) -> [String; 2] {
+    if let Some(o) = front::objectives_of(dir) {
+        return o;
+    }
+    let m: Vec<String> = manifest["objectives"]["minimise"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|v| v.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
+    if m.len() == 2 {
+        [m[0].clone(), m[1].clone()]
+    } else {
+        ["fuel_index".into(), "nvh_index".into()]
+    }
+}
+
+/// Short, unique file-name parts for the axes (`slip_rpm`; the full path where the last segment
+/// is shared).
+fn file_names(m: &Metrics) -> impl Fn(&str) -> String + '_ {
+    move |name: &str| {
+        let s = labels::short(name);
+        let clash = m
+            .axes
+            .iter()
+            .filter(|a| labels::short(&a.name) == s)
+            .count()
+            > 1;
+        labels::file_safe(if clash { name } else { s })
+    }
+}
+
+/// Draws every plot of the results folder `dir` into `dir/plots/`.
+pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotError> {
+    let t0 = Instant::now();
+    if !dir.is_dir() {
+        return Err(PlotError(format!(
+            "results folder {} does not exist",
+            dir.display()
+        )));
+    }
+    let manifest: Json = std::fs::read_to_string(dir.join(crate::run::MANIFEST))
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+        .unwrap_or(Json::Null);
+    let obj = objectives(dir, &manifest);
+    let metrics_p = dir.join(crate::run::METRICS);
+    // Columns: the objectives, the asked-for metrics, and level/isolation when the file has them.
+    let mut wanted: Vec<String> = obj.to_vec();
+    for m in &opts.metrics {
+        if !wanted.contains(m) {
+            wanted.push(m.clone());
+        }
+    }
+    let iso_cols = isolation::columns();
+    let has_iso = first_line(&metrics_p)
+        .map(|h| iso_cols.iter().all(|c| h.split(',').any(|x| x == c)))
+        .unwrap_or(false);
+    if has_iso {
+        for c in &iso_cols {
+            if !wanted.contains(c) {
+                wanted.push(c.clone());
+            }
+        }
+    }
+    let m = Metrics::load(&metrics_p, &wanted)?;
+    let load_s = t0.elapsed().as_secs_f64();
+    let out = dir.join(PLOTS_DIR);
+    std::fs::create_dir_all(&out)
+        .map_err(|e| PlotError(format!("cannot create {}: {e}", out.display())))?;
+    let name = manifest["name"].as_str().unwrap_or("").to_string();
+    let counts = m
+        .status_counts
+        .iter()
+        .map(|(k, n)| format!("{k} {n}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let subtitle = format!(
+        "{}{} rows ({counts})",
+        if name.is_empty() {
+            String::new()
+        } else {
+            format!("sweep `{name}`: ")
+        },
+        m.rows
+    );
+    let mut report = PlotReport {
+        dir: dir.to_path_buf(),
+        files: Vec::new(),
+        notes: Vec::new(),
+        warnings: Vec::new(),
+        rows: m.rows,
+        load_s,
+        elapsed_s: 0.0,
+    };
+    let fname = file_names(&m);
+    let keep = |r: Result<Vec<PathBuf>, PlotError>, what: &str, report: &mut PlotReport| match r {
+        Ok(f) => report.files.extend(f),
+        Err(e) => report.warnings.push(format!("{what}: {e}")),
+    };
+
+    // Heatmaps.
+    let pairs: Vec<(&data::Axis, &data::Axis)> = match &opts.axes {
+        Some((x, y)) => vec![(m.find_axis(x)?, m.find_axis(y)?)],
+        None => heatmap::default_pairs(&m),
+    };
+    if pairs.is_empty() {
+        report.notes.push(format!(
+            "no heatmaps: they need two swept axes with two or more values each (this run sweeps {})",
+            if m.plot_axes().is_empty() {
+                "none".to_string()
+            } else {
+                m.plot_axes().iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ")
+            }
+        ));
+    }
+    let mut heat_metrics: Vec<String> = obj.to_vec();
+    heat_metrics.extend(opts.metrics.iter().filter(|x| !obj.contains(x)).cloned());
+    for metric in &heat_metrics {
+        for (xa, ya) in &pairs {
+            let stem = out.join(format!(
+                "heatmap_{}__{}__{}",
+                labels::file_safe(metric),
+                fname(&xa.name),
+                fname(&ya.name)
+            ));
+            let r = Grid::new(&m, metric, xa, ya, opts.aggregate).and_then(|g| {
+                save(
+                    &Heatmap {
+                        grid: &g,
+                        subtitle: subtitle.clone(),
+                    },
+                    &stem,
+                    opts.format,
+                )
+            });
+            keep(
+                r,
+                &format!("heatmap of {metric} over {} × {}", xa.name, ya.name),
+                &mut report,
+            );
+        }
+    }
+
+    // Isolation curves.
+    if !has_iso {
+        report.notes.push(format!(
+            "no isolation curves: {} lacks the level_*_db/isolation_*_db columns",
+            metrics_p.display()
+        ));
+    } else {
+        match m.speed_axis() {
+            None => report.notes.push(
+                "no isolation curves: they need the engine speed swept (operating.speed_rpm) or a ramp's windows".into(),
+            ),
+            Some(x) => {
+                let family = match &opts.curves {
+                    Some(c) => Some(m.find_axis(c)?),
+                    None => m
+                        .axis(crate::table::SLIP)
+                        .filter(|a| a.len() >= 2)
+                        .or_else(|| m.plot_axes().into_iter().find(|a| a.name != x.name)),
+                };
+                let family = family.filter(|f| f.name != x.name);
+                let stem = out.join(format!(
+                    "isolation__{}",
+                    family.map_or("all".to_string(), |f| fname(&f.name))
+                ));
+                let r = isolation::Isolation::new(&m, x, family).and_then(|d| {
+                    save(
+                        &isolation::IsolationFigure {
+                            data: &d,
+                            subtitle: subtitle.clone(),
+                        },
+                        &stem,
+                        opts.format,
+                    )
+                });
+                keep(r, "isolation curves", &mut report);
+            }
+        }
+    }
+
+    // Fronts and the table, from sweep table's files.
+    match front::load(dir, &m)? {
+        None => report.notes.push(format!(
+            "no Pareto fronts or slip table: {} has no {} yet (run `sweep table {}`, then `sweep plot` again)",
+            dir.display(),
+            crate::table::PARETO_CSV,
+            dir.display()
+        )),
+        Some(fr) => {
+            let r = save(
+                &front::Overview {
+                    fronts: &fr,
+                    subtitle: subtitle.clone(),
+                },
+                &out.join("fronts"),
+                opts.format,
+            );
+            keep(r, "front overview", &mut report);
+            let nw = fr.windows.len();
+            let picks: Vec<usize> = if nw <= MAX_FRONT_FILES {
+                (0..nw).collect()
+            } else {
+                report.notes.push(format!(
+                    "{nw} windows: front files for {MAX_FRONT_FILES} of them, evenly chosen"
+                ));
+                (0..MAX_FRONT_FILES).map(|k| k * (nw - 1) / (MAX_FRONT_FILES - 1)).collect()
+            };
+            for w in picks {
+                let win = &fr.windows[w];
+                let key = win
+                    .speed_rpm
+                    .map(|s| format!("{s}rpm"))
+                    .unwrap_or_else(|| labels::file_safe(&win.key));
+                let stem = out.join(format!("front_{:02}_{}", w + 1, labels::file_safe(&key)));
+                let r = save(
+                    &front::WindowFigure {
+                        fronts: &fr,
+                        window: w,
+                        subtitle: subtitle.clone(),
+                    },
+                    &stem,
+                    opts.format,
+                );
+                keep(r, &format!("front of window {}", win.key), &mut report);
+            }
+        }
+    }
+    if let Some(t) = slip_table::SlipTable::load(dir)? {
+        let r = save(
+            &slip_table::TableFigure {
+                table: &t,
+                subtitle: subtitle.clone(),
+            },
+            &out.join("slip_table"),
+            opts.format,
+        );
+        keep(r, "slip table", &mut report);
+    }
+    report.elapsed_s = t0.elapsed().as_secs_f64();
+    write_index(&out, &report)?;
+    Ok(report)
+}
+
+fn first_line(p: &Path) -> Option<String> {
+    use std::io::BufRead;
+    let f = std::fs::File::open(p).ok()?;
+    let mut s = String::new();
+    std::io::BufReader::new(f).read_line(&mut s).ok()?;
+    Some(s.trim_end().to_string())
+}
+
+fn rel(dir: &Path, p: &Path) -> String {
+    p.strip_prefix(dir).unwrap_or(p).display().to_string()
+}
+
+fn index_json(r: &PlotReport) -> Json {
+    json!({
+        "tool": format!("sweep {}", env!("CARGO_PKG_VERSION")),
+        "files": r.files.iter().map(|f| rel(&r.dir, f)).collect::<Vec<_>>(),
+        "notes": r.notes,
+        "warnings": r.warnings,
+        "rows": r.rows,
+        "timings_s": { "load": r.load_s, "total": r.elapsed_s },
+    })
+}
+
+fn write_index(out: &Path, r: &PlotReport) -> Result<(), PlotError> {
+    let p = out.join(INDEX);
+    let text = serde_json::to_string_pretty(&index_json(r)).expect("JSON") + "\n";
+    crate::export::write_atomic(&p, text.as_bytes())
+        .map_err(|e| PlotError(format!("cannot write {}: {e}", p.display())))
+}
+
+/// Plots a `sweep trace` CSV to `stem.png`/`stem.svg` (default stem: the CSV's path without its
+/// extension).
+pub fn plot_trace(
+    csv: &Path,
+    stem: Option<&Path>,
+    format: Format,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let fig = trace::TraceFigure::load(csv)?;
+    let stem = stem
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| csv.with_extension(""));
+    save(&fig, &stem, format)
+}
+
+/// The lines `sweep plot` prints.
+pub fn text(r: &PlotReport) -> String {
+    let mut s = format!(
+        "plots: {} files in {} ({} rows, {:.2} s; reading metrics.csv {:.2} s)\n",
+        r.files.len(),
+        r.dir.join(PLOTS_DIR).display(),
+        r.rows,
+        r.elapsed_s,
+        r.load_s
+    );
+    for n in &r.notes {
+        s.push_str(&format!("note: {n}\n"));
+    }
+    for w in &r.warnings {
+        s.push_str(&format!("warning: {w}\n"));
+    }
+    s
+}
+
+/// The end of `sweep run`: plots the complete folder `dir` and records the outcome in its
+/// manifest (`"plots"`), never failing the run — errors and panics become a warning. Returns the
+/// line to print and whether everything was drawn.
+pub fn after_run(dir: &Path, format: Format) -> (String, bool) {
+    let opts = PlotOptions {
+        format,
+        ..Default::default()
+    };
+    let outcome =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| plot_results(dir, &opts)));
+    let (record, line, ok) = match outcome {
+        Ok(Ok(r)) => {
+            let ok = r.warnings.is_empty();
+            let mut line = format!(
+                "plots: {} files in {} ({:.1} s)",
+                r.files.len(),
+                dir.join(PLOTS_DIR).display(),
+                r.elapsed_s
+            );
+            for w in &r.warnings {
+                line.push_str(&format!("\nwarning: plot failed: {w}"));
+            }
+            (index_json(&r), line, ok)
+        }
+        Ok(Err(e)) => (
+            json!({ "error": e.0 }),
+            format!("warning: plotting failed (the results are complete): {e}"),
+            false,
+        ),
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "panic".into());
+            (
+                json!({ "error": format!("panic: {msg}") }),
+                format!("warning: plotting panicked (the results are complete): {msg}"),
+                false,
+            )
+        }
+    };
+    let line = match record_in_manifest(dir, record) {
+        Ok(()) => line,
+        Err(e) => format!("{line}\nwarning: {e}"),
+    };
+    (line, ok)
+}
+
+/// Sets `"plots"` in `dir/manifest.json` (rewritten atomically).
+fn record_in_manifest(dir: &Path, record: Json) -> Result<(), PlotError> {
+    let p = dir.join(crate::run::MANIFEST);
+    let text = std::fs::read_to_string(&p)
+        .map_err(|e| PlotError(format!("cannot read {}: {e}", p.display())))?;
+    let mut m: Json = serde_json::from_str(&text)
+        .map_err(|e| PlotError(format!("{}: invalid JSON: {e}", p.display())))?;
+    let Some(obj) = m.as_object_mut() else {
+        return Err(PlotError(format!("{}: not a JSON object", p.display())));
+    };
+    let mut record = record;
+    record["dir"] = json!(PLOTS_DIR);
+    obj.insert("plots".into(), record);
+    let text = serde_json::to_string_pretty(&m).expect("JSON") + "\n";
+    crate::export::write_atomic(&p, text.as_bytes())
+        .map_err(|e| PlotError(format!("cannot write {}: {e}", p.display())))
+}
