@@ -166,8 +166,8 @@ enum Command {
         #[arg(long = "metric", value_name = "NAME")]
         metrics: Vec<String>,
         /// Only the heatmaps over these two axes (paths or unique suffixes, or `window`), x first.
-        #[arg(long, value_name = "X,Y", value_delimiter = ',', num_args = 2)]
-        axes: Vec<String>,
+        #[arg(long, value_name = "X,Y")]
+        axes: Option<String>,
         /// The axis with one isolation curve per value (default: controller.slip_rpm if swept).
         #[arg(long, value_name = "AXIS")]
         curves: Option<String>,
@@ -396,10 +396,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 }
                 return Ok(ExitCode::SUCCESS);
             }
+            let axes = match axes.as_deref().map(|a| a.split_once(',')) {
+                None => None,
+                Some(Some((x, y))) => Some((x.trim().to_string(), y.trim().to_string())),
+                Some(None) => bail!("--axes expects two axes, X,Y (e.g. --axes phi1_deg,phi2_deg)"),
+            };
             let opts = sweep::plot::PlotOptions {
                 format,
                 metrics,
-                axes: (axes.len() == 2).then(|| (axes[0].clone(), axes[1].clone())),
+                axes,
                 curves,
                 aggregate,
             };

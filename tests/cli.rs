@@ -57,8 +57,8 @@ fn quick_grid_writes_a_complete_results_folder() {
     names.sort();
     assert_eq!(
         names,
-        ["manifest.json", "metrics.csv", "summary.md"],
-        "no journal or temp files left"
+        ["manifest.json", "metrics.csv", "plots", "summary.md"],
+        "no journal or temp files left (plots/: tests/plot.rs)"
     );
 
     let csv = fs::read_to_string(out.join("metrics.csv")).unwrap();

@@ -5,4 +5,5 @@ mod cases;
 mod cli;
 mod gpu_vs_cpu;
 mod physics;
+mod plot;
 mod table;

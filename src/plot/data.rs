@@ -50,7 +50,7 @@ struct AxisBuilder {
     index: HashMap<String, u32>,
     levels: Vec<String>,
     of_row: Vec<u32>,
-    last: Option<(String, u32)>,
+    last: u32,
 }
 
 impl AxisBuilder {
@@ -60,18 +60,26 @@ impl AxisBuilder {
             index: HashMap::new(),
             levels: Vec::new(),
             of_row: Vec::new(),
-            last: None,
+            last: 0,
         }
     }
-    /// The level of `cell` (rows in plan order repeat the slow axes: the last cell is checked first).
+    /// The level of `cell`. Rows in plan order repeat the slow axes, so the last level is tried
+    /// first; a short axis is searched linearly, a long one through the hash map.
     fn level(&mut self, cell: &str) -> u32 {
-        if let Some((c, k)) = &self.last {
-            if c == cell {
-                return *k;
-            }
+        if self
+            .levels
+            .get(self.last as usize)
+            .is_some_and(|l| l == cell)
+        {
+            return self.last;
         }
-        let k = match self.index.get(cell) {
-            Some(&k) => k,
+        let found = if self.levels.len() <= 24 {
+            self.levels.iter().position(|l| l == cell).map(|k| k as u32)
+        } else {
+            self.index.get(cell).copied()
+        };
+        let k = match found {
+            Some(k) => k,
             None => {
                 let k = self.levels.len() as u32;
                 self.index.insert(cell.to_string(), k);
@@ -79,7 +87,7 @@ impl AxisBuilder {
                 k
             }
         };
-        self.last = Some((cell.to_string(), k));
+        self.last = k;
         k
     }
     fn push(&mut self, cell: &str) {

@@ -108,7 +108,8 @@ mod tests {
             .collect();
         let kept = thin_scatter(&pts, (0.0, 1.0), (0.0, 1.0), 300, 200);
         assert_eq!(kept.len(), 300 * 200);
-        let few = thin_scatter(&pts[..10], (0.0, 1.0), (0.0, 1.0), 300, 200);
+        let spread: Vec<(f64, f64)> = (0..10).map(|k| (k as f64 / 9.0, k as f64 / 9.0)).collect();
+        let few = thin_scatter(&spread, (0.0, 1.0), (0.0, 1.0), 300, 200);
         assert_eq!(few.len(), 10, "sparse points are all kept");
     }
 

@@ -78,10 +78,10 @@ pub fn metric_label(name: &str) -> String {
 /// The unit a name's suffix says.
 fn unit_of(name: &str) -> Option<&'static str> {
     [
+        ("_nm_per_deg", "N m/deg"),
         ("_rpm", "rpm"),
         ("_deg", "deg"),
         ("_db", "dB"),
-        ("_nm_per_deg", "N m/deg"),
         ("_nm", "N m"),
         ("_w", "W"),
         ("_s", "s"),

@@ -104,6 +104,8 @@ pub struct PlotOptions {
 pub struct PlotReport {
     pub dir: PathBuf,
     pub files: Vec<PathBuf>,
+    /// Per figure: its kind, files and what it shows (counts of failed cells, colour range, …).
+    pub figures: Vec<Json>,
     /// Plots left out, and why (e.g. no pareto.csv yet).
     pub notes: Vec<String>,
     /// Figures that failed to draw.
@@ -217,6 +219,7 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
     let mut report = PlotReport {
         dir: dir.to_path_buf(),
         files: Vec::new(),
+        figures: Vec::new(),
         notes: Vec::new(),
         warnings: Vec::new(),
         rows: m.rows,
@@ -224,10 +227,15 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
         elapsed_s: 0.0,
     };
     let fname = file_names(&m);
-    let keep = |r: Result<Vec<PathBuf>, PlotError>, what: &str, report: &mut PlotReport| match r {
-        Ok(f) => report.files.extend(f),
-        Err(e) => report.warnings.push(format!("{what}: {e}")),
-    };
+    let keep =
+        |r: Result<(Vec<PathBuf>, Json), PlotError>, what: &str, report: &mut PlotReport| match r {
+            Ok((files, mut detail)) => {
+                detail["files"] = json!(files.iter().map(|f| rel(dir, f)).collect::<Vec<_>>());
+                report.figures.push(detail);
+                report.files.extend(files);
+            }
+            Err(e) => report.warnings.push(format!("{what}: {e}")),
+        };
 
     // Heatmaps.
     let pairs: Vec<(&data::Axis, &data::Axis)> = match &opts.axes {
@@ -255,14 +263,29 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                 fname(&ya.name)
             ));
             let r = Grid::new(&m, metric, xa, ya, opts.aggregate).and_then(|g| {
-                save(
+                let files = save(
                     &Heatmap {
                         grid: &g,
                         subtitle: subtitle.clone(),
                     },
                     &stem,
                     opts.format,
-                )
+                )?;
+                let (failed_cells, empty_cells, failed_rows, rows) = g.counts();
+                let detail = json!({
+                    "kind": "heatmap",
+                    "metric": metric,
+                    "x": g.x.name,
+                    "y": g.y.name,
+                    "cells": [g.x.len(), g.y.len()],
+                    "scale": g.scale().map(|s| [s.lo, s.hi]),
+                    "aggregate": g.aggregate,
+                    "failed_cells": failed_cells,
+                    "empty_cells": empty_cells,
+                    "failed_rows": failed_rows,
+                    "rows": rows,
+                });
+                Ok((files, detail))
             });
             keep(
                 r,
@@ -297,14 +320,22 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                     family.map_or("all".to_string(), |f| fname(&f.name))
                 ));
                 let r = isolation::Isolation::new(&m, x, family).and_then(|d| {
-                    save(
+                    let files = save(
                         &isolation::IsolationFigure {
                             data: &d,
                             subtitle: subtitle.clone(),
                         },
                         &stem,
                         opts.format,
-                    )
+                    )?;
+                    let detail = json!({
+                        "kind": "isolation",
+                        "x": d.x_axis,
+                        "curves_axis": d.family,
+                        "curves": d.curve_labels,
+                        "failed_points": d.panels.iter().map(|p| p.failed_points).sum::<usize>(),
+                    });
+                    Ok((files, detail))
                 });
                 keep(r, "isolation curves", &mut report);
             }
@@ -327,7 +358,8 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                 },
                 &out.join("fronts"),
                 opts.format,
-            );
+            )
+            .map(|f| (f, json!({ "kind": "fronts", "windows": fr.windows.len() })));
             keep(r, "front overview", &mut report);
             let nw = fr.windows.len();
             let picks: Vec<usize> = if nw <= MAX_FRONT_FILES {
@@ -338,23 +370,42 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                 ));
                 (0..MAX_FRONT_FILES).map(|k| k * (nw - 1) / (MAX_FRONT_FILES - 1)).collect()
             };
-            for w in picks {
-                let win = &fr.windows[w];
-                let key = win
-                    .speed_rpm
-                    .map(|s| format!("{s}rpm"))
-                    .unwrap_or_else(|| labels::file_safe(&win.key));
-                let stem = out.join(format!("front_{:02}_{}", w + 1, labels::file_safe(&key)));
-                let r = save(
-                    &front::WindowFigure {
-                        fronts: &fr,
-                        window: w,
-                        subtitle: subtitle.clone(),
-                    },
-                    &stem,
-                    opts.format,
-                );
-                keep(r, &format!("front of window {}", win.key), &mut report);
+            // Windows are independent: drawn in parallel, kept in window order.
+            use rayon::prelude::*;
+            let drawn: Vec<_> = picks
+                .par_iter()
+                .map(|&w| {
+                    let win = &fr.windows[w];
+                    let key = win
+                        .speed_rpm
+                        .map(|s| format!("{s}rpm"))
+                        .unwrap_or_else(|| labels::file_safe(&win.key));
+                    let stem = out.join(format!("front_{:02}_{}", w + 1, labels::file_safe(&key)));
+                    let r = save(
+                        &front::WindowFigure {
+                            fronts: &fr,
+                            window: w,
+                            subtitle: subtitle.clone(),
+                        },
+                        &stem,
+                        opts.format,
+                    )
+                    .map(|f| {
+                        let d = json!({
+                            "kind": "front",
+                            "window": win.key,
+                            "points": win.all.len(),
+                            "failed_rows": win.failed_rows,
+                            "front": win.rank1.len(),
+                            "chosen": win.chosen.as_ref().map(|c| c.label.clone()),
+                        });
+                        (f, d)
+                    });
+                    (r, format!("front of window {}", win.key))
+                })
+                .collect();
+            for (r, what) in drawn {
+                keep(r, &what, &mut report);
             }
         }
     }
@@ -366,7 +417,15 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
             },
             &out.join("slip_table"),
             opts.format,
-        );
+        )
+        .map(|f| {
+            let d = json!({
+                "kind": "slip_table",
+                "windows": t.rows.len(),
+                "infeasible": t.rows.iter().filter(|r| r.infeasible).count(),
+            });
+            (f, d)
+        });
         keep(r, "slip table", &mut report);
     }
     report.elapsed_s = t0.elapsed().as_secs_f64();
@@ -390,6 +449,7 @@ fn index_json(r: &PlotReport) -> Json {
     json!({
         "tool": format!("sweep {}", env!("CARGO_PKG_VERSION")),
         "files": r.files.iter().map(|f| rel(&r.dir, f)).collect::<Vec<_>>(),
+        "figures": r.figures,
         "notes": r.notes,
         "warnings": r.warnings,
         "rows": r.rows,
