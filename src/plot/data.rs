@@ -39,6 +39,13 @@ impl Axis {
     pub fn numeric(&self) -> bool {
         self.values.iter().all(Option::is_some)
     }
+    /// The label of level `k`: its cell, or for `window` the window's centre speed (rpm).
+    pub fn label(&self, k: usize) -> String {
+        match (self.name.as_str(), self.values[k]) {
+            ("window", Some(v)) => format!("{v}"),
+            _ => self.levels[k].clone(),
+        }
+    }
     pub fn level_of(&self, cell: &str) -> Option<u32> {
         self.levels.iter().position(|l| l == cell).map(|k| k as u32)
     }

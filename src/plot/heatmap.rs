@@ -130,7 +130,7 @@ impl CellAxis {
         let group = a.len().div_ceil(MAX_CELLS).max(1);
         Self {
             name: a.name.clone(),
-            labels: a.levels.iter().step_by(group).cloned().collect(),
+            labels: (0..a.len()).step_by(group).map(|k| a.label(k)).collect(),
             group,
         }
     }
@@ -385,6 +385,7 @@ impl Figure for Heatmap<'_> {
 
         // Colour bar.
         let (bx0, by0, bx1, by1) = l.colorbar();
+        let mut widest = 0;
         match scale {
             Some(s) => {
                 for y in by0..by1 {
@@ -404,9 +405,11 @@ impl Figure for Heatmap<'_> {
                 for v in ticks {
                     let y = by1 - 1 - (s.t(v) * (by1 - 1 - by0) as f64).round() as i32;
                     root.draw(&PathElement::new(vec![(bx1, y), (bx1 + 5, y)], FRAME))?;
+                    let label = fmt_tick(v, step);
+                    widest = widest.max(text_width(&label, 13.0));
                     text(
                         root,
-                        &fmt_tick(v, step),
+                        &label,
                         (bx1 + 8, y),
                         13.0,
                         HPos::Left,
@@ -432,7 +435,10 @@ impl Figure for Heatmap<'_> {
         text(
             root,
             &metric_label(&g.metric),
-            (SIZE.0 as i32 - 18, (by0 + by1) / 2),
+            (
+                (bx1 + 8 + widest + 20).min(SIZE.0 as i32 - 12),
+                (by0 + by1) / 2,
+            ),
             14.0,
             HPos::Center,
             VPos::Center,
@@ -471,8 +477,10 @@ impl Figure for Heatmap<'_> {
                 }
             ));
         }
-        if !notes.is_empty() {
+        if empty > 0 {
             frame_rect(root, (l.x0, ly + 16), (l.x0 + 22, ly + 30), FRAME)?;
+        }
+        if !notes.is_empty() {
             text(
                 root,
                 &notes.join("; "),

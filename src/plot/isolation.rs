@@ -161,7 +161,7 @@ impl Isolation {
             family: family.map(|f| f.name.clone()),
             curve_labels: picks
                 .iter()
-                .map(|&p| family.map_or("all".to_string(), |f| f.levels[p].clone()))
+                .map(|&p| family.map_or("all".to_string(), |f| f.label(p)))
                 .collect(),
             family_values: nf,
             panels,

@@ -167,13 +167,19 @@ pub fn nice_ticks(lo: f64, hi: f64, n: usize) -> (Vec<f64>, f64) {
     if !(hi > lo) || !lo.is_finite() || !hi.is_finite() {
         return (vec![lo], 0.0);
     }
-    let raw = (hi - lo) / n.max(1) as f64;
+    let n = n.max(2);
+    let raw = (hi - lo) / n as f64;
     let p = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0]
+    let count = |s: f64| ((hi / s).floor() - (lo / s).ceil() + 1.0).max(0.0);
+    // The spacing whose tick count is nearest `n` (ties: the coarser).
+    let step = [0.5, 1.0, 2.0, 2.5, 5.0, 10.0]
         .iter()
         .map(|m| m * p)
-        .find(|s| *s >= raw)
-        .unwrap_or(10.0 * p);
+        .min_by(|a, b| {
+            let (ea, eb) = ((count(*a) - n as f64).abs(), (count(*b) - n as f64).abs());
+            ea.total_cmp(&eb).then(b.total_cmp(a))
+        })
+        .unwrap_or(p);
     let first = (lo / step).ceil() as i64;
     let last = (hi / step).floor() as i64;
     let ticks = (first..=last).map(|k| k as f64 * step).collect();
@@ -210,6 +216,9 @@ mod tests {
         assert!((s - 0.01).abs() < 1e-12, "{s}");
         assert_eq!(t.len(), 3);
         assert_eq!(fmt_tick(t[0], s), "1.01");
+        let (t, s) = nice_ticks(0.02, 0.55, 5);
+        assert!((s - 0.1).abs() < 1e-12, "{s}");
+        assert_eq!(t.len(), 5);
         assert_eq!(fmt_tick(1250.0, 50.0), "1250");
         assert_eq!(fmt_tick(-0.0001, 0.01), "0.00");
         assert_eq!(fmt_tick(2.5e-5, 1e-5), "2.50e-5");
