@@ -138,7 +138,7 @@ pub fn load(dir: &Path, m: &Metrics) -> Result<Option<Fronts>, PlotError> {
         };
         let p = FrontPoint { f, n, label };
         match pareto.num(r, c_rank)? {
-            Some(x) if x == 1.0 => win.rank1.push(p),
+            Some(1.0) => win.rank1.push(p),
             _ => win.rank2.push(p),
         }
     }

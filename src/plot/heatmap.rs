@@ -185,12 +185,11 @@ impl Grid {
         let mut finite = vec![0u32; nx * ny];
         let mut rows = vec![0u32; nx * ny];
         let mut failed = vec![0u32; nx * ny];
-        for r in 0..m.rows {
+        for (r, &v) in vals.iter().enumerate().take(m.rows) {
             let ix = xa.of_row[r] as usize / x.group;
             let iy = ya.of_row[r] as usize / y.group;
             let k = iy * nx + ix;
             rows[k] += 1;
-            let v = vals[r];
             if v.is_finite() {
                 finite[k] += 1;
                 match aggregate {

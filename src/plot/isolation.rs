@@ -111,9 +111,8 @@ impl Isolation {
             };
             let mut sum = vec![0.0; picks.len() * nx];
             let mut cnt = vec![0u32; picks.len() * nx];
-            for r in 0..m.rows {
+            for (r, &v) in vals.iter().enumerate().take(m.rows) {
                 let c = family.map_or(0, |f| f.of_row[r] as usize);
-                let v = vals[r];
                 if slot[c] != usize::MAX && v.is_finite() {
                     let k = slot[c] * nx + x.of_row[r] as usize;
                     sum[k] += v;

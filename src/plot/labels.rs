@@ -164,7 +164,10 @@ pub fn fmt_auto(v: f64, span: f64) -> String {
 
 /// About `n` round tick values spanning `[lo, hi]` (1, 2, 5 × 10^k spacing) and the spacing.
 pub fn nice_ticks(lo: f64, hi: f64, n: usize) -> (Vec<f64>, f64) {
-    if !(hi > lo) || !lo.is_finite() || !hi.is_finite() {
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater)
+        || !lo.is_finite()
+        || !hi.is_finite()
+    {
         return (vec![lo], 0.0);
     }
     let n = n.max(2);

@@ -19,8 +19,15 @@ use super::PlotError;
 /// Image size, px.
 pub const SIZE: (u32, u32) = (1100, 1000);
 
-/// The panels: title, y label, and the series (column, legend).
-pub const PANELS: [(&str, &str, &[(&str, &str)]); 4] = [
+/// A panel: title, y label, and its series (column, legend).
+pub type Panel = (
+    &'static str,
+    &'static str,
+    &'static [(&'static str, &'static str)],
+);
+
+/// The panels, top to bottom.
+pub const PANELS: [Panel; 4] = [
     (
         "speeds",
         "speed (rpm)",
