@@ -26,6 +26,8 @@
 //!    [`table`] reads them off a results folder.
 //! 7. **Close the loop** ([`closed_loop`]): the table re-simulated at its smoothed slips, and put
 //!    into the controller (`controller.table_*`) on the ramp, against locked and constant slip.
+//! 8. **Show** ([`plot`]): heatmaps, Pareto fronts, isolation curves, the slip table and traces
+//!    as PNG/SVG (plotters, bundled font), into the results folder's `plots/`.
 //!
 //! The converter alone is exercised by [`jig`] (thesis 3.1) and
 //! [`model::converter::characteristic`]; [`bench`] times the backends on the same instances.
@@ -42,6 +44,7 @@ pub mod jig;
 pub mod metrics;
 pub mod model;
 pub mod pareto;
+pub mod plot;
 pub mod real;
 pub mod run;
 pub mod scenario;
