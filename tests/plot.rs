@@ -91,7 +91,7 @@ fn col(h: &[String], name: &str) -> usize {
 }
 
 /// A decoded 8-bit RGB PNG.
-struct Image {
+pub(crate) struct Image {
     w: u32,
     h: u32,
     rgb: Vec<u8>,
@@ -132,7 +132,7 @@ fn decode(bytes: &[u8]) -> Image {
 }
 
 /// Checks a PNG file: decodes, has `size`, is not blank; returns it.
-fn check_png(p: &Path, size: (u32, u32)) -> Image {
+pub(crate) fn check_png(p: &Path, size: (u32, u32)) -> Image {
     let img = decode(&fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())));
     assert_eq!((img.w, img.h), size, "{}", p.display());
     let v = img.variance();
@@ -141,7 +141,7 @@ fn check_png(p: &Path, size: (u32, u32)) -> Image {
 }
 
 /// Checks an SVG file: an XML document whose root is `<svg>` of `size`, closed.
-fn check_svg(p: &Path, size: (u32, u32)) -> String {
+pub(crate) fn check_svg(p: &Path, size: (u32, u32)) -> String {
     let t = fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     let t = t.trim_start();
     assert!(

@@ -363,6 +363,16 @@ fn closed_loop_puts_the_table_in_the_controller() {
     assert!(spread > 5.0, "{reqs:?}");
     let summary = fs::read_to_string(dir.join("summary.md")).unwrap();
     assert!(summary.contains("### Closed loop") && summary.contains("### Hypervolume convergence"));
+
+    // Its figure: `sweep plot` draws F and N along the ramp for the four policies.
+    let o = sweep(&["plot", d, "--format", "both"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let size = sweep::plot::closed_loop::SIZE;
+    crate::plot::check_png(&dir.join("plots/closed_loop.png"), size);
+    let svg = crate::plot::check_svg(&dir.join("plots/closed_loop.svg"), size);
+    for name in ["locked", "constant", "raw table", "smoothed table"] {
+        assert!(svg.contains(name), "legend lacks {name}");
+    }
 }
 
 /// A look-up-table setpoint is CPU-only for now: `--backend gpu` refuses the plan before creating the

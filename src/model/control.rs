@@ -2,44 +2,40 @@
 //! Mirrored in `shaders/driveline.wgsl` (`eccc_command`, `governor_torque`).
 
 use crate::model::params::{ControlLaw, ControllerParams, GovernorParams};
+use std::sync::Arc;
+
 use crate::real::Real;
 
 const RAD_S_TO_RPM: f64 = 30.0 / std::f64::consts::PI;
 
-/// Most points a slip look-up table may have (`controller.table_speed_rpm`); a fixed capacity keeps
-/// [`Eccc`] `Copy` and allocation-free on the integration path.
-pub const MAX_TABLE_POINTS: usize = 128;
+/// Most points a slip look-up table may have (`controller.table_speed_rpm`): a sanity bound, far
+/// above any table read off a sweep.
+pub const MAX_TABLE_POINTS: usize = 4096;
 
 /// The slip setpoint as a function of mean engine speed (the ECCC look-up table, issue 5):
 /// `s_req(n̄) = s_i + (n̄ − n_i)(s_{i+1} − s_i)/(n_{i+1} − n_i)` on `[n_i, n_{i+1}]`, held at the ends.
-/// `len == 0`: no table.
-#[derive(Clone, Copy, Debug)]
+/// Shared (`Arc`) by the clones of a plant, so an instance without a table carries one pointer.
+#[derive(Clone, Debug)]
 pub struct SlipTable<T> {
-    pub len: usize,
-    /// Table speeds, rad/s, strictly increasing.
-    pub speed: [T; MAX_TABLE_POINTS],
+    /// Table speeds, rad/s, strictly increasing (at least one).
+    pub speed: Vec<T>,
     /// Setpoints, rpm.
-    pub slip_rpm: [T; MAX_TABLE_POINTS],
+    pub slip_rpm: Vec<T>,
 }
 
 impl SlipTable<f64> {
-    fn from_params(p: &ControllerParams) -> Self {
-        let mut t = Self {
-            len: p.table_speed_rpm.len(),
-            speed: [0.0; MAX_TABLE_POINTS],
-            slip_rpm: [0.0; MAX_TABLE_POINTS],
-        };
-        for (k, (&n, &s)) in p.table_speed_rpm.iter().zip(&p.table_slip_rpm).enumerate() {
-            t.speed[k] = n / RAD_S_TO_RPM;
-            t.slip_rpm[k] = s;
-        }
-        t
+    fn from_params(p: &ControllerParams) -> Option<Arc<Self>> {
+        (!p.table_speed_rpm.is_empty()).then(|| {
+            Arc::new(Self {
+                speed: p.table_speed_rpm.iter().map(|n| n / RAD_S_TO_RPM).collect(),
+                slip_rpm: p.table_slip_rpm.clone(),
+            })
+        })
     }
     fn cast<T: Real>(&self) -> SlipTable<T> {
         SlipTable {
-            len: self.len,
-            speed: self.speed.map(T::c),
-            slip_rpm: self.slip_rpm.map(T::c),
+            speed: self.speed.iter().map(|&x| T::c(x)).collect(),
+            slip_rpm: self.slip_rpm.iter().map(|&x| T::c(x)).collect(),
         }
     }
 }
@@ -48,8 +44,8 @@ impl<T: Real> SlipTable<T> {
     /// `s_req(n̄)` in rpm for the mean engine speed `w_mean` (rad/s); needs `len ≥ 1`.
     #[inline]
     pub fn at(&self, w_mean: T) -> T {
-        let n = self.len;
-        let (xs, ys) = (&self.speed[..n], &self.slip_rpm[..n]);
+        let n = self.speed.len();
+        let (xs, ys) = (&self.speed, &self.slip_rpm);
         if w_mean <= xs[0] {
             return ys[0];
         }
@@ -70,13 +66,13 @@ pub enum Law {
     Locked,
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Eccc<T> {
     pub law: Law,
-    /// s_req, rpm (constant setpoint; unused when `table.len > 0`).
+    /// s_req, rpm (constant setpoint; unused with a table).
     pub slip_req_rpm: T,
-    /// Setpoint as a function of mean engine speed; `len == 0` for a constant setpoint.
-    pub table: SlipTable<T>,
+    /// Setpoint as a function of mean engine speed; `None` for a constant setpoint.
+    pub table: Option<Arc<SlipTable<T>>>,
     pub k_ff: T,
     pub kp: T,
     pub ki: T,
@@ -94,7 +90,7 @@ impl Eccc<f64> {
         let table = SlipTable::from_params(p);
         let law = match p.law {
             ControlLaw::Fixed => Law::Fixed,
-            _ if p.slip_rpm == 0.0 && table.len == 0 => Law::Locked,
+            _ if p.slip_rpm == 0.0 && table.is_none() => Law::Locked,
             ControlLaw::Default => Law::RpmError,
             ControlLaw::Thesis => Law::NormalisedError,
         };
@@ -114,7 +110,7 @@ impl Eccc<f64> {
         Eccc {
             law: self.law,
             slip_req_rpm: T::c(self.slip_req_rpm),
-            table: self.table.cast(),
+            table: self.table.as_ref().map(|t| Arc::new(t.cast())),
             k_ff: T::c(self.k_ff),
             kp: T::c(self.kp),
             ki: T::c(self.ki),
@@ -129,17 +125,16 @@ impl<T: Real> Eccc<T> {
     /// Whether the setpoint comes from a look-up table.
     #[inline(always)]
     pub fn has_table(&self) -> bool {
-        self.table.len > 0
+        self.table.is_some()
     }
 
     /// The setpoint s_req in rpm at mean engine speed `w_mean` (rad/s): the table's value, or the
     /// constant setpoint.
     #[inline(always)]
     pub fn setpoint_rpm(&self, w_mean: T) -> T {
-        if self.has_table() {
-            self.table.at(w_mean)
-        } else {
-            self.slip_req_rpm
+        match &self.table {
+            Some(t) => t.at(w_mean),
+            None => self.slip_req_rpm,
         }
     }
 

@@ -21,6 +21,7 @@
 //! are aggregated in one pass over the rows; scatter clouds are thinned to one point per 2 × 2 px
 //! and traces min/max-decimated per pixel column, so no figure draws more than about 10⁵ elements.
 
+pub mod closed_loop;
 pub mod colormap;
 pub mod data;
 pub mod decimate;
@@ -427,6 +428,24 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
             (f, d)
         });
         keep(r, "slip table", &mut report);
+    }
+    if let Some(c) = closed_loop::ClosedLoop::load(dir)? {
+        let r = save(
+            &closed_loop::ClosedLoopFigure {
+                data: &c,
+                subtitle: subtitle.clone(),
+            },
+            &out.join("closed_loop"),
+            opts.format,
+        )
+        .map(|f| {
+            let d = json!({
+                "kind": "closed_loop",
+                "variants": c.variants.iter().map(|v| v.name.clone()).collect::<Vec<_>>(),
+            });
+            (f, d)
+        });
+        keep(r, "closed-loop ramp", &mut report);
     }
     report.elapsed_s = t0.elapsed().as_secs_f64();
     write_index(&out, &report)?;
