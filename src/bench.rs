@@ -31,6 +31,14 @@ pub struct BenchRow {
     pub readback_s: f64,
     /// GPU only: host reduction of the accumulators to metrics, s.
     pub reduce_s: f64,
+    /// Preparing the instances (parameters, equilibria, compiled plants), s; the same for both
+    /// backends of one count.
+    pub prepare_s: f64,
+    /// The decision stages on this row's results ([`post_stages`]): fronts and table rule, the QP,
+    /// and writing the metrics as CSV, s.
+    pub pareto_s: f64,
+    pub qp_s: f64,
+    pub write_s: f64,
     pub dispatches: u64,
     /// Device bytes per instance (GPU) or host state bytes (CPU).
     pub bytes_per_instance: usize,
@@ -93,7 +101,9 @@ pub fn run(
         }
     }
     for &n in counts {
+        let t_prep = Instant::now();
         let insts = workload(n, steps, dt_s);
+        let prepare_s = t_prep.elapsed().as_secs_f64();
         for &variant in variants {
             let Some(c) = ctx.as_deref_mut() else { break };
             c.variant = variant;
@@ -104,7 +114,12 @@ pub fn run(
             match gpu::run(c, &insts, dt_s) {
                 Ok((r, t)) => {
                     let total = steps_of(&r);
+                    let (pareto_s, qp_s, write_s) = post_stages(&r);
                     rows.push(BenchRow {
+                        prepare_s,
+                        pareto_s,
+                        qp_s,
+                        write_s,
                         backend: format!("gpu-f32 {}{label}", c.info.name),
                         instances: n,
                         steps_per_instance: total / n as u64,
@@ -129,7 +144,12 @@ pub fn run(
             let r = cpu::run_all::<f64>(&insts, dt_s);
             let dt = t0.elapsed().as_secs_f64();
             let total = steps_of(&r);
+            let (pareto_s, qp_s, write_s) = post_stages(&r);
             rows.push(BenchRow {
+                prepare_s,
+                pareto_s,
+                qp_s,
+                write_s,
                 backend: format!("cpu-f64 rayon×{}", rayon::current_num_threads()),
                 instances: n,
                 steps_per_instance: total / n as u64,
@@ -147,22 +167,93 @@ pub fn run(
     rows
 }
 
+/// Windows the decision stages of the benchmark split its results into.
+pub const BENCH_WINDOWS: usize = 10;
+
+/// Times the stages after integration on `results` as a sweep would run them: the rows are dealt
+/// into [`BENCH_WINDOWS`] windows, each gets its non-dominated sort (ranks 1–2) and the rule
+/// "min F subject to N ≤ the window's median N"; one QP smooths the chosen slips (the slip is the
+/// row's position in the workload's 16 setpoints, 4 rpm apart); the metric rows are formatted as
+/// CSV and written atomically to a temporary file. Returns `(pareto_s, qp_s, write_s)`.
+pub fn post_stages(results: &[InstanceResult]) -> (f64, f64, f64) {
+    use crate::pareto::{min_f_subject_to_n, non_dominated_sort, Point};
+    let t = Instant::now();
+    let mut windows: Vec<Vec<Point>> = vec![Vec::new(); BENCH_WINDOWS];
+    for (k, r) in results.iter().enumerate() {
+        if let Some(Some(m)) = r.windows.first() {
+            windows[k % BENCH_WINDOWS].push(Point {
+                id: k as u64,
+                f: m.fuel_index,
+                n: m.nvh_index,
+            });
+        }
+    }
+    let mut targets = Vec::new();
+    for w in &windows {
+        let mut ns: Vec<f64> = w.iter().map(|p| p.n).filter(|n| n.is_finite()).collect();
+        if ns.is_empty() {
+            continue;
+        }
+        ns.sort_by(f64::total_cmp);
+        let fronts = non_dominated_sort(w, 2);
+        if let Some(front) = fronts.fronts.first() {
+            if let Ok(e) = min_f_subject_to_n(front, ns[ns.len() / 2]) {
+                targets.push(4.0 * (e.ids[0] % 16) as f64);
+            }
+        }
+    }
+    let pareto_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    if !targets.is_empty() {
+        let settings = crate::smooth::SmoothSettings::new(0.0, 60.0)
+            .with_lambda(1.0)
+            .with_max_step(Some(10.0));
+        let _ = crate::smooth::smooth_table(
+            &targets,
+            &vec![1.0; targets.len()],
+            &vec![None; targets.len()],
+            &settings,
+        );
+    }
+    let qp_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let rows = results.iter().enumerate().filter_map(|(k, r)| {
+        let m = r.windows.first()?.as_ref()?;
+        let mut row = vec![k.to_string()];
+        row.extend(m.values().iter().map(|v| format!("{v}")));
+        Some(row)
+    });
+    let header: Vec<&str> = std::iter::once("id")
+        .chain(crate::metrics::METRIC_COLUMNS)
+        .collect();
+    let text = crate::export::csv(&header, rows);
+    let p = std::env::temp_dir().join(format!("sweep-bench-{}.csv", std::process::id()));
+    let _ = crate::export::write_atomic(&p, text.as_bytes());
+    let _ = std::fs::remove_file(&p);
+    let write_s = t.elapsed().as_secs_f64();
+    (pareto_s, qp_s, write_s)
+}
+
 /// The rows as a Markdown table, with the GPU/CPU ratio per instance count.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "| backend | instances | steps/instance | integrate s | instance-steps/s | upload s | readback s | reduce s | dispatches | bytes/instance | peak RSS MB |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| backend | instances | steps/instance | prepare s | upload s | integrate s | instance-steps/s | readback s | reduce s | Pareto s | QP s | write s | dispatches | bytes/instance | peak RSS MB |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {:.3} | {:.3e} | {:.3} | {:.3} | {:.3} | {} | {} | {:.0} |\n",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3e} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} | {:.0} |\n",
             r.backend,
             r.instances,
             r.steps_per_instance,
+            r.prepare_s,
+            r.upload_s,
             r.integrate_s,
             r.instance_steps_per_s,
-            r.upload_s,
             r.readback_s,
             r.reduce_s,
+            r.pareto_s,
+            r.qp_s,
+            r.write_s,
             r.dispatches,
             r.bytes_per_instance,
             r.peak_rss_bytes as f64 / 1e6

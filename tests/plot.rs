@@ -238,7 +238,7 @@ fn sweep_run_plots_and_every_kind_renders_as_png_and_svg() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let p = dir.join("plots");
-    use sweep::plot::{front, isolation, slip_table};
+    use sweep::plot::{closed_loop, front, isolation, slip_table};
     let expect: Vec<(&str, (u32, u32))> = vec![
         ("heatmap_fuel_index__speed_rpm__slip_rpm", heatmap::SIZE),
         ("heatmap_nvh_index__speed_rpm__slip_rpm", heatmap::SIZE),
@@ -248,6 +248,7 @@ fn sweep_run_plots_and_every_kind_renders_as_png_and_svg() {
         ("front_01_1250rpm", front::SIZE),
         ("front_02_1350rpm", front::SIZE),
         ("slip_table", slip_table::SIZE),
+        ("closed_loop", closed_loop::SIZE),
     ];
     for (stem, size) in &expect {
         check_png(&p.join(format!("{stem}.png")), *size);
