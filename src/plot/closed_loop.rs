@@ -92,18 +92,8 @@ impl Figure for ClosedLoopFigure<'_> {
                 span.iter().copied().fold(f64::NEG_INFINITY, f64::max),
             )
         });
-        let (top, rest) = root.split_vertically(22);
-        top.draw(&Text::new(
-            self.subtitle.clone(),
-            (SIZE.0 as i32 / 2, 12),
-            super::render::style(
-                13.0,
-                super::render::TEXT,
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Center,
-            ),
-        ))?;
-        let (upper, lower) = rest.split_vertically((SIZE.1 - 22) / 2);
+        let rest = super::render::subtitle_strip(root, &self.subtitle, SIZE.0)?;
+        let (upper, lower) = rest.split_vertically((SIZE.1 - super::render::SUBTITLE_PX) / 2);
         for (area, which) in [(upper, 0usize), (lower, 1usize)] {
             let value = |p: &(f64, f64, f64, bool)| if which == 0 { p.1 } else { p.2 };
             let y = padded(all().map(value));

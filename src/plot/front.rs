@@ -322,17 +322,7 @@ impl Figure for WindowFigure<'_> {
         if let Some(Limit::Nvh(l)) = fr.limit {
             y = (y.0.min(l), y.1.max(l));
         }
-        let (top, rest) = root.split_vertically(22);
-        top.draw(&Text::new(
-            self.subtitle.clone(),
-            (SIZE.0 as i32 / 2, 12),
-            super::render::style(
-                13.0,
-                super::render::TEXT,
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Center,
-            ),
-        ))?;
+        let rest = super::render::subtitle_strip(root, &self.subtitle, SIZE.0)?;
         let title = match w.speed_rpm {
             Some(s) if w.key == format!("operating.speed_rpm={s}") => {
                 format!("Pareto front at {s} rpm")
@@ -513,17 +503,7 @@ impl Figure for Overview<'_> {
         };
         let x = padded(all().map(|p| p.0));
         let y = padded(all().map(|p| p.1));
-        let (top, rest) = root.split_vertically(22);
-        top.draw(&Text::new(
-            self.subtitle.clone(),
-            (SIZE.0 as i32 / 2, 12),
-            super::render::style(
-                13.0,
-                super::render::TEXT,
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Center,
-            ),
-        ))?;
+        let rest = super::render::subtitle_strip(root, &self.subtitle, SIZE.0)?;
         let mut chart = ChartBuilder::on(&rest)
             .caption(
                 format!("Pareto fronts (rank 1) of {} windows", fr.windows.len()),

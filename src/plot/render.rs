@@ -46,6 +46,25 @@ pub fn ensure_font() -> Result<(), PlotError> {
     }
 }
 
+/// Height of the subtitle strip at the top of a figure, px.
+pub const SUBTITLE_PX: u32 = 22;
+
+/// Draws `text` centred in a strip of [`SUBTITLE_PX`] at the top of `root` (a figure `width_px`
+/// wide) and returns the area below it.
+pub fn subtitle_strip<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    text: &str,
+    width_px: u32,
+) -> Result<DrawingArea<DB, Shift>, PlotError> {
+    let (top, rest) = root.split_vertically(SUBTITLE_PX);
+    top.draw(&Text::new(
+        text.to_string(),
+        (width_px as i32 / 2, SUBTITLE_PX as i32 / 2 + 1),
+        style(13.0, TEXT, HPos::Center, VPos::Center),
+    ))?;
+    Ok(rest)
+}
+
 /// A picture of a known size that can draw itself on any plotters backend.
 pub trait Figure {
     /// Width and height, px.

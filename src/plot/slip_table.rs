@@ -118,17 +118,7 @@ impl Figure for TableFigure<'_> {
             .flatten()
             .chain([0.0]);
         let y = padded(ys);
-        let (top, rest) = root.split_vertically(22);
-        top.draw(&Text::new(
-            self.subtitle.clone(),
-            (SIZE.0 as i32 / 2, 12),
-            super::render::style(
-                13.0,
-                super::render::TEXT,
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Center,
-            ),
-        ))?;
+        let rest = super::render::subtitle_strip(root, &self.subtitle, SIZE.0)?;
         let mut chart = ChartBuilder::on(&rest)
             .caption("Slip table: raw, smoothed and the NVH bound", (FONT, 19))
             .margin(14)
