@@ -127,3 +127,38 @@ pub fn text(o: &std::process::Output) -> String {
         String::from_utf8_lossy(&o.stderr)
     )
 }
+
+/// A private copy of the results folder `src` named `name` beside it (tests run in parallel and
+/// write into their copies).
+pub fn copy_results(src: &std::path::Path, name: &str) -> std::path::PathBuf {
+    let d = src.with_file_name(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    for f in ["metrics.csv", "manifest.json", "summary.md"] {
+        std::fs::copy(src.join(f), d.join(f)).unwrap();
+    }
+    d
+}
+
+/// Header and rows of a small CSV file.
+pub fn csv_rows(p: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let t = std::fs::read_to_string(p).unwrap();
+    let mut l = t.lines();
+    let h = l.next().unwrap().split(',').map(String::from).collect();
+    let rows = l
+        .map(|r| r.split(',').map(String::from).collect())
+        .collect();
+    (h, rows)
+}
+
+/// The index of column `name`.
+pub fn col(h: &[String], name: &str) -> usize {
+    h.iter()
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+/// A JSON file.
+pub fn json(p: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}

@@ -16,7 +16,7 @@ use sweep::plot::data::Metrics;
 use sweep::plot::heatmap::{self, Aggregate, Grid, Heatmap, Layout};
 use sweep::plot::render::{png_bytes, FAILED, FAILED_HATCH};
 
-use crate::cases::{sweep, text};
+use crate::cases::{col, csv_rows as csv, json, sweep, text};
 
 const GRID: &str = r#"
 [sweep]
@@ -40,10 +40,6 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-fn json(p: &Path) -> Json {
-    serde_json::from_str(&fs::read_to_string(p).unwrap()).unwrap()
-}
-
 /// The results folder of the tiny sweep (plotted by `sweep run`), run once for the whole file.
 fn results() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
@@ -61,33 +57,9 @@ fn results() -> &'static Path {
     })
 }
 
-/// A private copy of the results folder (tests run in parallel and write into it).
+/// A private copy of the results folder.
 fn copy_of(name: &str) -> PathBuf {
-    let src = results();
-    let d = src.with_file_name(name);
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    for f in ["metrics.csv", "manifest.json", "summary.md"] {
-        fs::copy(src.join(f), d.join(f)).unwrap();
-    }
-    d
-}
-
-fn csv(p: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let t = fs::read_to_string(p).unwrap();
-    let mut l = t.lines();
-    let h = l.next().unwrap().split(',').map(String::from).collect();
-    (
-        h,
-        l.map(|r| r.split(',').map(String::from).collect())
-            .collect(),
-    )
-}
-
-fn col(h: &[String], name: &str) -> usize {
-    h.iter()
-        .position(|c| c == name)
-        .unwrap_or_else(|| panic!("column {name}"))
+    crate::cases::copy_results(results(), name)
 }
 
 /// A decoded 8-bit RGB PNG.

@@ -8,9 +8,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use serde_json::Value as Json;
-
-use crate::cases::{sweep, text};
+use crate::cases::{col, csv_rows, json, sweep, text};
 
 const GRID: &str = r#"
 [sweep]
@@ -53,36 +51,9 @@ fn results() -> &'static Path {
     })
 }
 
-/// A private copy of the results folder (tests run in parallel and write into it).
+/// A private copy of the results folder.
 fn copy_of(name: &str) -> PathBuf {
-    let src = results();
-    let d = src.with_file_name(name);
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    for f in ["metrics.csv", "manifest.json", "summary.md"] {
-        fs::copy(src.join(f), d.join(f)).unwrap();
-    }
-    d
-}
-
-fn csv_rows(p: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let t = fs::read_to_string(p).unwrap();
-    let mut l = t.lines();
-    let h = l.next().unwrap().split(',').map(String::from).collect();
-    let rows = l
-        .map(|r| r.split(',').map(String::from).collect())
-        .collect();
-    (h, rows)
-}
-
-fn col(h: &[String], name: &str) -> usize {
-    h.iter()
-        .position(|c| c == name)
-        .unwrap_or_else(|| panic!("no column {name}"))
-}
-
-fn json(p: &Path) -> Json {
-    serde_json::from_str(&fs::read_to_string(p).unwrap()).unwrap()
+    crate::cases::copy_results(results(), name)
 }
 
 /// (slip, F, N) of each completed row, per speed.
