@@ -162,3 +162,47 @@ pub fn col(h: &[String], name: &str) -> usize {
 pub fn json(p: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
+
+/// A tiny steady study (2 speeds × 6 slips, short settling: about a second on the CPU), run once
+/// per test process by the real binary with its plots; the table and plot tests work on copies.
+pub const TINY_GRID: &str = r#"
+[sweep]
+name = "tiny-study"
+scenario = "steady"
+step = 1e-4
+
+[sweep.steady]
+settle_s = 0.5
+window_revs = 4
+
+[base]
+"operating.torque" = 150
+
+[axes]
+"operating.speed_rpm" = [1250, 1350]
+"controller.slip_rpm" = [0, 10, 20, 30, 40, 50]
+"#;
+
+/// The results folder of [`TINY_GRID`], run once (CPU backend, plots on).
+pub fn tiny_study() -> &'static std::path::Path {
+    static DIR: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| {
+        let d = std::env::temp_dir().join(format!("sweep-tiny-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        let grid = d.join("grid.toml");
+        std::fs::write(&grid, TINY_GRID).unwrap();
+        let out = d.join("run");
+        let o = sweep(&[
+            "run",
+            grid.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        assert!(text(&o).contains("plots: "), "{}", text(&o));
+        out
+    })
+}

@@ -7,7 +7,6 @@
 use std::fs;
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 use std::time::Instant;
 
 use serde_json::Value as Json;
@@ -18,43 +17,13 @@ use sweep::plot::render::{png_bytes, FAILED, FAILED_HATCH};
 
 use crate::cases::{col, csv_rows as csv, json, sweep, text};
 
-const GRID: &str = r#"
-[sweep]
-name = "plot-test"
-scenario = "steady"
-step = 1e-4
-
-[sweep.steady]
-settle_s = 0.5
-window_revs = 4
-
-[base]
-"operating.torque" = 150
-
-[axes]
-"operating.speed_rpm" = [1250, 1350]
-"controller.slip_rpm" = [0, 10, 20, 30, 40, 50]
-"#;
-
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// The results folder of the tiny sweep (plotted by `sweep run`), run once for the whole file.
+/// The shared tiny study ([`crate::cases::tiny_study`]).
 fn results() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let d = std::env::temp_dir().join(format!("sweep-plot-{}", std::process::id()));
-        let _ = fs::remove_dir_all(&d);
-        fs::create_dir_all(&d).unwrap();
-        let grid = d.join("grid.toml");
-        fs::write(&grid, GRID).unwrap();
-        let out = d.join("run");
-        let o = sweep(&["run", s(&grid), "--backend", "cpu", "--out", s(&out)]);
-        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-        assert!(text(&o).contains("plots: "), "{}", text(&o));
-        out
-    })
+    crate::cases::tiny_study()
 }
 
 /// A private copy of the results folder.
@@ -542,7 +511,11 @@ fn plot_errors_name_the_file_and_plot_failures_never_fail_a_run() {
     // `sweep run`: a plot failure is a warning recorded in the manifest, the run still succeeds;
     // --no-plots draws nothing.
     let grid = dir.with_file_name("tiny.toml");
-    fs::write(&grid, GRID.replace("[0, 10, 20, 30, 40, 50]", "[0, 40]")).unwrap();
+    fs::write(
+        &grid,
+        crate::cases::TINY_GRID.replace("[0, 10, 20, 30, 40, 50]", "[0, 40]"),
+    )
+    .unwrap();
     let out = dir.with_file_name("blocked");
     let _ = fs::remove_dir_all(&out);
     fs::create_dir_all(&out).unwrap();

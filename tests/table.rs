@@ -6,49 +6,12 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use crate::cases::{col, csv_rows, json, sweep, text};
 
-const GRID: &str = r#"
-[sweep]
-name = "table-test"
-scenario = "steady"
-step = 1e-4
-
-[sweep.steady]
-settle_s = 0.5
-window_revs = 4
-
-[base]
-"operating.torque" = 150
-
-[axes]
-"operating.speed_rpm" = [1250, 1350]
-"controller.slip_rpm" = [0, 10, 20, 30, 40, 50]
-"#;
-
-/// The results folder of the tiny sweep, run once for the whole file.
+/// The shared tiny study ([`crate::cases::tiny_study`]).
 fn results() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let d = std::env::temp_dir().join(format!("sweep-table-{}", std::process::id()));
-        let _ = fs::remove_dir_all(&d);
-        fs::create_dir_all(&d).unwrap();
-        let grid = d.join("grid.toml");
-        fs::write(&grid, GRID).unwrap();
-        let out = d.join("run");
-        let o = sweep(&[
-            "run",
-            grid.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-        out
-    })
+    crate::cases::tiny_study()
 }
 
 /// A private copy of the results folder.
