@@ -20,7 +20,7 @@ use crate::integrate::cpu::run_all;
 use crate::metrics::WindowMetrics;
 use crate::model::params::{DrivelineParams, LoadSpec};
 use crate::scenario::{Instance, RampSettings, Scenario};
-use crate::table::{TableReport, SLIP};
+use crate::table::{f4, TableReport, SLIP};
 
 /// Settings of the closed-loop ramp.
 #[derive(Clone, Debug, Serialize)]
@@ -395,10 +395,6 @@ pub fn csv_rows(r: &ClosedLoopReport) -> (Vec<&'static str>, Vec<Vec<String>>) {
     (header, rows)
 }
 
-fn opt4(x: Option<f64>) -> String {
-    x.map_or("–".into(), |v| format!("{v:.4}"))
-}
-
 /// The `### Closed loop` part of the summary's slip-table section.
 pub fn markdown(r: &ClosedLoopReport) -> String {
     let o = &r.options;
@@ -406,17 +402,17 @@ pub fn markdown(r: &ClosedLoopReport) -> String {
     if !r.resimulated.is_empty() {
         s.push_str(
             "Re-simulated at the smoothed slips (CPU f64, the study's steady scenario):\n\n\
-             | window | slip (rpm) | F interp. | F simulated | N interp. | N simulated |\n|---|---|---|---|---|---|\n",
+             | window | slip (rpm) | F interp. | F simulated | N interp. | N simulated | note |\n|---|---|---|---|---|---|---|\n",
         );
         for x in &r.resimulated {
             s.push_str(&format!(
-                "| {} | {:.1} | {} | {} | {} | {} |{}\n",
+                "| {} | {:.1} | {} | {} | {} | {} | {} |\n",
                 x.key,
                 x.slip_rpm,
-                opt4(x.f_interp),
-                opt4(x.f_sim),
-                opt4(x.n_interp),
-                opt4(x.n_sim),
+                f4(x.f_interp),
+                f4(x.f_sim),
+                f4(x.n_interp),
+                f4(x.n_sim),
                 x.error
                     .as_deref()
                     .map(|e| format!(" {e} |"))
@@ -445,8 +441,8 @@ pub fn markdown(r: &ClosedLoopReport) -> String {
             v.name,
             v.setpoint,
             v.error.as_deref().unwrap_or(&v.status),
-            opt4(v.f_mean),
-            opt4(v.n_mean)
+            f4(v.f_mean),
+            f4(v.n_mean)
         ));
     }
     if let Some([f, n]) = r.smoothed_between {

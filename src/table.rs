@@ -899,7 +899,7 @@ fn write_outputs(
     Ok(())
 }
 
-fn f4(x: Option<f64>) -> String {
+pub(crate) fn f4(x: Option<f64>) -> String {
     x.map(|v| format!("{v:.4}")).unwrap_or_else(|| "–".into())
 }
 

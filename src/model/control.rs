@@ -44,16 +44,7 @@ impl<T: Real> SlipTable<T> {
     /// `s_req(n̄)` in rpm for the mean engine speed `w_mean` (rad/s); needs `len ≥ 1`.
     #[inline]
     pub fn at(&self, w_mean: T) -> T {
-        let n = self.speed.len();
-        let (xs, ys) = (&self.speed, &self.slip_rpm);
-        if w_mean <= xs[0] {
-            return ys[0];
-        }
-        if w_mean >= xs[n - 1] {
-            return ys[n - 1];
-        }
-        let k = xs.partition_point(|&v| v <= w_mean).clamp(1, n - 1);
-        ys[k - 1] + (w_mean - xs[k - 1]) * (ys[k] - ys[k - 1]) / (xs[k] - xs[k - 1])
+        crate::model::params::interp_held(&self.speed, &self.slip_rpm, w_mean)
     }
 }
 

@@ -795,7 +795,7 @@ impl DrivelineParams {
 }
 
 /// Piecewise-linear interpolation on increasing `xs`, held constant outside.
-pub fn interp_held(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+pub fn interp_held<T: crate::real::Real>(xs: &[T], ys: &[T], x: T) -> T {
     let n = xs.len();
     if x <= xs[0] {
         return ys[0];
