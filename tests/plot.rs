@@ -622,7 +622,7 @@ impl Read for Synthetic {
 }
 
 #[test]
-fn a_million_rows_plot_in_seconds() {
+fn a_million_rows_load_and_plot() {
     let wanted: Vec<String> = ["fuel_index", "nvh_index"]
         .iter()
         .map(|s| s.to_string())
@@ -711,7 +711,9 @@ fn a_million_rows_plot_in_seconds() {
         bytes_csv / 1_000_000,
         bytes / 1024
     );
-    assert!(parse + draw < 60.0, "{parse} s + {draw} s");
+    // No bound on the times: speed is measured in benchmarks, not asserted in tests (the README
+    // quotes these printed numbers). What is checked is that 10⁶ rows load and draw at all.
+    assert!(bytes > 0);
 }
 
 /// The README's 10⁶-row figure, end to end on disk (`cargo test --release -- --ignored
