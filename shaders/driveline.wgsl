@@ -1,7 +1,7 @@
 // The driveline of MODEL.md in WGSL (f32): one invocation integrates one instance with classic RK4,
 // switches modes at step boundaries and accumulates the section-5 metrics on line.
 //
-// Mirrors src/model/plant.rs (driveline_rhs ↔ Plant::rhs, begin_step ↔ Plant::begin_step), the
+// Mirrors src/model/plant.rs (driveline_rhs ↔ Plant::rhs, step_start_switches + mode_switch ↔ Plant::begin_step), the
 // components in src/model/*.rs and src/metrics.rs (stage_integrands, close_revolution). Same names,
 // same order of terms, MODEL sections in the comments.
 //
@@ -15,14 +15,14 @@
 // Bindings:
 //   0: params  — per-instance parameters, read only (f32, layout P_*).
 //   1: state   — per-instance integration state and accumulators (f32, layout S_*).
-//   2: control — per-instance counters (u32: step, status, measuring, executed).
-//   3: check   — two atomics per dispatch: [invocations still running that executed fewer steps
-//                than asked (must stay 0), running invocations].
-//   4: job     — uniform: instance count, steps to take, dt.
+//   2: control — per-instance counters (u32: step, status, measuring, loop iterations).
+//   3: check   — two atomics per dispatch: [invocations still running that went through fewer
+//                loop iterations than asked (must stay 0), running invocations].
+//   4: job     — uniform: instance count, loop iterations to take, dt.
 
 struct Job {
     n_instances: u32,
-    steps: u32,
+    iterations: u32,
     dt: f32,
     // Always 1.0, but unknown to the compiler: multiplying by it keeps compensated sums from being
     // algebraically simplified away.
@@ -96,6 +96,9 @@ var<private> weighted: array<f32, N_IG>;
 // stored back at its end: per-step accumulation never touches the storage buffer.
 var<private> rev: array<f32, N_IG>;
 var<private> rev_counts: array<f32, 5>;
+// The window the revolutions currently close into (layout of a storage window block): loaded when
+// a dispatch starts, swapped between chunks, stored when the dispatch ends.
+var<private> wsum: array<f32, S_WIN_STRIDE>;
 
 fn sgn(x: f32) -> f32 {
     return select(-1.0, 1.0, x >= 0.0);
@@ -383,8 +386,13 @@ fn add_integrands(b: f32, a: Aux) {
     weighted[IG_LOSS] += b * (abs(ys[I_Q]) * a.pressure_loss);
 }
 
-// Mode switches at a step boundary, then k1 in the final modes (Plant::begin_step). Reads/writes y.
-fn begin_step(t: f32, m: ptr<function, Modes>) -> Aux {
+// Plant::begin_step, in two parts. On a software adapter both sides of every branch execute (masked),
+// so begin_step's re-evaluation loop would cost a fifth RHS at every step; instead, a step whose
+// modes switch spends an iteration of the step loop without advancing, and the next iteration
+// re-evaluates the RHS in the new modes (at most twice per step, as the CPU loop).
+
+// The switches at the step start, before the RHS (stator lock, clutch engagement). Reads/writes y.
+fn step_start_switches(t: f32, m: ptr<function, Modes>) {
     if ((*m).stator_free && y[I_W_S] <= 0.0) {
         (*m).stator_free = false;
         y[I_W_S] = 0.0;
@@ -407,60 +415,40 @@ fn begin_step(t: f32, m: ptr<function, Modes>) -> Aux {
             (*m).slip_dir = sign(slip);
         }
     }
-    ys_from_y();
-    var a = driveline_rhs(t, *m);
-    for (var it = 0u; it < 2u; it++) {
-        if ((*m).stick && abs(a.t_lu) > a.u * P(P_CAP)) {
-            (*m).stick = false;
-            (*m).slip_dir = select(-1.0, 1.0, a.t_lu >= 0.0);
-        } else if (!(*m).stator_free && a.stator_reaction < 0.0) {
-            (*m).stator_free = true;
-            y[I_W_S] = 0.0;
-            ys[I_W_S] = 0.0;
-        } else {
-            break;
-        }
-        a = driveline_rhs(t, *m);
+}
+
+// The switches the RHS at the step start calls for (clutch slips, stator frees); true if one was
+// made, and the RHS must be evaluated again in the new modes.
+fn mode_switch(a: Aux, m: ptr<function, Modes>) -> bool {
+    if ((*m).stick && abs(a.t_lu) > a.u * P(P_CAP)) {
+        (*m).stick = false;
+        (*m).slip_dir = select(-1.0, 1.0, a.t_lu >= 0.0);
+        return true;
     }
-    k1_from_dy();
-    return a;
+    if (!(*m).stator_free && a.stator_reaction < 0.0) {
+        (*m).stator_free = true;
+        y[I_W_S] = 0.0;
+        return true;
+    }
+    return false;
 }
 
 // all_finite(): generated; NaN fails every comparison and ±inf fails the bound |y_i| ≤ 3e38.
 
-// Kahan add into state[idx] (sum) and state[idx + 1] (compensation), as Kahan::add.
-fn kahan_add(idx: u32, x: f32) {
-    let yv = x - state[idx + 1u];
-    let tv = state[idx] + yv;
-    state[idx + 1u] = (tv * job.one - state[idx]) - yv;
-    state[idx] = tv;
-}
-
-// Closes the revolution in progress into window w (WindowSums::add_revolution), then clears it.
-fn close_revolution(sb: u32, w: u32) {
-    let wb = sb + S_WIN + w * S_WIN_STRIDE;
-    for (var k = 0u; k < N_IG; k++) {
-        kahan_add(wb + 2u * k, rev[k]);
-    }
-    for (var c = 0u; c < 5u; c++) {
-        state[wb + W_COUNTS + c] += rev_counts[c];
-    }
-    state[wb + W_REVS] += 1.0;
+// Closes the revolution in progress into the window held in the private slot
+// (WindowSums::add_revolution; the sums and counts are the generated add_rev_to_slot).
+fn close_revolution() {
+    add_rev_to_slot();
+    wsum[W_REVS] += 1.0;
     let e = rev[IG_SLIP] / rev[IG_TIME] * RAD_S_TO_RPM - P(P_SLIP_REQ_RPM);
-    state[wb + W_ERR_SUM] += e;
-    state[wb + W_ERR_SQ] += e * e;
-    state[wb + W_ERR_MAX] = max(state[wb + W_ERR_MAX], abs(e));
+    wsum[W_ERR_SUM] += e;
+    wsum[W_ERR_SQ] += e * e;
+    wsum[W_ERR_MAX] = max(wsum[W_ERR_MAX], abs(e));
 }
 
-fn clear_revolution() {
-    for (var k = 0u; k < N_IG; k++) {
-        rev[k] = 0.0;
-    }
-    for (var c = 0u; c < 5u; c++) {
-        rev_counts[c] = 0.0;
-    }
-}
-
+// The step loop. One iteration either advances the instance by one RK4 step or, when the modes
+// switched at the step start, only re-evaluates (see mode_switch). Iterations run in chunks of
+// CHUNK; the window slot is swapped between chunks, the only storage traffic of the loop.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     let inst = gid.x;
@@ -481,89 +469,146 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     m.stick = state[sb + S_MODES + 0u] > 0.5;
     m.slip_dir = state[sb + S_MODES + 1u];
     m.stator_free = state[sb + S_MODES + 2u] > 0.5;
+    var win = u32(state[sb + S_MODES + 3u]);
+    var reeval = u32(state[sb + S_MODES + 4u]);
+    let wins = sb + S_WIN;
+    load_slot(wins + win * S_WIN_STRIDE);
     var step = control[cb + 0u];
     var status = STATUS_RUNNING;
     var measuring = control[cb + 2u];
     let dt = job.dt;
     let max_steps = u32(P(P_MAX_STEPS));
-    var executed = 0u;
-    for (var n = 0u; n < job.steps; n++) {
-        if (step >= max_steps) {
-            status = select(STATUS_STEP_LIMIT, STATUS_COMPLETED, P(P_SCHED) > 0.5);
+    let sched = P(P_SCHED) > 0.5;
+    // Iterations this invocation went through (idle ones included): a running invocation must
+    // reach job.iterations, or the driver cut a loop short.
+    var iterations = 0u;
+    // A revolution that closed into window `pending`, not the slot's: it waits for the chunk's end.
+    var stalled = false;
+    var pending = 0u;
+    var done = 0u;
+    loop {
+        if (done >= job.iterations || status != STATUS_RUNNING) {
             break;
         }
-        let t = f32(step) * dt;
-        // Mode counts at the step start (ModeCounts::record).
-        let phi = abs(y[I_PHI]);
-        rev_counts[0] += 1.0;
-        rev_counts[1] += select(0.0, 1.0, m.stick);
-        rev_counts[2] += select(0.0, 1.0, m.stator_free);
-        rev_counts[3] += select(0.0, 1.0, phi > P(P_PHI1));
-        rev_counts[4] += select(0.0, 1.0, phi > P(P_PHI2));
-        let before = y[I_THETA] >= TWO_PI;
+        let chunk = min(CHUNK, job.iterations - done);
+        for (var it = 0u; it < chunk; it++) {
+            iterations += 1u;
+            if (stalled) {
+                continue;
+            }
+            if (step >= max_steps) {
+                status = select(STATUS_STEP_LIMIT, STATUS_COMPLETED, sched);
+                break;
+            }
+            let t = f32(step) * dt;
+            if (reeval == 0u) {
+                // Mode counts at the step start (ModeCounts::record), then the start switches.
+                let phi = abs(y[I_PHI]);
+                rev_counts[0] += 1.0;
+                rev_counts[1] += select(0.0, 1.0, m.stick);
+                rev_counts[2] += select(0.0, 1.0, m.stator_free);
+                rev_counts[3] += select(0.0, 1.0, phi > P(P_PHI1));
+                rev_counts[4] += select(0.0, 1.0, phi > P(P_PHI2));
+                step_start_switches(t, &m);
+            }
+            ys_from_y();
+            let a1 = driveline_rhs(t, m);
+            var switched = false;
+            if (reeval < 2u) {
+                switched = mode_switch(a1, &m);
+            }
+            if (switched) {
+                reeval += 1u;
+                continue;
+            }
+            reeval = 0u;
+            k1_from_dy();
+            let before = y[I_THETA] >= TWO_PI;
 
-        // RK4 (src/integrate/tableau.rs rk4_finish) with the stage integrands.
-        clear_weighted();
-        let a1 = begin_step(t, &m);
-        add_integrands(RK4_B0, a1);
-        let half = 0.5 * dt;
-        ys_from_k1(half);
-        add_integrands(RK4_B1, driveline_rhs(t + half, m));
-        k2_from_dy();
-        ys_from_k2(half);
-        add_integrands(RK4_B1, driveline_rhs(t + half, m));
-        k3_from_dy();
-        ys_from_k3(dt);
-        add_integrands(RK4_B0, driveline_rhs(t + dt, m));
-        rk4_combine(dt / 6.0);
-        if (m.stick) {
-            y[I_W_C] = y[I_W_P];
-        }
-        if (y[I_THETA] >= FOUR_PI) {
-            y[I_THETA] -= FOUR_PI;
-        }
-        step += 1u;
-        executed += 1u;
-        if (!all_finite()) {
-            status = STATUS_NON_FINITE;
-            break;
-        }
-        add_weighted_to_rev(dt);
-        if ((y[I_THETA] >= TWO_PI) == before) {
-            continue;
-        }
-        // A revolution ended at this step.
-        if (P(P_SCHED) < 0.5) {
-            if (measuring == 1u) {
-                close_revolution(sb, 0u);
-                if (state[sb + S_WIN + W_REVS] >= P(P_REVS)) {
-                    clear_revolution();
-                    status = STATUS_COMPLETED;
-                    break;
+            // RK4 (src/integrate/tableau.rs rk4_finish) with the stage integrands.
+            clear_weighted();
+            add_integrands(RK4_B0, a1);
+            let half = 0.5 * dt;
+            ys_from_k1(half);
+            add_integrands(RK4_B1, driveline_rhs(t + half, m));
+            k2_from_dy();
+            ys_from_k2(half);
+            add_integrands(RK4_B1, driveline_rhs(t + half, m));
+            k3_from_dy();
+            ys_from_k3(dt);
+            add_integrands(RK4_B0, driveline_rhs(t + dt, m));
+            rk4_combine(dt / 6.0);
+            if (m.stick) {
+                y[I_W_C] = y[I_W_P];
+            }
+            if (y[I_THETA] >= FOUR_PI) {
+                y[I_THETA] -= FOUR_PI;
+            }
+            step += 1u;
+            if (!all_finite()) {
+                status = STATUS_NON_FINITE;
+                break;
+            }
+            add_weighted_to_rev(dt);
+            if ((y[I_THETA] >= TWO_PI) == before) {
+                continue;
+            }
+            // A revolution ended at this step.
+            var close = false;
+            if (!sched) {
+                if (measuring == 1u) {
+                    close = true;
+                } else if (f32(step) * dt >= P(P_SETTLE)) {
+                    measuring = 1u;
                 }
-            } else if (f32(step) * dt >= P(P_SETTLE)) {
-                measuring = 1u;
+            } else {
+                let n_rev = rev[IG_ANGLE] / rev[IG_TIME];
+                let kw = floor((n_rev - P(P_WIN_LO)) / P(P_WIN_WIDTH));
+                if (kw >= 0.0 && kw < f32(N_WIN)) {
+                    if (u32(kw) == win) {
+                        close = true;
+                    } else {
+                        pending = u32(kw);
+                        stalled = true;
+                        continue;
+                    }
+                }
             }
-        } else {
-            let n_rev = rev[IG_ANGLE] / rev[IG_TIME];
-            let kw = floor((n_rev - P(P_WIN_LO)) / P(P_WIN_WIDTH));
-            if (kw >= 0.0 && kw < f32(N_WIN)) {
-                close_revolution(sb, u32(kw));
+            if (close) {
+                close_revolution();
+                if (!sched && wsum[W_REVS] >= P(P_REVS)) {
+                    status = STATUS_COMPLETED;
+                }
+            }
+            clear_rev();
+            if (status != STATUS_RUNNING) {
+                break;
             }
         }
-        clear_revolution();
+        done += chunk;
+        if (stalled) {
+            store_slot(wins + win * S_WIN_STRIDE);
+            win = pending;
+            load_slot(wins + win * S_WIN_STRIDE);
+            close_revolution();
+            clear_rev();
+            stalled = false;
+        }
     }
+    store_slot(wins + win * S_WIN_STRIDE);
     store_y(sb + S_Y);
     store_carry(sb + S_CARRY);
     store_rev(sb);
     state[sb + S_MODES + 0u] = select(0.0, 1.0, m.stick);
     state[sb + S_MODES + 1u] = m.slip_dir;
     state[sb + S_MODES + 2u] = select(0.0, 1.0, m.stator_free);
+    state[sb + S_MODES + 3u] = f32(win);
+    state[sb + S_MODES + 4u] = f32(reeval);
     control[cb + 0u] = step;
     control[cb + 1u] = status;
     control[cb + 2u] = measuring;
-    control[cb + 3u] = executed;
-    if (status == STATUS_RUNNING && executed < job.steps) {
+    control[cb + 3u] = iterations;
+    if (status == STATUS_RUNNING && iterations < job.iterations) {
         atomicAdd(&check[0], 1u);
     }
 }

@@ -325,3 +325,94 @@ fn shader_variants_give_identical_results() {
     ctx.variant = ShaderVariant::PrivateParams;
     assert_eq!(tuned, storage);
 }
+
+/// The ramp schedule on the device: every revolution goes to the window of its mean speed. The
+/// shader holds one window in private memory and swaps it between chunks of iterations (a revolution
+/// for another window waits for the swap), so this checks, window by window, that the swap loses,
+/// duplicates or misfiles no revolution, against the CPU reference in f32 and f64.
+#[test]
+fn ramp_windows_match_the_cpu_reference() {
+    let Some(mut ctx) = context() else { return };
+    use sweep::scenario::RampSettings;
+    let ramp = RampSettings {
+        from_rpm: 1000.0,
+        to_rpm: 1200.0,
+        duration_s: 2.0,
+        hold_s: 0.2,
+        window_rpm: 20.0,
+    };
+    let mut insts = Vec::new();
+    for (k, slip) in [0.0, 5.0, 20.0, 40.0, 60.0].iter().enumerate() {
+        for (j, phi1) in [10.0, 16.0, 24.0].iter().enumerate() {
+            let mut p = DrivelineParams::default();
+            p.controller.slip_rpm = *slip;
+            p.damper.phi1_deg = *phi1;
+            p.operating.grade_sin = 0.01 * ((k + j) % 3) as f64;
+            insts.push(Instance::prepare(&p, &Scenario::Ramp(ramp.clone())).expect("equilibrium"));
+        }
+    }
+    let dt = 1e-4;
+    let (g, timings) = gpu::run(&mut ctx, &insts, dt).expect("GPU run");
+    eprintln!("GPU: {timings:?}");
+    let c64 = cpu::run_all::<f64>(&insts, dt);
+    let c32 = cpu::run_all::<f32>(&insts, dt);
+    let mut worst = [0.0f64; 3];
+    for (k, ((a, b), c)) in g.iter().zip(&c64).zip(&c32).enumerate() {
+        assert_eq!(
+            a.status,
+            InstanceStatus::Completed,
+            "instance {k} on the GPU"
+        );
+        assert_eq!(a.steps, b.steps, "instance {k}: same end time");
+        assert_eq!(a.windows.len(), 10);
+        let revs = |r: &InstanceResult| -> Vec<u32> {
+            r.windows
+                .iter()
+                .map(|w| w.as_ref().map_or(0, |w| w.revolutions))
+                .collect()
+        };
+        // A revolution whose mean speed lies within f32 resolution of a window edge may fall on
+        // either side: at most one revolution moves between neighbouring windows.
+        let (rg, r64) = (revs(a), revs(b));
+        let moved: u32 = rg.iter().zip(&r64).map(|(x, y)| x.abs_diff(*y)).sum();
+        assert!(
+            moved <= 2,
+            "instance {k}: revolutions per window GPU {rg:?} CPU {r64:?}"
+        );
+        assert!(
+            rg.iter().sum::<u32>().abs_diff(r64.iter().sum()) <= 1,
+            "instance {k}"
+        );
+        for (w, ((x, y), z)) in a.windows.iter().zip(&b.windows).zip(&c.windows).enumerate() {
+            let (Some(x), Some(y), Some(z)) = (x, y, z) else {
+                assert!(
+                    x.is_none() && y.is_none(),
+                    "instance {k} window {w}: filled on one backend only"
+                );
+                continue;
+            };
+            if x.revolutions != y.revolutions {
+                continue;
+            }
+            // Same tolerances as the steady windows above, for the same reasons.
+            let d = [
+                (x.fuel_index - y.fuel_index).abs(),
+                (x.nvh_index.ln() - y.nvh_index.ln()).abs(),
+                (x.slip_mean_rpm - y.slip_mean_rpm).abs(),
+            ];
+            for (m, (dm, tol)) in d.iter().zip([1e-4, 0.01, 0.05]).enumerate() {
+                worst[m] = worst[m].max(*dm);
+                assert!(
+                    *dm <= tol,
+                    "instance {k} window {w} metric {m}: GPU−CPU64 {dm} > {tol} (CPU32 F {}, N {})",
+                    z.fuel_index,
+                    z.nvh_index
+                );
+            }
+        }
+    }
+    eprintln!(
+        "ramp windows: GPU−CPU64 max |ΔF| {:.3e}, max |Δln N| {:.3e}, max |Δ mean slip| {:.3e} rpm",
+        worst[0], worst[1], worst[2]
+    );
+}

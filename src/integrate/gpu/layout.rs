@@ -29,8 +29,18 @@ pub enum ShaderVariant {
 pub const WORKGROUP_SIZE: u32 = 32;
 /// Mode counts kept per revolution and window (ModeCounts: steps, stick, stator_free, stage2, end_stop).
 pub const MODE_COUNTS: usize = 5;
-/// u32 counters per instance: step, status, measuring, executed-this-dispatch.
+/// u32 counters per instance: step, status, measuring, loop iterations of the last dispatch.
 pub const CONTROL_STRIDE: usize = 4;
+/// Iterations of the shader's inner loop between two storage flushes of the window slot
+/// (`CHUNK` in the shader). On a software adapter every storage access of an invocation is a
+/// masked per-lane loop that runs whether or not any lane needs it, so the per-step loop touches
+/// no storage at all; a revolution that closes into a window other than the one held privately
+/// waits (its invocation idles) until the chunk ends, where the slot is swapped. Smaller chunks
+/// cost more swaps, larger ones longer waits on the ramp schedule.
+pub const CHUNK: usize = 256;
+/// Floats of the persisted mode block: stick, slip direction, stator free, the window held in the
+/// private slot, and begin_step's re-evaluations already made in the step in progress.
+pub const MODE_BLOCK: usize = 5;
 
 /// The named parameter fields of one instance, in device order.
 pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)> {
@@ -214,7 +224,7 @@ impl DeviceLayout {
         2 * self.states()
     }
     pub fn s_rev(&self) -> usize {
-        self.s_modes() + 3
+        self.s_modes() + MODE_BLOCK
     }
     pub fn s_rev_counts(&self) -> usize {
         self.s_rev() + ig::COUNT
@@ -230,14 +240,12 @@ impl DeviceLayout {
         4 * (self.param_stride + self.state_stride() + CONTROL_STRIDE)
     }
 
-    /// Loop iterations a dispatch of `steps` steps can execute in the shader (an upper bound). Mesa's
-    /// software drivers stop a shader after 65,535 loop iterations per invocation, counted across all
-    /// loops; the generated code unrolls every loop inside a step, so a step costs the step loop itself
-    /// and begin_step's mode loop (≤ 2), and each revolution closed costs its accumulator loops.
-    /// `revs_per_step` bounds the revolutions per step (ω_max·dt/2π).
-    pub fn loop_iterations(&self, steps: usize, revs_per_step: f64) -> usize {
-        let per_revolution = 2 * (ig::COUNT + MODE_COUNTS);
-        steps * 3 + ((steps as f64 * revs_per_step).ceil() as usize + 1) * per_revolution
+    /// Loop iterations a dispatch of `iterations` inner-loop iterations executes in the shader.
+    /// Mesa's software drivers stop a shader after 65,535 loop iterations per invocation, counted
+    /// across all loops; the generated code unrolls every loop inside an iteration, so only the inner
+    /// loop and the outer chunk loop count.
+    pub fn loop_iterations(&self, iterations: usize) -> usize {
+        iterations + iterations.div_ceil(CHUNK) + 1
     }
 
     /// The WGSL header: sizes and every offset.
@@ -252,6 +260,7 @@ impl DeviceLayout {
         c("N_WIN", self.windows);
         c("N_IG", ig::COUNT);
         c("WORKGROUP_SIZE", WORKGROUP_SIZE as usize);
+        c("CHUNK", CHUNK);
         c("WOT_POINTS", WOT_POINTS);
         c("P_STRIDE", self.param_stride);
         c("S_STRIDE", self.state_stride());
@@ -396,6 +405,49 @@ impl DeviceLayout {
                 .collect::<Vec<_>>()
                 .join("\n")
         ));
+        g.push_str(&format!(
+            "fn clear_rev() {{\n{}\n{}\n}}\n",
+            (0..ig::COUNT)
+                .map(|k| format!("    rev[{k}] = 0.0;"))
+                .collect::<Vec<_>>()
+                .join("\n"),
+            (0..MODE_COUNTS)
+                .map(|c| format!("    rev_counts[{c}] = 0.0;"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        ));
+        let ws = self.window_stride();
+        g.push_str(&format!(
+            "fn load_slot(wb: u32) {{\n{}\n}}\n",
+            (0..ws)
+                .map(|j| format!("    wsum[{j}] = state[wb + {j}u];"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        ));
+        g.push_str(&format!(
+            "fn store_slot(wb: u32) {{\n{}\n}}\n",
+            (0..ws)
+                .map(|j| format!("    state[wb + {j}u] = wsum[{j}];"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        ));
+        // WindowSums::add_revolution, sums and counts: a Kahan add per integrand (Kahan::add), with
+        // `job.one` keeping (t − s) − y from being simplified to 0 (see rk4_combine).
+        g.push_str(&format!(
+            "fn add_rev_to_slot() {{\n    let one = job.one;\n{}\n{}\n}}\n",
+            (0..ig::COUNT)
+                .map(|k| format!(
+                    "    {{ let yv = rev[{k}] - wsum[{c}]; let tv = wsum[{s}] + yv; wsum[{c}] = (tv * one - wsum[{s}]) - yv; wsum[{s}] = tv; }}",
+                    s = 2 * k,
+                    c = 2 * k + 1
+                ))
+                .collect::<Vec<_>>()
+                .join("\n"),
+            (0..MODE_COUNTS)
+                .map(|c| format!("    wsum[{}] += rev_counts[{c}];", 2 * ig::COUNT + c))
+                .collect::<Vec<_>>()
+                .join("\n")
+        ));
         let (r, rc) = (self.s_rev(), self.s_rev_counts());
         let rev_io = |load: bool| {
             let mut f = format!(
@@ -510,6 +562,9 @@ impl DeviceLayout {
         s[self.s_modes()] = if inst.modes0.stick { 1.0 } else { 0.0 };
         s[self.s_modes() + 1] = inst.modes0.slip_dir as f32;
         s[self.s_modes() + 2] = if inst.modes0.stator_free { 1.0 } else { 0.0 };
+        // Window 0 in the private slot, no re-evaluation pending.
+        s[self.s_modes() + 3] = 0.0;
+        s[self.s_modes() + 4] = 0.0;
         s
     }
 
@@ -601,6 +656,6 @@ mod tests {
             l.params.iter().find(|p| p.0 == "CONN").unwrap().2,
             4 * l.connections
         );
-        assert!(l.loop_iterations(8192, 0.02) < 65_535);
+        assert!(l.loop_iterations(8192) < 65_535);
     }
 }

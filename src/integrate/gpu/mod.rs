@@ -3,8 +3,10 @@
 //!
 //! State stays on the device between dispatches; each dispatch advances a chunk of steps (short
 //! enough for driver watchdogs and for Mesa's 65,535-loop-iteration limit on software adapters), and
-//! after each one the host reads two counters back: how many running invocations executed fewer steps
-//! than asked (must be 0: a silently truncated shader loop fails loudly) and how many are still running.
+//! after each one the host reads two counters back: how many running invocations went through fewer
+//! loop iterations than asked (must be 0: a silently truncated shader loop fails loudly) and how many
+//! are still running. Instances advance at their own pace (a mode switch or a window swap costs an
+//! iteration that takes no step), so the host dispatches until none is running.
 //! Only the accumulators come back at the end: memory is O(instances × windows), never O(steps).
 
 pub mod context;
@@ -24,7 +26,8 @@ use layout::{pack_params, DeviceLayout, CONTROL_STRIDE, WORKGROUP_SIZE};
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct GpuJob {
     pub n_instances: u32,
-    pub steps: u32,
+    /// Loop iterations each running invocation goes through in one dispatch.
+    pub iterations: u32,
     pub dt: f32,
     /// 1.0 (see the shader's `Job::one`).
     pub one: f32,
@@ -47,23 +50,26 @@ pub struct GpuTimings {
     pub batches: u64,
 }
 
-/// Steps per dispatch for a layout on this adapter: at most 8192, and on software adapters few enough
-/// that the loop iterations stay below Mesa's limit of 65,535 (with a margin).
-pub fn steps_per_dispatch(
-    ctx: &GpuContext,
-    layout: &DeviceLayout,
-    max_speed_rpm: f64,
-    dt_s: f64,
-) -> u32 {
-    let mut steps = 8192usize;
+/// Loop iterations per dispatch (`GpuJob::iterations`): at most 8192, and on software adapters few
+/// enough that the shader's loops stay below Mesa's limit of 65,535 iterations (with a margin).
+/// An iteration advances one step, or re-evaluates a step start whose modes switched, or idles
+/// while a revolution waits for its window (see `shaders/driveline.wgsl`).
+pub fn iterations_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout) -> u32 {
+    let mut iterations = 8192usize;
     if ctx.is_software() {
-        // Engine speed ripples ±5 % around the mean: bound the revolutions per step with 1.5× the top speed.
-        let revs_per_step = 1.5 * max_speed_rpm / 60.0 * dt_s;
-        while steps > 1 && layout.loop_iterations(steps, revs_per_step) > 60_000 {
-            steps /= 2;
+        while iterations > 1 && layout.loop_iterations(iterations) > 60_000 {
+            iterations /= 2;
         }
     }
-    steps as u32
+    iterations as u32
+}
+
+/// Loop iterations an instance of at most `max_steps` steps can need: each step takes one, plus at
+/// most two re-evaluations, and each revolution closed into a window other than the slot's idles
+/// less than a chunk. `revs_per_step` bounds the revolutions per step.
+pub fn max_iterations(max_steps: u64, revs_per_step: f64) -> u64 {
+    let revolutions = (max_steps as f64 * revs_per_step).ceil() as u64 + 1;
+    3 * max_steps + revolutions * layout::CHUNK as u64
 }
 
 /// Integrates `instances` on the device, splitting into batches that fit the adapter's limits.
@@ -171,7 +177,7 @@ fn run_batch(
         .iter()
         .map(|i| i.max_speed_rpm)
         .fold(0.0, f64::max);
-    let steps = steps_per_dispatch(ctx, layout, max_speed, dt_s);
+    let iterations = iterations_per_dispatch(ctx, layout);
     let (pipeline, bgl) = ctx.pipeline(layout)?.clone();
     let device = &ctx.device;
 
@@ -220,7 +226,7 @@ fn run_batch(
     });
     let job = GpuJob {
         n_instances: n as u32,
-        steps,
+        iterations,
         dt: dt_s as f32,
         one: 1.0,
     };
@@ -278,7 +284,9 @@ fn run_batch(
         .map(|i| i.schedule.max_steps(dt_s))
         .max()
         .unwrap_or(0);
-    let max_dispatches = max_steps.div_ceil(steps as u64) + 2;
+    // Engine speed ripples ±5 % around the mean: bound the revolutions per step with 1.5× the top speed.
+    let revs_per_step = 1.5 * max_speed / 60.0 * dt_s;
+    let max_dispatches = max_iterations(max_steps, revs_per_step).div_ceil(iterations as u64) + 2;
     let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
     for d in 0..max_dispatches {
         ctx.queue
@@ -304,7 +312,7 @@ fn run_batch(
         timings.dispatches += 1;
         if words[0] > 0 {
             return Err(BatchError::Fatal(IntegrateError::Device(format!(
-                "dispatch {d}: {} running invocations executed fewer than {steps} steps — the driver cut the shader's loops short",
+                "dispatch {d}: {} running invocations went through fewer than {iterations} loop iterations — the driver cut the shader's loops short",
                 words[0]
             ))));
         }
