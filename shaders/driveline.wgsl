@@ -27,6 +27,11 @@ struct Job {
     // Always 1.0, but unknown to the compiler: multiplying by it keeps compensated sums from being
     // algebraically simplified away.
     one: f32,
+    // Iterations per chunk: fewer than the steps of the shortest revolution (set by the host).
+    chunk: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 @group(0) @binding(0) var<storage, read> params: array<f32>;
@@ -99,6 +104,10 @@ var<private> rev_counts: array<f32, 5>;
 // The window the revolutions currently close into (layout of a storage window block): loaded when
 // a dispatch starts, swapped between chunks, stored when the dispatch ends.
 var<private> wsum: array<f32, S_WIN_STRIDE>;
+// A revolution that ended during the chunk, waiting to be closed into its window at the chunk's end
+// (closing it at once would cost its Kahan adds at every step, masked).
+var<private> closed: array<f32, N_IG>;
+var<private> closed_counts: array<f32, 5>;
 
 fn sgn(x: f32) -> f32 {
     return select(-1.0, 1.0, x >= 0.0);
@@ -386,35 +395,41 @@ fn add_integrands(b: f32, a: Aux) {
     weighted[IG_LOSS] += b * (abs(ys[I_Q]) * a.pressure_loss);
 }
 
-// Plant::begin_step, in two parts. On a software adapter both sides of every branch execute (masked),
-// so begin_step's re-evaluation loop would cost a fifth RHS at every step; instead, a step whose
-// modes switch spends an iteration of the step loop without advancing, and the next iteration
-// re-evaluates the RHS in the new modes (at most twice per step, as the CPU loop).
+// Plant::begin_step, taken apart. On a software adapter both sides of every branch execute
+// (masked), so begin_step's re-evaluation loop would cost a fifth RHS at every step, and
+// can_transmit a second governor and controller evaluation. Instead the RHS at the step start is
+// evaluated once in the current modes; a step whose modes switch spends that iteration of the step
+// loop without advancing, and the next iteration re-evaluates in the new modes.
 
-// The switches at the step start, before the RHS (stator lock, clutch engagement). Reads/writes y.
-fn step_start_switches(t: f32, m: ptr<function, Modes>) {
+// The stator locks at the step start if it turned backwards (before the RHS). Reads/writes y.
+fn stator_lock(m: ptr<function, Modes>) {
     if ((*m).stator_free && y[I_W_S] <= 0.0) {
         (*m).stator_free = false;
         y[I_W_S] = 0.0;
     }
+}
+
+// Clutch engagement at the step start (Plant::begin_step, can_transmit): a slipping clutch whose
+// slip reached zero or reversed sticks if the command is positive. The command at the step start is
+// the RHS's `a.u`: the governor and controller states it depends on are the ones can_transmit reads,
+// and engagement changes only ω_p and ω_c. With u = 0 the slip torque is 0 in either direction, so
+// turning slip_dir needs no re-evaluation. True if the clutch stuck (re-evaluate).
+fn engage(a: Aux, m: ptr<function, Modes>) -> bool {
     let slip = y[I_W_P] - y[I_W_C];
     if (P(P_BARE_TANH) < 0.5 && !(*m).stick && (*m).slip_dir * slip <= 0.0) {
-        // can_transmit: the command now.
-        let lag2 = y[I_GOV2];
-        let w_ref = P(P_W0) + P(P_RATE) * min(t, P(P_T_RAMP));
-        let gov = governor_torque(y[I_XG], lag2, w_ref, wot_torque(lag2));
-        let cmd = eccc_command(y[I_WPF], y[I_WTF], y[I_XI], gov.x);
-        if (cmd.x > 0.0) {
+        if (a.u > 0.0) {
             let jp = P(P_J_EP);
             let jc = P(P_J_C);
             let w = (jp * y[I_W_P] + jc * y[I_W_C]) / (jp + jc);
             y[I_W_P] = w;
             y[I_W_C] = w;
             (*m).stick = true;
+            return true;
         } else if (slip != 0.0) {
             (*m).slip_dir = sign(slip);
         }
     }
+    return false;
 }
 
 // The switches the RHS at the step start calls for (clutch slips, stator frees); true if one was
@@ -435,20 +450,34 @@ fn mode_switch(a: Aux, m: ptr<function, Modes>) -> bool {
 
 // all_finite(): generated; NaN fails every comparison and ±inf fails the bound |y_i| ≤ 3e38.
 
-// Closes the revolution in progress into the window held in the private slot
-// (WindowSums::add_revolution; the sums and counts are the generated add_rev_to_slot).
+// Closes the waiting revolution into the window held in the private slot
+// (WindowSums::add_revolution; the sums and counts are the generated add_closed_to_slot).
 fn close_revolution() {
-    add_rev_to_slot();
+    add_closed_to_slot();
     wsum[W_REVS] += 1.0;
-    let e = rev[IG_SLIP] / rev[IG_TIME] * RAD_S_TO_RPM - P(P_SLIP_REQ_RPM);
+    let e = closed[IG_SLIP] / closed[IG_TIME] * RAD_S_TO_RPM - P(P_SLIP_REQ_RPM);
     wsum[W_ERR_SUM] += e;
     wsum[W_ERR_SQ] += e * e;
     wsum[W_ERR_MAX] = max(wsum[W_ERR_MAX], abs(e));
 }
 
+// Closes the revolution waiting in `closed` into window w, first swapping the private slot if it
+// holds another window (never with a single window: N_WIN is a constant of the pipeline).
+fn close_waiting(wins: u32, win: ptr<function, u32>, w: u32) {
+    if (N_WIN > 1u && w != *win) {
+        store_slot(wins + *win * S_WIN_STRIDE);
+        *win = w;
+        load_slot(wins + w * S_WIN_STRIDE);
+    }
+    close_revolution();
+}
+
 // The step loop. One iteration either advances the instance by one RK4 step or, when the modes
-// switched at the step start, only re-evaluates (see mode_switch). Iterations run in chunks of
-// CHUNK; the window slot is swapped between chunks, the only storage traffic of the loop.
+// switched at the step start, only re-evaluates (see engage, mode_switch). Iterations run in chunks
+// of job.chunk; an ended revolution waits in `closed` until the chunk ends, where it is closed into
+// its window (swapping the private window slot with the storage buffer if it is another one), the
+// only storage traffic of the loop. A second revolution ending in the same chunk (a chunk is
+// shorter than a revolution, so only after a speed excursion) waits, its invocation idle, until then.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     let inst = gid.x;
@@ -470,7 +499,9 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     m.slip_dir = state[sb + S_MODES + 1u];
     m.stator_free = state[sb + S_MODES + 2u] > 0.5;
     var win = u32(state[sb + S_MODES + 3u]);
-    var reeval = u32(state[sb + S_MODES + 4u]);
+    // 0: a fresh step; 1 + n: the step start's RHS evaluated, engagement checked, n of begin_step's
+    // (at most 2) slip/free switches made.
+    var phase = u32(state[sb + S_MODES + 4u]);
     let wins = sb + S_WIN;
     load_slot(wins + win * S_WIN_STRIDE);
     var step = control[cb + 0u];
@@ -482,15 +513,19 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Iterations this invocation went through (idle ones included): a running invocation must
     // reach job.iterations, or the driver cut a loop short.
     var iterations = 0u;
-    // A revolution that closed into window `pending`, not the slot's: it waits for the chunk's end.
+    // A revolution waits in `closed` (for window `closed_win`) / a second one waits in `rev`.
+    var waiting = false;
+    var closed_win = 0u;
     var stalled = false;
-    var pending = 0u;
+    var stalled_win = 0u;
+    // Revolutions closed or waiting in window 0 (steady schedule): completion is known at once.
+    var revs = wsum[W_REVS];
     var done = 0u;
     loop {
         if (done >= job.iterations || status != STATUS_RUNNING) {
             break;
         }
-        let chunk = min(CHUNK, job.iterations - done);
+        let chunk = min(job.chunk, job.iterations - done);
         for (var it = 0u; it < chunk; it++) {
             iterations += 1u;
             if (stalled) {
@@ -501,27 +536,33 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 break;
             }
             let t = f32(step) * dt;
-            if (reeval == 0u) {
-                // Mode counts at the step start (ModeCounts::record), then the start switches.
+            if (phase == 0u) {
+                // Mode counts at the step start (ModeCounts::record), then the stator lock.
                 let phi = abs(y[I_PHI]);
                 rev_counts[0] += 1.0;
                 rev_counts[1] += select(0.0, 1.0, m.stick);
                 rev_counts[2] += select(0.0, 1.0, m.stator_free);
                 rev_counts[3] += select(0.0, 1.0, phi > P(P_PHI1));
                 rev_counts[4] += select(0.0, 1.0, phi > P(P_PHI2));
-                step_start_switches(t, &m);
+                stator_lock(&m);
             }
             ys_from_y();
             let a1 = driveline_rhs(t, m);
             var switched = false;
-            if (reeval < 2u) {
+            if (phase == 0u) {
+                phase = 1u;
+                switched = engage(a1, &m);
+            }
+            if (!switched && phase < 3u) {
                 switched = mode_switch(a1, &m);
+                if (switched) {
+                    phase += 1u;
+                }
             }
             if (switched) {
-                reeval += 1u;
                 continue;
             }
-            reeval = 0u;
+            phase = 0u;
             k1_from_dy();
             let before = y[I_THETA] >= TWO_PI;
 
@@ -553,46 +594,54 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
             if ((y[I_THETA] >= TWO_PI) == before) {
                 continue;
             }
-            // A revolution ended at this step.
-            var close = false;
+            // A revolution ended at this step: it waits for the chunk's end, or is dropped.
+            var keep = false;
+            var kw = 0u;
             if (!sched) {
                 if (measuring == 1u) {
-                    close = true;
+                    keep = true;
+                    revs += 1.0;
                 } else if (f32(step) * dt >= P(P_SETTLE)) {
                     measuring = 1u;
                 }
             } else {
                 let n_rev = rev[IG_ANGLE] / rev[IG_TIME];
-                let kw = floor((n_rev - P(P_WIN_LO)) / P(P_WIN_WIDTH));
-                if (kw >= 0.0 && kw < f32(N_WIN)) {
-                    if (u32(kw) == win) {
-                        close = true;
-                    } else {
-                        pending = u32(kw);
-                        stalled = true;
-                        continue;
-                    }
+                let kwf = floor((n_rev - P(P_WIN_LO)) / P(P_WIN_WIDTH));
+                if (kwf >= 0.0 && kwf < f32(N_WIN)) {
+                    keep = true;
+                    kw = u32(kwf);
                 }
             }
-            if (close) {
-                close_revolution();
-                if (!sched && wsum[W_REVS] >= P(P_REVS)) {
-                    status = STATUS_COMPLETED;
+            if (keep) {
+                if (waiting) {
+                    stalled = true;
+                    stalled_win = kw;
+                    continue;
                 }
+                rev_to_closed();
+                closed_win = kw;
+                waiting = true;
             }
             clear_rev();
-            if (status != STATUS_RUNNING) {
+            if (!sched && revs >= P(P_REVS)) {
+                status = STATUS_COMPLETED;
                 break;
             }
         }
         done += chunk;
+        // The chunk's end: close the waiting revolutions, in order.
+        if (waiting) {
+            close_waiting(wins, &win, closed_win);
+            waiting = false;
+        }
         if (stalled) {
-            store_slot(wins + win * S_WIN_STRIDE);
-            win = pending;
-            load_slot(wins + win * S_WIN_STRIDE);
-            close_revolution();
+            rev_to_closed();
             clear_rev();
+            close_waiting(wins, &win, stalled_win);
             stalled = false;
+            if (!sched && revs >= P(P_REVS)) {
+                status = STATUS_COMPLETED;
+            }
         }
     }
     store_slot(wins + win * S_WIN_STRIDE);
@@ -603,7 +652,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     state[sb + S_MODES + 1u] = m.slip_dir;
     state[sb + S_MODES + 2u] = select(0.0, 1.0, m.stator_free);
     state[sb + S_MODES + 3u] = f32(win);
-    state[sb + S_MODES + 4u] = f32(reeval);
+    state[sb + S_MODES + 4u] = f32(phase);
     control[cb + 0u] = step;
     control[cb + 1u] = status;
     control[cb + 2u] = measuring;

@@ -31,12 +31,11 @@ pub const WORKGROUP_SIZE: u32 = 32;
 pub const MODE_COUNTS: usize = 5;
 /// u32 counters per instance: step, status, measuring, loop iterations of the last dispatch.
 pub const CONTROL_STRIDE: usize = 4;
-/// Iterations of the shader's inner loop between two storage flushes of the window slot
-/// (`CHUNK` in the shader). On a software adapter every storage access of an invocation is a
-/// masked per-lane loop that runs whether or not any lane needs it, so the per-step loop touches
-/// no storage at all; a revolution that closes into a window other than the one held privately
-/// waits (its invocation idles) until the chunk ends, where the slot is swapped. Smaller chunks
-/// cost more swaps, larger ones longer waits on the ramp schedule.
+/// Most iterations of the shader's inner loop between two chunk ends (`Job::chunk`), where ended
+/// revolutions are closed into their windows. On a software adapter every branch executes, masked,
+/// and every storage access is a per-lane loop, so the per-step loop touches no storage and closes
+/// nothing: an ended revolution waits for the chunk's end. The host makes a chunk shorter than the
+/// shortest revolution (see `gpu::chunk_iterations`).
 pub const CHUNK: usize = 256;
 /// Floats of the persisted mode block: stick, slip direction, stator free, the window held in the
 /// private slot, and begin_step's re-evaluations already made in the step in progress.
@@ -243,9 +242,9 @@ impl DeviceLayout {
     /// Loop iterations a dispatch of `iterations` inner-loop iterations executes in the shader.
     /// Mesa's software drivers stop a shader after 65,535 loop iterations per invocation, counted
     /// across all loops; the generated code unrolls every loop inside an iteration, so only the inner
-    /// loop and the outer chunk loop count.
-    pub fn loop_iterations(&self, iterations: usize) -> usize {
-        iterations + iterations.div_ceil(CHUNK) + 1
+    /// loop and the outer chunk loop (chunks of `chunk` iterations) count.
+    pub fn loop_iterations(&self, iterations: usize, chunk: usize) -> usize {
+        iterations + iterations.div_ceil(chunk.max(1)) + 1
     }
 
     /// The WGSL header: sizes and every offset.
@@ -260,7 +259,6 @@ impl DeviceLayout {
         c("N_WIN", self.windows);
         c("N_IG", ig::COUNT);
         c("WORKGROUP_SIZE", WORKGROUP_SIZE as usize);
-        c("CHUNK", CHUNK);
         c("WOT_POINTS", WOT_POINTS);
         c("P_STRIDE", self.param_stride);
         c("S_STRIDE", self.state_stride());
@@ -416,6 +414,17 @@ impl DeviceLayout {
                 .collect::<Vec<_>>()
                 .join("\n")
         ));
+        g.push_str(&format!(
+            "fn rev_to_closed() {{\n{}\n{}\n}}\n",
+            (0..ig::COUNT)
+                .map(|k| format!("    closed[{k}] = rev[{k}];"))
+                .collect::<Vec<_>>()
+                .join("\n"),
+            (0..MODE_COUNTS)
+                .map(|c| format!("    closed_counts[{c}] = rev_counts[{c}];"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        ));
         let ws = self.window_stride();
         g.push_str(&format!(
             "fn load_slot(wb: u32) {{\n{}\n}}\n",
@@ -434,17 +443,17 @@ impl DeviceLayout {
         // WindowSums::add_revolution, sums and counts: a Kahan add per integrand (Kahan::add), with
         // `job.one` keeping (t − s) − y from being simplified to 0 (see rk4_combine).
         g.push_str(&format!(
-            "fn add_rev_to_slot() {{\n    let one = job.one;\n{}\n{}\n}}\n",
+            "fn add_closed_to_slot() {{\n    let one = job.one;\n{}\n{}\n}}\n",
             (0..ig::COUNT)
                 .map(|k| format!(
-                    "    {{ let yv = rev[{k}] - wsum[{c}]; let tv = wsum[{s}] + yv; wsum[{c}] = (tv * one - wsum[{s}]) - yv; wsum[{s}] = tv; }}",
+                    "    {{ let yv = closed[{k}] - wsum[{c}]; let tv = wsum[{s}] + yv; wsum[{c}] = (tv * one - wsum[{s}]) - yv; wsum[{s}] = tv; }}",
                     s = 2 * k,
                     c = 2 * k + 1
                 ))
                 .collect::<Vec<_>>()
                 .join("\n"),
             (0..MODE_COUNTS)
-                .map(|c| format!("    wsum[{}] += rev_counts[{c}];", 2 * ig::COUNT + c))
+                .map(|c| format!("    wsum[{}] += closed_counts[{c}];", 2 * ig::COUNT + c))
                 .collect::<Vec<_>>()
                 .join("\n")
         ));
@@ -562,7 +571,7 @@ impl DeviceLayout {
         s[self.s_modes()] = if inst.modes0.stick { 1.0 } else { 0.0 };
         s[self.s_modes() + 1] = inst.modes0.slip_dir as f32;
         s[self.s_modes() + 2] = if inst.modes0.stator_free { 1.0 } else { 0.0 };
-        // Window 0 in the private slot, no re-evaluation pending.
+        // Window 0 in the private slot; a fresh step.
         s[self.s_modes() + 3] = 0.0;
         s[self.s_modes() + 4] = 0.0;
         s
@@ -656,6 +665,6 @@ mod tests {
             l.params.iter().find(|p| p.0 == "CONN").unwrap().2,
             4 * l.connections
         );
-        assert!(l.loop_iterations(8192) < 65_535);
+        assert!(l.loop_iterations(8192, 16) < 65_535);
     }
 }

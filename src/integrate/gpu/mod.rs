@@ -31,6 +31,9 @@ pub struct GpuJob {
     pub dt: f32,
     /// 1.0 (see the shader's `Job::one`).
     pub one: f32,
+    /// Iterations per chunk (`chunk_iterations`).
+    pub chunk: u32,
+    pub pad: [u32; 3],
 }
 
 /// Status codes written by the shader (`STATUS_*`).
@@ -54,22 +57,30 @@ pub struct GpuTimings {
 /// enough that the shader's loops stay below Mesa's limit of 65,535 iterations (with a margin).
 /// An iteration advances one step, or re-evaluates a step start whose modes switched, or idles
 /// while a revolution waits for its window (see `shaders/driveline.wgsl`).
-pub fn iterations_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout) -> u32 {
+pub fn iterations_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout, chunk: u32) -> u32 {
     let mut iterations = 8192usize;
     if ctx.is_software() {
-        while iterations > 1 && layout.loop_iterations(iterations) > 60_000 {
+        while iterations > 1 && layout.loop_iterations(iterations, chunk as usize) > 60_000 {
             iterations /= 2;
         }
     }
     iterations as u32
 }
 
+/// Iterations per chunk: fewer than the steps of the shortest revolution, so that at most one
+/// revolution ends per chunk (a second one would idle its invocation until the chunk's end), and at
+/// most `layout::CHUNK`. `revs_per_step` bounds the revolutions per step.
+pub fn chunk_iterations(revs_per_step: f64) -> u32 {
+    let shortest_revolution = (1.0 / revs_per_step.max(1e-9)).floor();
+    (shortest_revolution as u32).clamp(1, layout::CHUNK as u32)
+}
+
 /// Loop iterations an instance of at most `max_steps` steps can need: each step takes one, plus at
-/// most two re-evaluations, and each revolution closed into a window other than the slot's idles
-/// less than a chunk. `revs_per_step` bounds the revolutions per step.
+/// most two re-evaluations (three with an engagement), and a revolution idles its invocation for
+/// less than a chunk at most once. `revs_per_step` bounds the revolutions per step.
 pub fn max_iterations(max_steps: u64, revs_per_step: f64) -> u64 {
     let revolutions = (max_steps as f64 * revs_per_step).ceil() as u64 + 1;
-    3 * max_steps + revolutions * layout::CHUNK as u64
+    4 * max_steps + revolutions * layout::CHUNK as u64
 }
 
 /// Integrates `instances` on the device, splitting into batches that fit the adapter's limits.
@@ -177,7 +188,10 @@ fn run_batch(
         .iter()
         .map(|i| i.max_speed_rpm)
         .fold(0.0, f64::max);
-    let iterations = iterations_per_dispatch(ctx, layout);
+    // Engine speed ripples ±5 % around the mean: bound the revolutions per step with 1.5× the top speed.
+    let revs_per_step = 1.5 * max_speed / 60.0 * dt_s;
+    let chunk = chunk_iterations(revs_per_step);
+    let iterations = iterations_per_dispatch(ctx, layout, chunk);
     let (pipeline, bgl) = ctx.pipeline(layout)?.clone();
     let device = &ctx.device;
 
@@ -229,6 +243,8 @@ fn run_batch(
         iterations,
         dt: dt_s as f32,
         one: 1.0,
+        chunk,
+        pad: [0; 3],
     };
     let job_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("job"),
@@ -284,8 +300,6 @@ fn run_batch(
         .map(|i| i.schedule.max_steps(dt_s))
         .max()
         .unwrap_or(0);
-    // Engine speed ripples ±5 % around the mean: bound the revolutions per step with 1.5× the top speed.
-    let revs_per_step = 1.5 * max_speed / 60.0 * dt_s;
     let max_dispatches = max_iterations(max_steps, revs_per_step).div_ceil(iterations as u64) + 2;
     let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
     for d in 0..max_dispatches {
