@@ -126,26 +126,18 @@ fn governor_torque(x_g: f32, w_filt: f32, w_ref: f32, t_wot: f32) -> vec2<f32> {
 }
 
 // MODEL 3: ECCC command (Eccc::command). Laws: 0 rpm error, 1 normalised error, 2 fixed, 3 locked.
-// Returns (u, ẋ_I).
+// Returns (u, ẋ_I). Written with selects, not early returns (every branch executes on a software
+// adapter anyway); a law's unused operands (e.g. e / 0 for law 1 at a 0 rpm setpoint) are never chosen.
 fn eccc_command(w_p_filt: f32, w_t_filt: f32, x_i: f32, t_m: f32) -> vec2<f32> {
     let law = u32(P(P_LAW));
-    if (law == 3u) {
-        return vec2<f32>(1.0, 0.0);
-    }
-    if (law == 2u) {
-        return vec2<f32>(P(P_COMMAND), 0.0);
-    }
     let slip_rpm = (w_p_filt - w_t_filt) * RAD_S_TO_RPM;
-    var e: f32;
-    if (law == 0u) {
-        e = slip_rpm - P(P_SLIP_REQ_RPM);
-    } else {
-        e = slip_rpm / P(P_SLIP_REQ_RPM) - 1.0;
-    }
+    let e = select(slip_rpm / P(P_SLIP_REQ_RPM) - 1.0, slip_rpm - P(P_SLIP_REQ_RPM), law == 0u);
     let raw = P(P_K_FF) * t_m * P(P_INV_CAP) + x_i + P(P_KP) * e;
     let u = min(max(raw, 0.0), 1.0);
     let wound = (raw >= 1.0 && e > 0.0) || (raw <= 0.0 && e < 0.0);
-    return vec2<f32>(u, select(P(P_KI) * e, 0.0, wound));
+    let pi = vec2<f32>(u, select(P(P_KI) * e, 0.0, wound));
+    let fixed = vec2<f32>(select(P(P_COMMAND), 1.0, law == 3u), 0.0);
+    return select(pi, fixed, law >= 2u);
 }
 
 // MODEL 2.1: T_e = T_m + (T_m + T_f) Σ a_k sin(kθ − ψ_k) − J_osc ω_p² sin 2θ (Engine::torque).
@@ -177,22 +169,18 @@ fn damper_torque(phi: f32, phi_dot: f32) -> f32 {
 
 // MODEL 2.4: slip-mode friction d u T_max tanh(2 max(d s, 2dV)/dV), or the bare tanh law
 // (LockupClutch::slip_torque).
+// One tanh for both laws (the bare law is the direction 1 on the raw slip; 1 · u is exact).
 fn lockup_slip_torque(u: f32, slip: f32, dir: f32) -> f32 {
-    if (P(P_BARE_TANH) > 0.5) {
-        return u * P(P_CAP) * tanh(slip * P(P_TWO_OVER_DV));
-    }
-    let x = max(dir * slip, 2.0 * P(P_DV));
-    return dir * u * P(P_CAP) * tanh(x * P(P_TWO_OVER_DV));
+    let bare = P(P_BARE_TANH) > 0.5;
+    let x = select(max(dir * slip, 2.0 * P(P_DV)), slip, bare);
+    return select(dir, 1.0, bare) * u * P(P_CAP) * tanh(x * P(P_TWO_OVER_DV));
 }
 
 // MODEL 2.6: T = k dz(δ, b) + c δ̇ in contact (Connection::torque). The chain itself, chain_rhs(),
 // is generated with its connections unrolled.
 fn connection_torque(twist: f32, rate: f32, k: f32, c: f32, half_backlash: f32) -> f32 {
     let excess = abs(twist) - half_backlash;
-    if (excess <= 0.0) {
-        return 0.0;
-    }
-    return k * sgn(twist) * excess + c * rate;
+    return select(k * sgn(twist) * excess + c * rate, 0.0, excess <= 0.0);
 }
 
 // MODEL 2.7: road load and tyre damper (Vehicle::road_force, Vehicle::tyre_torque).

@@ -481,19 +481,27 @@ impl DeviceLayout {
         };
         g.push_str(&rev_io(true));
         g.push_str(&rev_io(false));
-        // Full-load curve (Engine::wot): an unrolled if-chain over the points.
+        // Full-load curve (Engine::wot), without branches: on a software adapter every branch of an
+        // if-chain executes, and its early returns cost more than the arithmetic. The segment of
+        // Engine::wot (the first k with w < w_k) is selected from the last point down, then the same
+        // t_{k−1} + (w − w_{k−1}) s_k is evaluated once; past the curve s = 0 gives the last torque.
         let (w, t, sl) = (off("WOT_W"), off("WOT_T"), off("WOT_SLOPE"));
-        let mut wot = format!("fn wot_torque(w: f32) -> f32 {{\n    let n = u32(P(P_WOT_LEN));\n    if (w <= P({w}u)) {{ return P({t}u); }}\n");
-        for k in 1..WOT_POINTS {
+        let mut wot = format!(
+            "fn wot_torque(w: f32) -> f32 {{\n    let n = u32(P(P_WOT_LEN));\n    var t0 = P({}u);\n    var w0 = w;\n    var s = 0.0;\n",
+            t + WOT_POINTS - 1
+        );
+        for k in (1..WOT_POINTS).rev() {
             wot.push_str(&format!(
-                "    if (n > {k}u && w < P({}u)) {{ return P({}u) + (w - P({}u)) * P({}u); }}\n",
+                "    {{ let c = n > {k}u && w < P({}u); t0 = select(t0, P({}u), c); w0 = select(w0, P({}u), c); s = select(s, P({}u), c); }}\n",
                 w + k,
                 t + k - 1,
                 w + k - 1,
                 sl + k
             ));
         }
-        wot.push_str(&format!("    return P({}u);\n}}\n", t + WOT_POINTS - 1));
+        wot.push_str(&format!(
+            "    return select(t0 + (w - w0) * s, P({t}u), w <= P({w}u));\n}}\n"
+        ));
         g.push_str(&wot);
         // Converter block coefficients of the current modes (FactoredBlock), selected without indexing.
         let b = off("BLOCKS");
