@@ -306,7 +306,8 @@ fn sweeps_larger_than_the_buffer_limits_are_split_into_batches() {
 }
 
 /// The benchmark's ablation variant (parameters read from the storage buffer at every use) does the
-/// same arithmetic as the tuned shader: identical results, so the ablation measures only speed.
+/// same arithmetic as the tuned shader: identical results, so the ablation measures only speed. The
+/// chunk length does not change results either.
 #[test]
 fn shader_variants_give_identical_results() {
     use sweep::integrate::gpu::layout::ShaderVariant;
@@ -324,6 +325,12 @@ fn shader_variants_give_identical_results() {
     let (storage, _) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
     ctx.variant = ShaderVariant::PrivateParams;
     assert_eq!(tuned, storage);
+    // Steady windows with chunks longer than a revolution (a second revolution waits, and the
+    // instance may complete at the chunk's end): identical too.
+    ctx.chunk_override = Some(1500);
+    let (long_chunks, _) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
+    ctx.chunk_override = None;
+    assert_eq!(tuned, long_chunks);
 }
 
 /// The ramp schedule on the device: every revolution goes to the window of its mean speed. The
@@ -411,8 +418,185 @@ fn ramp_windows_match_the_cpu_reference() {
             }
         }
     }
+    // Chunks longer than a revolution: a second revolution ending in a chunk waits, its invocation
+    // idle, and is closed after the first at the chunk's end. Same closes in the same order: the
+    // results are identical.
+    ctx.chunk_override = Some(1500);
+    let (long_chunks, t) = gpu::run(&mut ctx, &insts, dt).expect("GPU run");
+    ctx.chunk_override = None;
+    eprintln!("GPU, chunks of 1500 iterations: {t:?}");
+    assert_eq!(g, long_chunks, "results do not depend on the chunk length");
     eprintln!(
         "ramp windows: GPU−CPU64 max |ΔF| {:.3e}, max |Δln N| {:.3e}, max |Δ mean slip| {:.3e} rpm",
         worst[0], worst[1], worst[2]
     );
+}
+
+/// Runs `probe` (appended to the full driveline shader) in one invocation on instance 0's
+/// parameters; `state` holds the inputs and receives the outputs.
+fn run_probe(ctx: &GpuContext, inst: &Instance, probe: &str, state: &mut [f32]) {
+    use sweep::integrate::gpu::layout::{pack_params, DeviceLayout};
+    use wgpu::util::DeviceExt;
+    let l = DeviceLayout::of(inst);
+    let src = format!("{}\n{probe}", l.shader_source());
+    let module = ctx
+        .device
+        .create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("probe"),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
+        });
+    let pipeline = ctx
+        .device
+        .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("probe"),
+            layout: None,
+            module: &module,
+            entry_point: Some("probe"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+    let params = pack_params(&l, std::slice::from_ref(inst), 1e-4);
+    let buf = |data: &[f32], usage| {
+        ctx.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: None,
+                contents: bytemuck::cast_slice(data),
+                usage,
+            })
+    };
+    let params_buf = buf(&params, wgpu::BufferUsages::STORAGE);
+    let state_buf = buf(
+        state,
+        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+    );
+    let read = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: (state.len() * 4) as u64,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: params_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: state_buf.as_entire_binding(),
+            },
+        ],
+    });
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+    enc.copy_buffer_to_buffer(&state_buf, 0, &read, 0, (state.len() * 4) as u64);
+    ctx.queue.submit([enc.finish()]);
+    let slice = read.slice(..);
+    slice.map_async(wgpu::MapMode::Read, |r| r.expect("map"));
+    ctx.wait().expect("device");
+    state.copy_from_slice(bytemuck::cast_slice(&slice.get_mapped_range().unwrap()));
+}
+
+/// The device's branch-free full-load curve and ECCC law (select chains, written so that a software
+/// adapter does not execute every branch) against the CPU model in f32, input by input: below,
+/// inside, at and past the curve's points, and every control law with its anti-windup cases. Both
+/// sides evaluate t_{k−1} + (w − w_{k−1}) s_k and the same PI terms; the device may contract a
+/// multiply-add into one rounding, hence 2 ulp of the output's magnitude.
+#[test]
+fn branch_free_device_functions_match_the_cpu_model() {
+    use sweep::model::params::ControlLaw;
+    let Some(ctx) = context() else { return };
+    let close = |gpu: f32, cpu: f32, what: &str| {
+        let tol = 2.0 * f32::EPSILON * cpu.abs().max(1.0);
+        assert!((gpu - cpu).abs() <= tol, "{what}: GPU {gpu} CPU {cpu}");
+    };
+    // Full-load curve: speeds from 0 to beyond the last point, and every point exactly.
+    let inst = crate::cases::steady_instance(20.0);
+    let engine = inst.plant.engine.cast::<f32>();
+    let mut speeds: Vec<f32> = (0..400).map(|k| k as f32 * 2.0).collect();
+    speeds.extend(engine.wot_speed.iter().copied());
+    let n = speeds.len();
+    let mut state = vec![0.0f32; 1 + 2 * n];
+    state[0] = n as f32;
+    state[1..=n].copy_from_slice(&speeds);
+    run_probe(
+        &ctx,
+        &inst,
+        "@compute @workgroup_size(1)
+fn probe() {
+    load_params(0u);
+    let n = u32(state[0]);
+    for (var i = 0u; i < n; i++) {
+        state[1u + n + i] = wot_torque(state[1u + i]);
+    }
+}",
+        &mut state,
+    );
+    for (k, &w) in speeds.iter().enumerate() {
+        close(state[1 + n + k], engine.wot(w), &format!("wot({w} rad/s)"));
+    }
+
+    // ECCC: each law, on slips and torques that drive the command below 0, inside and above 1.
+    let cases: Vec<[f32; 4]> = (0..7)
+        .flat_map(|i| {
+            (0..5).map(move |j| {
+                let w_pf = 130.0 + i as f32 * 2.0;
+                [w_pf, 130.0, -0.5 + 0.3 * j as f32, 40.0 * j as f32]
+            })
+        })
+        .collect();
+    for (law, slip_rpm, command) in [
+        (ControlLaw::Default, 20.0, 0.0),
+        // A 0 rpm setpoint is the locked law (u = 1).
+        (ControlLaw::Default, 0.0, 0.0),
+        (ControlLaw::Thesis, 30.0, 0.0),
+        (ControlLaw::Fixed, 20.0, 0.4),
+        (ControlLaw::Fixed, 20.0, 0.0),
+    ] {
+        let mut p = crate::cases::steady_1250(slip_rpm);
+        p.controller.law = law;
+        p.controller.command = command;
+        if law == ControlLaw::Fixed {
+            // A partly applied or open clutch carries little: a light load keeps an equilibrium.
+            p.operating.torque = 40.0;
+        }
+        let inst = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default()))
+            .expect("equilibrium");
+        let eccc = inst.plant.controller.cast::<f32>();
+        let m = cases.len();
+        let mut state = vec![0.0f32; 1 + 6 * m];
+        state[0] = m as f32;
+        for (k, c) in cases.iter().enumerate() {
+            state[1 + 4 * k..5 + 4 * k].copy_from_slice(c);
+        }
+        run_probe(
+            &ctx,
+            &inst,
+            "@compute @workgroup_size(1)
+fn probe() {
+    load_params(0u);
+    let m = u32(state[0]);
+    for (var i = 0u; i < m; i++) {
+        let b = 1u + 4u * i;
+        let r = eccc_command(state[b], state[b + 1u], state[b + 2u], state[b + 3u]);
+        state[1u + 4u * m + 2u * i] = r.x;
+        state[2u + 4u * m + 2u * i] = r.y;
+    }
+}",
+            &mut state,
+        );
+        for (k, c) in cases.iter().enumerate() {
+            let (u, x_dot) = eccc.command(c[0], c[1], c[2], c[3], slip_rpm as f32);
+            let what = format!("{law:?} at {c:?}");
+            close(state[1 + 4 * m + 2 * k], u, &format!("u, {what}"));
+            close(state[2 + 4 * m + 2 * k], x_dot, &format!("ẋ_I, {what}"));
+        }
+    }
 }

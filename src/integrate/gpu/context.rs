@@ -27,6 +27,10 @@ pub struct GpuContext {
     pub memory_budget_bytes: Option<u64>,
     /// Shader variant of the pipelines (the tuned one unless a benchmark ablates it).
     pub variant: super::layout::ShaderVariant,
+    /// Iterations per chunk instead of the length sized from the shortest revolution
+    /// (`gpu::chunk_iterations`). Results do not depend on it; a chunk longer than a revolution
+    /// exercises the path where a second revolution waits for the chunk's end.
+    pub chunk_override: Option<u32>,
     pipelines: HashMap<
         (usize, usize, super::layout::ShaderVariant),
         (wgpu::ComputePipeline, wgpu::BindGroupLayout),
@@ -86,6 +90,7 @@ impl GpuContext {
             limits,
             memory_budget_bytes: None,
             variant: Default::default(),
+            chunk_override: None,
             pipelines: HashMap::new(),
         })
     }

@@ -485,14 +485,16 @@ impl DeviceLayout {
         // if-chain executes, and its early returns cost more than the arithmetic. The segment of
         // Engine::wot (the first k with w < w_k) is selected from the last point down, then the same
         // t_{k−1} + (w − w_{k−1}) s_k is evaluated once; past the curve s = 0 gives the last torque.
+        // Points past wot_len repeat the last one, so w < w_k there implies w < w_{len−1}: a real
+        // segment further down the chain wins, and no test of k against wot_len is needed.
         let (w, t, sl) = (off("WOT_W"), off("WOT_T"), off("WOT_SLOPE"));
         let mut wot = format!(
-            "fn wot_torque(w: f32) -> f32 {{\n    let n = u32(P(P_WOT_LEN));\n    var t0 = P({}u);\n    var w0 = w;\n    var s = 0.0;\n",
+            "fn wot_torque(w: f32) -> f32 {{\n    var t0 = P({}u);\n    var w0 = w;\n    var s = 0.0;\n",
             t + WOT_POINTS - 1
         );
         for k in (1..WOT_POINTS).rev() {
             wot.push_str(&format!(
-                "    {{ let c = n > {k}u && w < P({}u); t0 = select(t0, P({}u), c); w0 = select(w0, P({}u), c); s = select(s, P({}u), c); }}\n",
+                "    {{ let c = w < P({}u); t0 = select(t0, P({}u), c); w0 = select(w0, P({}u), c); s = select(s, P({}u), c); }}\n",
                 w + k,
                 t + k - 1,
                 w + k - 1,

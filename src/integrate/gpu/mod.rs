@@ -77,10 +77,11 @@ pub fn chunk_iterations(revs_per_step: f64) -> u32 {
 
 /// Loop iterations an instance of at most `max_steps` steps can need: each step takes one, plus at
 /// most two re-evaluations (three with an engagement), and a revolution idles its invocation for
-/// less than a chunk at most once. `revs_per_step` bounds the revolutions per step.
-pub fn max_iterations(max_steps: u64, revs_per_step: f64) -> u64 {
+/// less than a chunk (of `chunk` iterations) at most once. `revs_per_step` bounds the revolutions
+/// per step.
+pub fn max_iterations(max_steps: u64, revs_per_step: f64, chunk: u32) -> u64 {
     let revolutions = (max_steps as f64 * revs_per_step).ceil() as u64 + 1;
-    4 * max_steps + revolutions * layout::CHUNK as u64
+    4 * max_steps + revolutions * chunk as u64
 }
 
 /// Integrates `instances` on the device, splitting into batches that fit the adapter's limits.
@@ -190,7 +191,10 @@ fn run_batch(
         .fold(0.0, f64::max);
     // Engine speed ripples ±5 % around the mean: bound the revolutions per step with 1.5× the top speed.
     let revs_per_step = 1.5 * max_speed / 60.0 * dt_s;
-    let chunk = chunk_iterations(revs_per_step);
+    let chunk = ctx
+        .chunk_override
+        .unwrap_or_else(|| chunk_iterations(revs_per_step))
+        .max(1);
     let iterations = iterations_per_dispatch(ctx, layout, chunk);
     let (pipeline, bgl) = ctx.pipeline(layout)?.clone();
     let device = &ctx.device;
@@ -300,7 +304,8 @@ fn run_batch(
         .map(|i| i.schedule.max_steps(dt_s))
         .max()
         .unwrap_or(0);
-    let max_dispatches = max_iterations(max_steps, revs_per_step).div_ceil(iterations as u64) + 2;
+    let max_dispatches =
+        max_iterations(max_steps, revs_per_step, chunk).div_ceil(iterations as u64) + 2;
     let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
     for d in 0..max_dispatches {
         ctx.queue
