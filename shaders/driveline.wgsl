@@ -1,15 +1,24 @@
 // The driveline of MODEL.md in WGSL (f32): one invocation integrates one instance with classic RK4,
 // switches modes at step boundaries and accumulates the section-5 metrics on line.
 //
-// Mirrors src/model/plant.rs (driveline_rhs ↔ Plant::rhs, step_start_switches + mode_switch ↔ Plant::begin_step), the
-// components in src/model/*.rs and src/metrics.rs (stage_integrands, close_revolution). Same names,
-// same order of terms, MODEL sections in the comments.
+// Mirrors src/model/plant.rs (driveline_rhs ↔ Plant::rhs; stator_lock + engage + mode_switch ↔
+// Plant::begin_step), the components in src/model/*.rs and src/metrics.rs (stage_integrands,
+// WindowSums::add_revolution ↔ close_revolution). Same names, same order of terms, MODEL sections in
+// the comments.
+//
+// Written for software adapters too. Mesa's lavapipe runs 8 invocations in the lanes of one SIMD
+// register and executes both sides of every branch, masked; only loops really branch (they run
+// while any lane is active), and every storage-buffer access is a per-lane loop. Hence: no
+// storage traffic inside the step loop, branch-free select chains where an if-chain with early
+// returns would do on a GPU, rare work (mode re-evaluations, closing a revolution into its window)
+// moved out of the per-step path. On hardware GPUs these cost nothing extra.
 //
 // The host prepends a generated header (src/integrate/gpu/layout.rs) with:
 //   N_CONN, N_STATES, N_WIN, N_IG, WORKGROUP_SIZE, P_STRIDE, S_STRIDE, C_STRIDE, WOT_POINTS,
 //   the parameter offsets P_*, the state offsets S_*, the state indices I_*, and unrolled helpers
 //   (load_params, load_y/store_y, the RK4 stage copies, all_finite, wot_torque, block_coeff,
-//   chain_rhs): every loop inside a step is unrolled there, so private arrays are indexed by constants.
+//   chain_rhs, the revolution and window-slot copies and add_closed_to_slot): every loop inside a
+//   step is unrolled there, so private arrays are indexed by constants.
 // Every parameter lives at params[instance * P_STRIDE + P_NAME].
 //
 // Bindings:
@@ -18,7 +27,7 @@
 //   2: control — per-instance counters (u32: step, status, measuring, loop iterations).
 //   3: check   — two atomics per dispatch: [invocations still running that went through fewer
 //                loop iterations than asked (must stay 0), running invocations].
-//   4: job     — uniform: instance count, loop iterations to take, dt.
+//   4: job     — uniform: instance count, loop iterations to take, dt, 1.0, chunk length.
 
 struct Job {
     n_instances: u32,
