@@ -36,7 +36,7 @@ struct Job {
     // Always 1.0, but unknown to the compiler: multiplying by it keeps compensated sums from being
     // algebraically simplified away.
     one: f32,
-    // Iterations per chunk: fewer than the steps of the shortest revolution (set by the host).
+    // Iterations per chunk (set by the host: at most the steps of the shortest revolution).
     chunk: u32,
     pad0: u32,
     pad1: u32,
@@ -409,8 +409,9 @@ fn stator_lock(m: ptr<function, Modes>) {
 // Clutch engagement at the step start (Plant::begin_step, can_transmit): a slipping clutch whose
 // slip reached zero or reversed sticks if the command is positive. The command at the step start is
 // the RHS's `a.u`: the governor and controller states it depends on are the ones can_transmit reads,
-// and engagement changes only ω_p and ω_c. With u = 0 the slip torque is 0 in either direction, so
-// turning slip_dir needs no re-evaluation. True if the clutch stuck (re-evaluate).
+// and engagement changes only ω_p and ω_c. Otherwise u = 0 (u is clamped to [0, 1], and the fixed
+// law's command is validated to [0, 1]), so the slip torque is ±0 in either direction and turning
+// slip_dir needs no re-evaluation. True if the clutch stuck (re-evaluate).
 fn engage(a: Aux, m: ptr<function, Modes>) -> bool {
     let slip = y[I_W_P] - y[I_W_C];
     if (P(P_BARE_TANH) < 0.5 && !(*m).stick && (*m).slip_dir * slip <= 0.0) {
@@ -620,7 +621,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 waiting = true;
             }
             clear_rev();
-            if (!sched && revs >= P(P_REVS)) {
+            if (keep && !sched && revs >= P(P_REVS)) {
                 status = STATUS_COMPLETED;
                 break;
             }

@@ -158,6 +158,33 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
         pick(&c64, &smooth_idx),
         pick(&c32, &smooth_idx),
     );
+    // Same steps, revolutions and mode counts as the CPU f32 mirror (a revolution boundary or a
+    // switch may move by a step where f32 rounding differs: 1 step, 2 counts per window).
+    for (&k, (a, c)) in smooth_idx.iter().zip(gs.iter().zip(&c32s)) {
+        assert!(
+            a.steps.abs_diff(c.steps) <= 1,
+            "instance {k}: steps GPU {} CPU32 {}",
+            a.steps,
+            c.steps
+        );
+        let (wa, wc) = (window(a), window(c));
+        assert_eq!(wa.revolutions, wc.revolutions, "instance {k}: revolutions");
+        let window_steps = wc.duration_s / dt;
+        for (what, x, y) in [
+            ("stick", wa.stick_fraction, wc.stick_fraction),
+            (
+                "stator free",
+                wa.stator_free_fraction,
+                wc.stator_free_fraction,
+            ),
+            ("stage 2", wa.stage2_fraction, wc.stage2_fraction),
+        ] {
+            assert!(
+                (x - y).abs() * window_steps <= 2.0,
+                "instance {k}: {what} fraction GPU {x} CPU32 {y} over {window_steps} steps"
+            );
+        }
+    }
     for (name, f, tol, _) in checks {
         let d64 = diff(&gs, &c64s, f);
         let d32 = diff(&gs, &c32s, f);
@@ -598,5 +625,96 @@ fn probe() {
             close(state[1 + 4 * m + 2 * k], u, &format!("u, {what}"));
             close(state[2 + 4 * m + 2 * k], x_dot, &format!("ẋ_I, {what}"));
         }
+    }
+}
+
+/// Steps, mode re-evaluations and waiting revolutions cut across dispatch boundaries (2 or 7
+/// iterations per dispatch, chunks of 1 or 3): the state the shader persists between dispatches
+/// (modes, step phase, window slot, revolution in progress) carries everything, so the results are
+/// identical to one long dispatch.
+#[test]
+fn dispatch_and_chunk_boundaries_do_not_change_results() {
+    let Some(mut ctx) = context() else { return };
+    let insts = random_instances(
+        16,
+        5,
+        SteadySettings {
+            settle_s: 0.1,
+            window_revs: 2,
+        },
+    );
+    let (whole, _) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
+    for (iterations, chunk) in [(7, 3), (2, 1)] {
+        ctx.iterations_override = Some(iterations);
+        ctx.chunk_override = Some(chunk);
+        let (cut, t) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
+        ctx.iterations_override = None;
+        ctx.chunk_override = None;
+        // ≈ 2500 steps per instance: hundreds of dispatch boundaries.
+        assert!(t.dispatches > 300, "{} dispatches", t.dispatches);
+        assert_eq!(
+            whole, cut,
+            "{iterations} iterations per dispatch, chunks of {chunk}"
+        );
+    }
+}
+
+/// The bare tanh clutch law (no stick mode) on the device against the CPU reference. The law is
+/// stiff near zero slip (∂T/∂s = 2 u T_max/dV), so dV = 50 rpm keeps RK4 stable at dt = 1e-4 s.
+/// Without stick–slip switching these instances are smooth, and GPU and CPU f64 agree to f32
+/// rounding accumulated over the run (measured ≤ 6e-7 in F and ln N, 3.1e-4 rpm in mean slip): the
+/// tolerances are 6–20× that, far tighter than the random instances'. At that floor the device's and libm's tanh round
+/// differently, so CPU f32 is not systematically closer than CPU f64 (seen: ln N 7.6e-7 against
+/// 4.1e-7); a translation error of the bare law would be orders larger.
+#[test]
+fn bare_tanh_clutch_matches_the_cpu_reference() {
+    use sweep::model::params::FrictionLaw;
+    let Some(mut ctx) = context() else { return };
+    let insts: Vec<Instance> = [20.0, 30.0, 45.0, 60.0]
+        .iter()
+        .flat_map(|&slip| {
+            [100.0, 150.0].map(|torque| {
+                let mut p = crate::cases::steady_1250(slip);
+                p.clutch.friction_law = FrictionLaw::Tanh;
+                p.clutch.dv_rpm = 50.0;
+                p.operating.torque = torque;
+                Instance::prepare(
+                    &p,
+                    &Scenario::Steady(SteadySettings {
+                        settle_s: 0.5,
+                        window_revs: 4,
+                    }),
+                )
+            })
+        })
+        .filter_map(Result::ok)
+        .collect();
+    assert!(
+        insts.len() >= 6,
+        "{} bare-tanh instances prepared",
+        insts.len()
+    );
+    let (g, _) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
+    let c64 = cpu::run_all::<f64>(&insts, 1e-4);
+    let c32 = cpu::run_all::<f32>(&insts, 1e-4);
+    for (k, r) in g.iter().chain(&c64).enumerate() {
+        assert_eq!(r.status, InstanceStatus::Completed, "run {k}");
+    }
+    for (name, f, tol) in [
+        (
+            "fuel index",
+            (|w| w.fuel_index) as fn(&WindowMetrics) -> f64,
+            1e-5,
+        ),
+        ("nvh index (relative)", |w| w.nvh_index.ln(), 1e-5),
+        ("mean slip rpm", |w| w.slip_mean_rpm, 2e-3),
+    ] {
+        let (d64, d32) = (diff(&g, &c64, f), diff(&g, &c32, f));
+        eprintln!(
+            "bare tanh {name}: GPU−CPU64 max {:.3e} | GPU−CPU32 max {:.3e}",
+            d64.max, d32.max
+        );
+        assert!(d64.max <= tol, "{name}: GPU−CPU64 {} > {tol}", d64.max);
+        assert!(d32.max <= tol, "{name}: GPU−CPU32 {} > {tol}", d32.max);
     }
 }

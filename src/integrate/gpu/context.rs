@@ -31,6 +31,10 @@ pub struct GpuContext {
     /// (`gpu::chunk_iterations`). Results do not depend on it; a chunk longer than a revolution
     /// exercises the path where a second revolution waits for the chunk's end.
     pub chunk_override: Option<u32>,
+    /// Loop iterations per dispatch instead of 8192 (still capped for Mesa's loop limit). Results do
+    /// not depend on it; a few iterations per dispatch put steps, mode re-evaluations and waiting
+    /// revolutions across dispatch boundaries.
+    pub iterations_override: Option<u32>,
     pipelines: HashMap<
         (usize, usize, super::layout::ShaderVariant),
         (wgpu::ComputePipeline, wgpu::BindGroupLayout),
@@ -91,6 +95,7 @@ impl GpuContext {
             memory_budget_bytes: None,
             variant: Default::default(),
             chunk_override: None,
+            iterations_override: None,
             pipelines: HashMap::new(),
         })
     }

@@ -31,14 +31,15 @@ pub const WORKGROUP_SIZE: u32 = 32;
 pub const MODE_COUNTS: usize = 5;
 /// u32 counters per instance: step, status, measuring, loop iterations of the last dispatch.
 pub const CONTROL_STRIDE: usize = 4;
-/// Most iterations of the shader's inner loop between two chunk ends (`Job::chunk`), where ended
-/// revolutions are closed into their windows. On a software adapter every branch executes, masked,
-/// and every storage access is a per-lane loop, so the per-step loop touches no storage and closes
-/// nothing: an ended revolution waits for the chunk's end. The host makes a chunk shorter than the
-/// shortest revolution (see `gpu::chunk_iterations`).
+/// The longest chunk the host sizes: iterations of the shader's inner loop between two chunk ends
+/// (`Job::chunk`), where ended revolutions are closed into their windows. On a software adapter every
+/// branch executes, masked, and every storage access is a per-lane loop, so the per-step loop touches
+/// no storage and closes nothing: an ended revolution waits for the chunk's end. The host makes a
+/// chunk at most the shortest revolution long (see `gpu::chunk_iterations`).
 pub const CHUNK: usize = 256;
 /// Floats of the persisted mode block: stick, slip direction, stator free, the window held in the
-/// private slot, and begin_step's re-evaluations already made in the step in progress.
+/// private slot, and the phase of the step in progress (0 fresh; 1 + n after its start RHS with n
+/// slip/free switches made).
 pub const MODE_BLOCK: usize = 5;
 
 /// The named parameter fields of one instance, in device order.
@@ -675,6 +676,7 @@ mod tests {
             l.params.iter().find(|p| p.0 == "CONN").unwrap().2,
             4 * l.connections
         );
-        assert!(l.loop_iterations(8192, 16) < 65_535);
+        // The worst case, chunks of one iteration, stays below Mesa's loop limit.
+        assert!(l.loop_iterations(8192, 1) < 65_535);
     }
 }

@@ -1,12 +1,14 @@
 //! The device path: the driveline in WGSL (`shaders/driveline.wgsl`), one invocation per instance,
 //! all instances of a batch stepping in lockstep with the same dt.
 //!
-//! State stays on the device between dispatches; each dispatch advances a chunk of steps (short
-//! enough for driver watchdogs and for Mesa's 65,535-loop-iteration limit on software adapters), and
+//! State stays on the device between dispatches; each dispatch runs a bounded number of loop
+//! iterations (few enough for driver watchdogs and for Mesa's 65,535-loop-iteration limit on
+//! software adapters), and
 //! after each one the host reads two counters back: how many running invocations went through fewer
 //! loop iterations than asked (must be 0: a silently truncated shader loop fails loudly) and how many
-//! are still running. Instances advance at their own pace (a mode switch or a window swap costs an
-//! iteration that takes no step), so the host dispatches until none is running.
+//! are still running. Instances advance at their own pace (a mode switch costs an iteration that
+//! takes no step, and a second revolution ending within one chunk idles its invocation until the
+//! chunk's end), so the host dispatches until none is running.
 //! Only the accumulators come back at the end: memory is O(instances × windows), never O(steps).
 
 pub mod context;
@@ -58,7 +60,7 @@ pub struct GpuTimings {
 /// An iteration advances one step, or re-evaluates a step start whose modes switched, or idles
 /// while a revolution waits for its window (see `shaders/driveline.wgsl`).
 pub fn iterations_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout, chunk: u32) -> u32 {
-    let mut iterations = 8192usize;
+    let mut iterations = ctx.iterations_override.map_or(8192, |i| i.max(1) as usize);
     if ctx.is_software() {
         while iterations > 1 && layout.loop_iterations(iterations, chunk as usize) > 60_000 {
             iterations /= 2;
@@ -67,9 +69,10 @@ pub fn iterations_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout, chunk: u
     iterations as u32
 }
 
-/// Iterations per chunk: fewer than the steps of the shortest revolution, so that at most one
+/// Iterations per chunk: at most the steps of the shortest revolution, so that at most one
 /// revolution ends per chunk (a second one would idle its invocation until the chunk's end), and at
-/// most `layout::CHUNK`. `revs_per_step` bounds the revolutions per step.
+/// most `layout::CHUNK`. `revs_per_step` bounds the revolutions per step. Results do not depend on
+/// the chunk length (`GpuContext::chunk_override`), only the idle time does.
 pub fn chunk_iterations(revs_per_step: f64) -> u32 {
     let shortest_revolution = (1.0 / revs_per_step.max(1e-9)).floor();
     (shortest_revolution as u32).clamp(1, layout::CHUNK as u32)
@@ -200,11 +203,12 @@ fn run_batch(
     let device = &ctx.device;
 
     // Device bytes of the batch: parameters, state and control (each with its readback twin but
-    // the parameters), check counters and the job uniform.
+    // the parameters), check counters (8 bytes) and the job uniform.
     let bytes = 4
         * n as u64
         * (layout.param_stride + 2 * layout.state_stride() + 2 * CONTROL_STRIDE) as u64
-        + 32;
+        + 8
+        + std::mem::size_of::<GpuJob>() as u64;
     if let Some(budget) = ctx.memory_budget_bytes {
         if bytes > budget {
             return Err(BatchError::OutOfMemory(format!(
@@ -390,4 +394,43 @@ fn run_batch(
     }
     timings.reduce_s += t3.elapsed().as_secs_f64();
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chunk is at most the shortest revolution long (so at most one revolution ends in it), at
+    /// most `layout::CHUNK`, and at least one iteration.
+    #[test]
+    fn chunks_fit_inside_the_shortest_revolution() {
+        for (rpm, dt) in [
+            (1600.0, 1e-4),
+            (900.0, 1e-4),
+            (6000.0, 1e-4),
+            (1250.0, 2e-6),
+        ] {
+            let revs_per_step = 1.5 * rpm / 60.0 * dt;
+            let c = chunk_iterations(revs_per_step);
+            assert!(
+                c >= 1 && c as usize <= layout::CHUNK,
+                "{rpm} rpm, dt {dt}: {c}"
+            );
+            assert!(c as f64 * revs_per_step <= 1.0, "{rpm} rpm, dt {dt}: {c}");
+        }
+        // 1600 rpm × 1.5 at 1e-4 s: a revolution takes at least 250 steps.
+        assert_eq!(chunk_iterations(1.5 * 1600.0 / 60.0 * 1e-4), 250);
+        assert_eq!(chunk_iterations(0.0), layout::CHUNK as u32);
+    }
+
+    /// The dispatch bound covers the worst case: every step with an engagement and two switches
+    /// (4 iterations), and every revolution idling a whole chunk.
+    #[test]
+    fn the_iteration_bound_covers_switches_and_idle_chunks() {
+        let (steps, revs_per_step, chunk) = (10_000u64, 0.004, 250u32);
+        let revolutions = (steps as f64 * revs_per_step).ceil() as u64;
+        assert!(
+            max_iterations(steps, revs_per_step, chunk) >= 4 * steps + revolutions * chunk as u64
+        );
+    }
 }
