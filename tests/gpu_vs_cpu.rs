@@ -57,6 +57,19 @@ fn diff(a: &[InstanceResult], b: &[InstanceResult], f: impl Fn(&WindowMetrics) -
     }
 }
 
+/// `n` random instances (`cases::random_instances`) measured over 2 revolutions after `settle_s`:
+/// short runs for the tests that compare the device with itself.
+fn short_instances(n: usize, seed: u64, settle_s: f64) -> Vec<Instance> {
+    random_instances(
+        n,
+        seed,
+        SteadySettings {
+            settle_s,
+            window_revs: 2,
+        },
+    )
+}
+
 #[test]
 fn gpu_matches_the_cpu_reference_on_random_instances() {
     let Some(mut ctx) = context() else { return };
@@ -286,14 +299,7 @@ fn a_non_finite_instance_is_reported_on_the_gpu_like_on_the_cpu() {
 #[test]
 fn sweeps_larger_than_the_buffer_limits_are_split_into_batches() {
     let Some(mut ctx) = context() else { return };
-    let insts = random_instances(
-        40,
-        7,
-        SteadySettings {
-            settle_s: 0.2,
-            window_revs: 2,
-        },
-    );
+    let insts = short_instances(40, 7, 0.2);
     let (whole, t1) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
     assert_eq!(t1.batches, 1);
     let limits = ctx.limits.clone();
@@ -339,14 +345,7 @@ fn sweeps_larger_than_the_buffer_limits_are_split_into_batches() {
 fn shader_variants_give_identical_results() {
     use sweep::integrate::gpu::layout::ShaderVariant;
     let Some(mut ctx) = context() else { return };
-    let insts = random_instances(
-        12,
-        11,
-        SteadySettings {
-            settle_s: 0.2,
-            window_revs: 2,
-        },
-    );
+    let insts = short_instances(12, 11, 0.2);
     let (tuned, _) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
     ctx.variant = ShaderVariant::StorageParams;
     let (storage, _) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
@@ -635,14 +634,7 @@ fn probe() {
 #[test]
 fn dispatch_and_chunk_boundaries_do_not_change_results() {
     let Some(mut ctx) = context() else { return };
-    let insts = random_instances(
-        16,
-        5,
-        SteadySettings {
-            settle_s: 0.1,
-            window_revs: 2,
-        },
-    );
+    let insts = short_instances(16, 5, 0.1);
     let (whole, _) = gpu::run(&mut ctx, &insts, 1e-4).unwrap();
     for (iterations, chunk) in [(7, 3), (2, 1)] {
         ctx.iterations_override = Some(iterations);
