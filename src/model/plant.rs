@@ -447,6 +447,10 @@ impl<T: Real> Plant<T> {
     ///
     /// Returns the evaluation's algebraic quantities and the energy the switches removed (J), which the
     /// energy balance books as dissipation.
+    ///
+    /// The shader takes this apart into iterations of its step loop (`stator_lock`, `engage`,
+    /// `mode_switch` in `shaders/driveline.wgsl`): the same switches in the same order, with the
+    /// engagement decided from the step-start RHS's command, which equals `can_transmit`'s.
     pub fn begin_step(&self, t: T, y: &mut [T], m: &mut Modes<T>, k1: &mut [T]) -> (Aux<T>, T) {
         let mut switch_loss = T::zero();
         if m.stator_free && y[idx::W_S] <= T::zero() {

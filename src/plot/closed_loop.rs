@@ -10,7 +10,7 @@ use plotters::prelude::*;
 use super::data::Csv;
 use super::front::padded;
 use super::labels::fmt_auto;
-use super::render::{Figure, FONT, FRAME};
+use super::render::{Figure, FONT};
 use super::PlotError;
 use crate::table::CLOSED_LOOP_CSV;
 
@@ -146,13 +146,7 @@ impl Figure for ClosedLoopFigure<'_> {
                         PathElement::new(vec![(x - 10, y), (x + 10, y)], c.stroke_width(3))
                     });
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font((FONT, 12))
-                .background_style(WHITE.mix(0.88))
-                .border_style(FRAME)
-                .draw()?;
+            super::render::legend(&mut chart, 12)?;
         }
         Ok(())
     }

@@ -16,7 +16,7 @@ use super::colormap::VIRIDIS;
 use super::data::{Csv, Metrics};
 use super::decimate::thin_scatter;
 use super::labels::{fmt_auto, metric_label};
-use super::render::{Figure, FAILED, FONT, FRAME};
+use super::render::{Figure, FAILED, FONT};
 use super::PlotError;
 use crate::table::{PARETO_CSV, SLIP, TABLE_CSV, TABLE_JSON};
 
@@ -461,13 +461,7 @@ impl Figure for WindowFigure<'_> {
                 .label(format!("no table point: {why}"))
                 .legend(|(x, y)| Cross::new((x, y), 5, CHOSEN.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 13))
-            .background_style(WHITE.mix(0.88))
-            .border_style(FRAME)
-            .draw()?;
+        super::render::legend(&mut chart, 13)?;
         Ok(())
     }
 }
@@ -560,13 +554,7 @@ impl Figure for Overview<'_> {
                 .label(format!("(every {every}th window named)"))
                 .legend(|(x, y)| EmptyElement::at((x, y)));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 13))
-            .background_style(WHITE.mix(0.88))
-            .border_style(FRAME)
-            .draw()?;
+        super::render::legend(&mut chart, 13)?;
         Ok(())
     }
 }

@@ -79,6 +79,25 @@ impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotE
     }
 }
 
+/// The series legend every chart uses: upper right, on a translucent white box with the frame colour.
+pub fn legend<'a, DB, CT>(
+    chart: &mut plotters::chart::ChartContext<'a, DB, CT>,
+    font_px: u32,
+) -> Result<(), PlotError>
+where
+    DB: DrawingBackend + 'a,
+    CT: plotters::coord::CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(plotters::chart::SeriesLabelPosition::UpperRight)
+        .label_font((FONT, font_px))
+        .background_style(WHITE.mix(0.88))
+        .border_style(FRAME)
+        .draw()?;
+    Ok(())
+}
+
 /// The figure as PNG bytes (8-bit RGB).
 pub fn png_bytes(fig: &impl Figure) -> Result<Vec<u8>, PlotError> {
     ensure_font()?;

@@ -10,7 +10,7 @@ use plotters::prelude::*;
 use super::data::Csv;
 use super::front::padded;
 use super::labels::fmt_auto;
-use super::render::{Figure, FONT, FRAME};
+use super::render::{Figure, FONT};
 use super::PlotError;
 use crate::table::TABLE_CSV;
 
@@ -216,13 +216,7 @@ impl Figure for TableFigure<'_> {
                 t.rows.len()
             ))
             .legend(|(x, y)| Cross::new((x, y), 5, BOUND.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 13))
-            .background_style(WHITE.mix(0.88))
-            .border_style(FRAME)
-            .draw()?;
+        super::render::legend(&mut chart, 13)?;
         Ok(())
     }
 }

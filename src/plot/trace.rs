@@ -13,7 +13,7 @@ use super::data::NumericCsv;
 use super::decimate::envelope;
 use super::front::padded;
 use super::labels::fmt_auto;
-use super::render::{title, Figure, FONT, FRAME};
+use super::render::{title, Figure, FONT};
 use super::PlotError;
 
 /// Image size, px.
@@ -158,13 +158,7 @@ impl Figure for TraceFigure {
                     }
                 }
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font((FONT, 12))
-                .background_style(WHITE.mix(0.85))
-                .border_style(FRAME)
-                .draw()?;
+            super::render::legend(&mut chart, 12)?;
         }
         Ok(())
     }
