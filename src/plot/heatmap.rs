@@ -281,15 +281,7 @@ impl Figure for Heatmap<'_> {
         let (nx, ny) = (g.x.len(), g.y.len());
         let scale = g.scale();
         title(root, &metric_label(&g.metric), 18)?;
-        text(
-            root,
-            &self.subtitle,
-            (SIZE.0 as i32 / 2, 40),
-            13.0,
-            HPos::Center,
-            VPos::Center,
-            false,
-        )?;
+        super::render::subtitle_under_title(root, &self.subtitle)?;
 
         // Cells.
         for iy in 0..ny {

@@ -193,15 +193,7 @@ impl Figure for IsolationFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
         let d = self.data;
         title(root, "Order-2 level and isolation vs engine speed", 18)?;
-        text(
-            root,
-            &self.subtitle,
-            (SIZE.0 as i32 / 2, 40),
-            13.0,
-            HPos::Center,
-            VPos::Center,
-            false,
-        )?;
+        super::render::subtitle_under_title(root, &self.subtitle)?;
         let (_, body) = root.split_vertically(52);
         let cells = body.split_evenly((2, 4));
         let x = padded(d.xs.iter().copied());

@@ -244,6 +244,24 @@ pub fn hatched_rect<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The subtitle line under a [`title`] drawn at y = 18 (the heatmap and isolation headers), centred
+/// at y = 40.
+pub fn subtitle_under_title<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    s: &str,
+) -> Result<(), PlotError> {
+    let (w, _) = root.dim_in_pixel();
+    text(
+        root,
+        s,
+        (w as i32 / 2, 40),
+        13.0,
+        HPos::Center,
+        VPos::Center,
+        false,
+    )
+}
+
 /// A caption above a panel's plotting area, e.g. "sweep `quick`: 48 instances".
 pub fn title<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
