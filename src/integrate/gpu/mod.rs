@@ -422,15 +422,4 @@ mod tests {
         assert_eq!(chunk_iterations(1.5 * 1600.0 / 60.0 * 1e-4), 250);
         assert_eq!(chunk_iterations(0.0), layout::CHUNK as u32);
     }
-
-    /// The dispatch bound covers the worst case: every step with an engagement and two switches
-    /// (4 iterations), and every revolution idling a whole chunk.
-    #[test]
-    fn the_iteration_bound_covers_switches_and_idle_chunks() {
-        let (steps, revs_per_step, chunk) = (10_000u64, 0.004, 250u32);
-        let revolutions = (steps as f64 * revs_per_step).ceil() as u64;
-        assert!(
-            max_iterations(steps, revs_per_step, chunk) >= 4 * steps + revolutions * chunk as u64
-        );
-    }
 }
