@@ -51,3 +51,4 @@ pub mod scenario;
 pub mod smooth;
 pub mod table;
 pub mod trace;
+pub mod units;

@@ -239,7 +239,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             let eq = &inst.equilibrium;
             eprintln!(
                 "equilibrium: T_m {:.2} N m, T_d {:.2} N m, u {:.4}, slip {:.3} rpm, grade {:.5}, stator free {}, stick {}",
-                eq.engine_torque, eq.damper_torque, eq.command, eq.slip * 30.0 / std::f64::consts::PI, eq.grade_sin,
+                eq.engine_torque, eq.damper_torque, eq.command, sweep::units::rad_s_to_rpm(eq.slip), eq.grade_sin,
                 eq.converter.stator_free, eq.modes.stick
             );
             let r = cpu::run_instance::<f64>(&inst, dt, |_| {});

@@ -10,6 +10,7 @@ use serde::Serialize;
 
 use crate::model::plant::{idx, Aux, Modes, Plant};
 use crate::real::{Kahan, Real};
+use crate::units::{rad_to_deg, RAD_S_TO_RPM};
 
 /// Integrand indices. Each is accumulated as `∫ g dt` by the RK4 weights of the stages.
 pub mod ig {
@@ -175,7 +176,6 @@ impl<T: Real> Default for WindowSums<T> {
     }
 }
 
-const RAD_S_TO_RPM: f64 = 30.0 / std::f64::consts::PI;
 
 impl<T: Real> WindowSums<T> {
     /// Closes one revolution into this window.
@@ -212,7 +212,7 @@ impl<T: Real> WindowSums<T> {
             let re = s(ig::CS + 2 * k) - w_mean * c0;
             let im = s(ig::CS + 2 * k + 1) - w_mean * s0;
             let amp = 2.0 / theta * (re * re + im * im).sqrt();
-            20.0 * (amp.to_degrees()).log10()
+            20.0 * rad_to_deg(amp).log10()
         };
         let levels = [level(0), level(1), level(2), level(3)];
         let n = self.revolutions as f64;

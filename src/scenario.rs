@@ -9,7 +9,7 @@ use crate::model::equilibrium::{equilibrium, Equilibrium, Load};
 use crate::model::params::DrivelineParams;
 use crate::model::plant::{Modes, Plant, SpeedReference};
 
-const RPM: f64 = std::f64::consts::PI / 30.0;
+use crate::units::RPM_TO_RAD_S as RPM;
 
 /// Steady cruise at the operating point's mean speed and load (MODEL 4 "steady").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -6,6 +6,7 @@ use crate::integrate::cpu::{run_instance, Integration};
 use crate::metrics::InstanceResult;
 use crate::model::plant::idx;
 use crate::scenario::Instance;
+use crate::units::{rad_to_deg, RAD_S_TO_RPM as RPM};
 
 pub const TRACE_COLUMNS: [&str; 22] = [
     "t_s",
@@ -32,7 +33,6 @@ pub const TRACE_COLUMNS: [&str; 22] = [
     "stator_free",
 ];
 
-const RPM: f64 = 30.0 / std::f64::consts::PI;
 
 /// Runs the instance and returns every `every`-th step as CSV rows (after the step).
 pub fn trace(inst: &Instance, dt_s: f64, every: u64) -> (InstanceResult, Vec<Vec<String>>) {
@@ -74,7 +74,7 @@ pub fn trace(inst: &Instance, dt_s: f64, every: u64) -> (InstanceResult, Vec<Vec
             a.tau[1],
             a.tau[2],
             a.stator_reaction,
-            y[idx::PHI].to_degrees(),
+            rad_to_deg(y[idx::PHI]),
             y[idx::Q],
             a.t_ss,
             f64::from(u8::from(it.modes.stick)),

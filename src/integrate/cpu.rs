@@ -11,8 +11,7 @@ use crate::model::plant::{idx, Modes, Plant};
 use crate::real::Real;
 use crate::scenario::{Instance, Schedule};
 
-const FOUR_PI: f64 = 4.0 * std::f64::consts::PI;
-const TWO_PI: f64 = 2.0 * std::f64::consts::PI;
+use crate::units::{rad_s_to_rpm, FOUR_PI, TWO_PI};
 
 /// Integrates all instances with step `dt_s` in precision `T`, in parallel.
 pub fn run_all<T: Real>(instances: &[Instance], dt_s: f64) -> Vec<InstanceResult> {
@@ -182,7 +181,7 @@ pub fn run_instance<T: Real>(
                 }
             }
             Schedule::Ramp { .. } => {
-                let n_rpm = rev.mean_speed().f64() * 30.0 / std::f64::consts::PI;
+                let n_rpm = rad_s_to_rpm(rev.mean_speed().f64());
                 if let Some(k) = inst.schedule.window_of(n_rpm) {
                     close(k, &mut windows);
                 }

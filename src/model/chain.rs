@@ -3,6 +3,7 @@
 
 use crate::model::params::{DrivelineParams, VehicleParams};
 use crate::real::Real;
+use crate::units::deg_to_rad;
 
 /// A compliant connection between two rotors: stiffness k and damping c referred to the output side,
 /// speed ratio i = ω_in/ω_out and half the total free play.
@@ -97,7 +98,7 @@ impl Chain<f64> {
                     damping: s.damping,
                     ratio: factor * s.ratio,
                     inv_ratio: 1.0 / (factor * s.ratio),
-                    half_backlash: 0.5 * s.backlash_deg.to_radians(),
+                    half_backlash: 0.5 * deg_to_rad(s.backlash_deg),
                 });
                 inertia.push(s.output_inertia);
                 factor = 1.0;
@@ -109,7 +110,7 @@ impl Chain<f64> {
             damping: 2.0 * p.side_shafts.damping_each,
             ratio: factor,
             inv_ratio: 1.0 / factor,
-            half_backlash: 0.5 * p.side_shafts.backlash_deg.to_radians(),
+            half_backlash: 0.5 * deg_to_rad(p.side_shafts.backlash_deg),
         });
         let mut rim = 2.0 * p.wheels.inertia_each;
         if p.vehicle.rigid_tyres {

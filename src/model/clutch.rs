@@ -3,6 +3,7 @@
 
 use crate::model::params::{ClutchParams, FrictionLaw};
 use crate::real::Real;
+use crate::units::rpm_to_rad_s;
 
 #[derive(Clone, Copy, Debug)]
 pub struct LockupClutch<T> {
@@ -23,8 +24,8 @@ impl LockupClutch<f64> {
     pub fn from_params(p: &ClutchParams) -> Self {
         Self {
             capacity: p.capacity,
-            dv: p.dv_rpm * std::f64::consts::PI / 30.0,
-            two_over_dv: 2.0 / (p.dv_rpm * std::f64::consts::PI / 30.0),
+            dv: rpm_to_rad_s(p.dv_rpm),
+            two_over_dv: 2.0 / rpm_to_rad_s(p.dv_rpm),
             plate_inertia: p.plate_inertia,
             inv_plate_inertia: 1.0 / p.plate_inertia,
             bare_tanh: p.friction_law == FrictionLaw::Tanh,

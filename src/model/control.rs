@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use crate::real::Real;
 
-const RAD_S_TO_RPM: f64 = 30.0 / std::f64::consts::PI;
+use crate::units::RAD_S_TO_RPM;
 
 /// Most points a slip look-up table may have (`controller.table_speed_rpm`): a sanity bound, far
 /// above any table read off a sweep.

@@ -7,6 +7,7 @@
 
 use crate::model::params::ConverterParams;
 use crate::real::Real;
+use crate::units::{deg_to_rad, rpm_to_rad_s};
 
 /// Converter constants in SI, in the precision of the integrator.
 #[derive(Clone, Copy, Debug)]
@@ -45,7 +46,7 @@ pub struct ConverterFlow<T> {
 impl Converter<f64> {
     /// SI constants from the readable parameters (degrees converted here, once).
     pub fn from_params(p: &ConverterParams) -> Self {
-        let tan = |a: [f64; 3]| a.map(|deg: f64| deg.to_radians().tan());
+        let tan = |a: [f64; 3]| a.map(|deg: f64| deg_to_rad(deg).tan());
         Self {
             rho: p.density,
             r: [p.r_pump, p.r_turbine, p.r_stator],
@@ -340,7 +341,7 @@ pub fn characteristic(
     pump_rpm: f64,
     speed_ratios: &[f64],
 ) -> Vec<Option<CharacteristicPoint>> {
-    let w_p = pump_rpm * std::f64::consts::PI / 30.0;
+    let w_p = rpm_to_rad_s(pump_rpm);
     speed_ratios
         .iter()
         .map(|&sr| {
@@ -363,7 +364,7 @@ pub fn characteristic(
 /// The coupling point: the speed ratio at which the locked-stator torque ratio falls to 1 (where the
 /// stator reaction changes sign and the one-way clutch releases), found by bisection.
 pub fn coupling_point(conv: &Converter<f64>, pump_rpm: f64) -> Option<f64> {
-    let w_p = pump_rpm * std::f64::consts::PI / 30.0;
+    let w_p = rpm_to_rad_s(pump_rpm);
     let reaction = |sr: f64| {
         let q = conv.steady_flow(w_p, sr * w_p, false)?;
         Some(-conv.flow(w_p, sr * w_p, 0.0, q).tau[2])

@@ -3,6 +3,7 @@
 
 use crate::model::params::DamperParams;
 use crate::real::Real;
+use crate::units::{deg_to_rad, per_deg_to_per_rad};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Damper<T> {
@@ -24,17 +25,16 @@ pub struct Damper<T> {
 
 impl Damper<f64> {
     pub fn from_params(p: &DamperParams) -> Self {
-        let per_deg = 180.0 / std::f64::consts::PI;
         Self {
-            k1: p.k1_nm_per_deg * per_deg,
+            k1: per_deg_to_per_rad(p.k1_nm_per_deg),
             c1: p.c1,
-            phi1: p.phi1_deg.to_radians(),
-            k2: p.k2_nm_per_deg * per_deg,
+            phi1: deg_to_rad(p.phi1_deg),
+            k2: per_deg_to_per_rad(p.k2_nm_per_deg),
             c2: p.c2,
-            phi2: p.phi2_deg.to_radians(),
-            k_stop: p.k_stop_nm_per_deg * per_deg,
+            phi2: deg_to_rad(p.phi2_deg),
+            k_stop: per_deg_to_per_rad(p.k_stop_nm_per_deg),
             c_stop: p.c_stop,
-            damping_ramp: 1.83 / p.p95_deg.to_radians(),
+            damping_ramp: 1.83 / deg_to_rad(p.p95_deg),
         }
     }
     pub fn cast<T: Real>(&self) -> Damper<T> {

@@ -3,6 +3,7 @@
 
 use crate::model::params::EngineParams;
 use crate::real::Real;
+use crate::units::{deg_to_rad, rpm_to_rad_s};
 
 /// Most points of the full-load curve the device layout holds (`WOT_POINTS` in the shader).
 pub const WOT_POINTS: usize = 16;
@@ -40,7 +41,7 @@ impl Engine<f64> {
         let mut wot_torque = [0.0; WOT_POINTS];
         for k in 0..WOT_POINTS {
             let j = k.min(n - 1);
-            wot_speed[k] = p.wot_speed_rpm[j] * std::f64::consts::PI / 30.0;
+            wot_speed[k] = rpm_to_rad_s(p.wot_speed_rpm[j]);
             wot_torque[k] = p.wot_torque[j];
         }
         let mut wot_slope = [0.0; WOT_POINTS];
@@ -52,8 +53,8 @@ impl Engine<f64> {
             friction_torque: p.friction_torque,
             oscillating_inertia: p.oscillating_inertia,
             amplitude: p.order_amplitude,
-            phase_cos: p.order_phase_deg.map(|d| d.to_radians().cos()),
-            phase_sin: p.order_phase_deg.map(|d| d.to_radians().sin()),
+            phase_cos: p.order_phase_deg.map(|d| deg_to_rad(d).cos()),
+            phase_sin: p.order_phase_deg.map(|d| deg_to_rad(d).sin()),
             wot_speed,
             wot_torque,
             wot_slope,

@@ -15,6 +15,7 @@ use crate::model::converter::{Converter, SteadyConverter};
 use crate::model::damper::Damper;
 use crate::model::params::{DrivelineParams, LoadSpec};
 use crate::model::plant::{idx, Layout, Modes};
+use crate::units::{rad_s_to_rpm, rpm_to_rad_s};
 
 /// The equilibrium state and the quantities it was built from.
 #[derive(Clone, Debug)]
@@ -145,7 +146,7 @@ pub fn equilibrium(
         chain: Chain::from_params(p),
         controller: Eccc::from_params(&p.controller, p.clutch.capacity),
     };
-    let w_p = speed_rpm * std::f64::consts::PI / 30.0;
+    let w_p = rpm_to_rad_s(speed_rpm);
     let where_ = format!("{speed_rpm} rpm");
 
     // The slip at equilibrium for a given grade: set by the controller, or (fixed command) by the
@@ -155,7 +156,7 @@ pub fn equilibrium(
             Law::Locked => Some(0.0),
             // A table's setpoint at the start speed (the governor's lags start at ω_p).
             Law::RpmError | Law::NormalisedError => {
-                Some(k.controller.setpoint_rpm(w_p) * std::f64::consts::PI / 30.0)
+                Some(rpm_to_rad_s(k.controller.setpoint_rpm(w_p)))
             }
             Law::Fixed => {
                 let u = k.controller.command;
@@ -226,7 +227,7 @@ pub fn equilibrium(
     if !stick && !(0.0..=1.0).contains(&command) {
         return Err(SetupError::NoEquilibrium(format!(
             "holding {:.1} rpm slip at {where_} needs clutch command {command:.3}, outside [0, 1]",
-            slip * 30.0 / std::f64::consts::PI
+            rad_s_to_rpm(slip)
         )));
     }
     // Integrator: u(0) carries T_d0 (MODEL 3): x_I(0) = u_0 − k_ff T_m0/T_lu,max.

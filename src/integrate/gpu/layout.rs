@@ -11,6 +11,7 @@ use crate::model::engine::WOT_POINTS;
 use crate::model::plant::{idx, Layout, Plant};
 use crate::real::Kahan;
 use crate::scenario::{Instance, Schedule};
+use crate::units::rpm_to_rad_s;
 
 /// How the shader reads an instance's parameters: the tuned form, or the form it replaced, kept so
 /// that `sweep bench --ablation` can measure the difference in one run (issue 7).
@@ -70,8 +71,7 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
             count,
             ..
         } => {
-            let rpm = std::f64::consts::PI / 30.0;
-            (1.0, 0.0, 0.0, lo_rpm * rpm, width_rpm * rpm, *count as f64)
+            (1.0, 0.0, 0.0, rpm_to_rad_s(*lo_rpm), rpm_to_rad_s(*width_rpm), *count as f64)
         }
     };
     let max_steps = inst.schedule.max_steps(dt_s);
