@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 
 use sweep::grid::SweepPlan;
 use sweep::integrate::{cpu, Backend};
@@ -30,182 +30,230 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Simulate one instance and print its metrics as JSON.
-    Point {
-        /// `steady` or `ramp`.
-        #[arg(long, default_value = "steady")]
-        scenario: String,
-        /// Parameter overrides `path=value` (e.g. `controller.slip_rpm=20`).
-        #[arg(long = "set", value_name = "PATH=VALUE")]
-        set: Vec<String>,
-        /// Step size, s.
-        #[arg(long, default_value_t = 1e-4)]
-        dt: f64,
-    },
+    Point(PointArgs),
     /// Run the converter test jig (thesis 3.1) and print sampled CSV.
-    Jig {
-        #[arg(long, default_value_t = 1000)]
-        every: u64,
-    },
+    Jig(JigArgs),
     /// Print the converter's steady characteristic (torque ratio, capacity factor, efficiency).
-    Characteristic {
-        #[arg(long, default_value_t = 1000.0)]
-        pump_rpm: f64,
-    },
+    Characteristic(CharacteristicArgs),
     /// Simulate one instance and write a decimated time series as CSV.
-    Trace {
-        #[arg(long, default_value = "steady")]
-        scenario: String,
-        #[arg(long = "set", value_name = "PATH=VALUE")]
-        set: Vec<String>,
-        #[arg(long, default_value_t = 1e-4)]
-        dt: f64,
-        /// Keep every n-th step.
-        #[arg(long, default_value_t = 10)]
-        every: u64,
-        #[arg(long, default_value = "trace.csv")]
-        out: PathBuf,
-        /// Also draw the trace as stacked time plots: OUT with the extension .png (see `sweep plot --trace`).
-        #[arg(long)]
-        plot: bool,
-    },
+    Trace(TraceArgs),
     /// Run a sweep described by a grid file and write a results folder.
-    Run {
-        /// The grid file (TOML; see docs/running.md).
-        grid: PathBuf,
-        /// Results folder (default: results/runs/<name>, or results/runs/<name>/shard-K-of-N).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Backend: auto, gpu or cpu (default: the grid's `backend`, else auto).
-        #[arg(long)]
-        backend: Option<Backend>,
-        /// Continue an interrupted or killed run in --out, skipping finished instances.
-        #[arg(long)]
-        resume: bool,
-        /// Run only shard K of N (instances whose id is K−1 modulo N), e.g. `--shard 2/8`.
-        #[arg(long, value_name = "K/N")]
-        shard: Option<Shard>,
-        /// Instances per batch (default: the grid's `batch`, else 256).
-        #[arg(long)]
-        batch: Option<usize>,
-        /// Print the plan (instances, step, estimates) and stop; writes nothing.
-        #[arg(long)]
-        dry_run: bool,
-        /// Do not draw the plots (RESULTS_DIR/plots/, see `sweep plot`) at the end of the run.
-        #[arg(long)]
-        no_plots: bool,
-    },
+    Run(RunArgs),
     /// Print what a grid would run: instances, step, estimated time and memory.
-    Plan {
-        /// The grid file (TOML; see docs/running.md).
-        grid: PathBuf,
-        #[arg(long)]
-        backend: Option<Backend>,
-        #[arg(long, value_name = "K/N")]
-        shard: Option<Shard>,
-        #[arg(long)]
-        batch: Option<usize>,
-    },
+    Plan(PlanArgs),
     /// Time the same instances on every available backend (instance-steps per second, per stage).
-    Bench {
-        /// `auto` (GPU if an adapter exists, and the CPU), `gpu` (GPU required, and the CPU) or `cpu`.
-        #[arg(long, default_value = "auto")]
-        backend: String,
-        /// Instance counts, comma-separated (e.g. 1e3,1e4,1e5).
-        #[arg(long, default_value = "1e3,1e4", value_delimiter = ',')]
-        instances: Vec<f64>,
-        /// Steps per instance.
-        #[arg(long, default_value_t = 2000)]
-        steps: u64,
-        /// Largest instance count also run on the CPU reference.
-        #[arg(long, default_value_t = 100000.0)]
-        cpu_max: f64,
-        /// Print the rows as JSON instead of a table.
-        #[arg(long)]
-        json: bool,
-        /// Only count the floating-point operations per RHS and per step (the cost model), no timing.
-        #[arg(long)]
-        flops: bool,
-        /// Also run the GPU rows with the shader the tuned one replaced (parameters read from the
-        /// storage buffer at every use), same instances, same run.
-        #[arg(long)]
-        ablation: bool,
-    },
+    Bench(BenchArgs),
     /// Pareto fronts per window and the slip look-up table (optionally QP-smoothed) of a results
     /// folder; writes pareto.csv, slip_table.csv, slip_table.json and a summary.md section.
     /// Exit 0: every window feasible; 2: some window infeasible or the QP unsolved; 1: error.
-    Table {
-        /// A complete results folder of `sweep run`.
-        dir: PathBuf,
-        /// Rule: least fuel_index subject to nvh_index <= X.
-        #[arg(long, value_name = "X", group = "rule")]
-        nvh_max: Option<f64>,
-        /// Rule: least nvh_index subject to fuel_index <= Y.
-        #[arg(long, value_name = "Y", group = "rule")]
-        fuel_max: Option<f64>,
-        /// Rule: the knee of each front (the default when neither the grid nor a flag names one).
-        #[arg(long, group = "rule")]
-        knee: bool,
-        /// Smooth the table with weight LAMBDA on second differences (QP, MODEL 6).
-        #[arg(long, value_name = "LAMBDA")]
-        smooth: Option<f64>,
-        /// Rate limit between neighbouring windows, rpm (default: the grid's, else none).
-        #[arg(long, value_name = "DELTA")]
-        max_step: Option<f64>,
-        /// Least slip of the smoothed table, rpm (default: the grid's, else the least swept slip).
-        #[arg(long, value_name = "A")]
-        s_min: Option<f64>,
-        /// Greatest slip of the smoothed table, rpm (default: the grid's, else the greatest swept).
-        #[arg(long, value_name = "B")]
-        s_max: Option<f64>,
-        /// Skip the closing stage (re-simulation at the smoothed slips and the closed-loop ramp).
-        #[arg(long)]
-        no_closed_loop: bool,
-        /// Setpoint of the closed-loop ramp's constant-slip variant, rpm.
-        #[arg(long, value_name = "RPM", default_value_t = 50.0)]
-        constant_slip: f64,
-        /// Road grade sin χ of the closed-loop ramp (0: the thesis's flat road).
-        #[arg(long, value_name = "SIN", default_value_t = 0.0)]
-        ramp_grade: f64,
-    },
+    Table(TableArgs),
     /// Pictures of a results folder into RESULTS_DIR/plots/: heatmaps of F, N (and --metric) over
     /// pairs of swept axes, order-2 level/isolation vs engine speed, and (after `sweep table`) the
     /// Pareto fronts and the slip table. With --trace, a `sweep trace` CSV as stacked time plots.
     /// Exit 0: every figure written; 2: some figure failed (warnings); 1: error.
-    Plot {
-        /// A complete results folder of `sweep run`.
-        #[arg(required_unless_present = "trace")]
-        dir: Option<PathBuf>,
-        /// png, svg or both.
-        #[arg(long, default_value = "png")]
-        format: sweep::plot::Format,
-        /// Heatmaps of this metric column of metrics.csv too (repeatable), e.g. loss_power_w.
-        #[arg(long = "metric", value_name = "NAME")]
-        metrics: Vec<String>,
-        /// Only the heatmaps over these two axes (paths or unique suffixes, or `window`), x first.
-        #[arg(long, value_name = "X,Y")]
-        axes: Option<String>,
-        /// The axis with one isolation curve per value (default: controller.slip_rpm if swept).
-        #[arg(long, value_name = "AXIS")]
-        curves: Option<String>,
-        /// How a heatmap cell combines the rows that differ in other axes: mean, min or max.
-        #[arg(long, default_value = "mean")]
-        aggregate: sweep::plot::heatmap::Aggregate,
-        /// Plot this `sweep trace` CSV instead (to its path with the extension .png/.svg, or --out).
-        #[arg(long, value_name = "CSV", conflicts_with = "dir")]
-        trace: Option<PathBuf>,
-        /// With --trace: the output path without extension.
-        #[arg(long, requires = "trace")]
-        out: Option<PathBuf>,
-    },
+    Plot(PlotArgs),
     /// Merge complete shard folders of one grid into one results folder.
-    Merge {
-        /// The shard folders.
-        #[arg(required = true)]
-        dirs: Vec<PathBuf>,
-        /// The merged results folder.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Merge(MergeArgs),
+    /// List the model's parameters: dotted path, unit, default, bounds and meaning (the paths a
+    /// grid's `[base]`/`[axes]` and `--set` accept).
+    Params(ParamsArgs),
+}
+
+/// Simulate one instance and print its metrics as JSON.
+#[derive(Args)]
+struct PointArgs {
+    /// `steady` or `ramp`.
+    #[arg(long, default_value = "steady")]
+    scenario: String,
+    /// Parameter overrides `path=value` (e.g. `controller.slip_rpm=20`).
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<String>,
+    /// Step size, s.
+    #[arg(long, default_value_t = 1e-4)]
+    dt: f64,
+}
+
+/// Run the converter test jig (thesis 3.1) and print sampled CSV.
+#[derive(Args)]
+struct JigArgs {
+    #[arg(long, default_value_t = 1000)]
+    every: u64,
+}
+
+/// Print the converter's steady characteristic (torque ratio, capacity factor, efficiency).
+#[derive(Args)]
+struct CharacteristicArgs {
+    #[arg(long, default_value_t = 1000.0)]
+    pump_rpm: f64,
+}
+
+/// Simulate one instance and write a decimated time series as CSV.
+#[derive(Args)]
+struct TraceArgs {
+    #[arg(long, default_value = "steady")]
+    scenario: String,
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<String>,
+    #[arg(long, default_value_t = 1e-4)]
+    dt: f64,
+    /// Keep every n-th step.
+    #[arg(long, default_value_t = 10)]
+    every: u64,
+    #[arg(long, default_value = "trace.csv")]
+    out: PathBuf,
+    /// Also draw the trace as stacked time plots: OUT with the extension .png (see `sweep plot --trace`).
+    #[arg(long)]
+    plot: bool,
+}
+
+/// Run a sweep described by a grid file and write a results folder.
+#[derive(Args)]
+struct RunArgs {
+    /// The grid file (TOML; see docs/running.md).
+    grid: PathBuf,
+    /// Results folder (default: results/runs/<name>, or results/runs/<name>/shard-K-of-N).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Backend: auto, gpu or cpu (default: the grid's `backend`, else auto).
+    #[arg(long)]
+    backend: Option<Backend>,
+    /// Continue an interrupted or killed run in --out, skipping finished instances.
+    #[arg(long)]
+    resume: bool,
+    /// Run only shard K of N (instances whose id is K−1 modulo N), e.g. `--shard 2/8`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
+    /// Instances per batch (default: the grid's `batch`, else 256).
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Print the plan (instances, step, estimates) and stop; writes nothing.
+    #[arg(long)]
+    dry_run: bool,
+    /// Do not draw the plots (RESULTS_DIR/plots/, see `sweep plot`) at the end of the run.
+    #[arg(long)]
+    no_plots: bool,
+}
+
+/// Print what a grid would run: instances, step, estimated time and memory.
+#[derive(Args)]
+struct PlanArgs {
+    /// The grid file (TOML; see docs/running.md).
+    grid: PathBuf,
+    #[arg(long)]
+    backend: Option<Backend>,
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
+    #[arg(long)]
+    batch: Option<usize>,
+}
+
+/// Time the same instances on every available backend (instance-steps per second, per stage).
+#[derive(Args)]
+struct BenchArgs {
+    /// `auto` (GPU if an adapter exists, and the CPU), `gpu` (GPU required, and the CPU) or `cpu`.
+    #[arg(long, default_value = "auto")]
+    backend: String,
+    /// Instance counts, comma-separated (e.g. 1e3,1e4,1e5).
+    #[arg(long, default_value = "1e3,1e4", value_delimiter = ',')]
+    instances: Vec<f64>,
+    /// Steps per instance.
+    #[arg(long, default_value_t = 2000)]
+    steps: u64,
+    /// Largest instance count also run on the CPU reference.
+    #[arg(long, default_value_t = 100000.0)]
+    cpu_max: f64,
+    /// Print the rows as JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Only count the floating-point operations per RHS and per step (the cost model), no timing.
+    #[arg(long)]
+    flops: bool,
+    /// Also run the GPU rows with the shader the tuned one replaced (parameters read from the
+    /// storage buffer at every use), same instances, same run.
+    #[arg(long)]
+    ablation: bool,
+}
+
+/// Pareto fronts per window and the slip look-up table (optionally QP-smoothed) of a results
+/// folder; writes pareto.csv, slip_table.csv, slip_table.json and a summary.md section.
+/// Exit 0: every window feasible; 2: some window infeasible or the QP unsolved; 1: error.
+#[derive(Args)]
+struct TableArgs {
+    /// A complete results folder of `sweep run`.
+    dir: PathBuf,
+    /// Rule: least fuel_index subject to nvh_index <= X.
+    #[arg(long, value_name = "X", group = "rule")]
+    nvh_max: Option<f64>,
+    /// Rule: least nvh_index subject to fuel_index <= Y.
+    #[arg(long, value_name = "Y", group = "rule")]
+    fuel_max: Option<f64>,
+    /// Rule: the knee of each front (the default when neither the grid nor a flag names one).
+    #[arg(long, group = "rule")]
+    knee: bool,
+    /// Smooth the table with weight LAMBDA on second differences (QP, MODEL 6).
+    #[arg(long, value_name = "LAMBDA")]
+    smooth: Option<f64>,
+    /// Rate limit between neighbouring windows, rpm (default: the grid's, else none).
+    #[arg(long, value_name = "DELTA")]
+    max_step: Option<f64>,
+    /// Least slip of the smoothed table, rpm (default: the grid's, else the least swept slip).
+    #[arg(long, value_name = "A")]
+    s_min: Option<f64>,
+    /// Greatest slip of the smoothed table, rpm (default: the grid's, else the greatest swept).
+    #[arg(long, value_name = "B")]
+    s_max: Option<f64>,
+    /// Skip the closing stage (re-simulation at the smoothed slips and the closed-loop ramp).
+    #[arg(long)]
+    no_closed_loop: bool,
+    /// Setpoint of the closed-loop ramp's constant-slip variant, rpm.
+    #[arg(long, value_name = "RPM", default_value_t = 50.0)]
+    constant_slip: f64,
+    /// Road grade sin χ of the closed-loop ramp (0: the thesis's flat road).
+    #[arg(long, value_name = "SIN", default_value_t = 0.0)]
+    ramp_grade: f64,
+}
+
+/// Pictures of a results folder into RESULTS_DIR/plots/: heatmaps of F, N (and --metric) over
+/// pairs of swept axes, order-2 level/isolation vs engine speed, and (after `sweep table`) the
+/// Pareto fronts and the slip table. With --trace, a `sweep trace` CSV as stacked time plots.
+/// Exit 0: every figure written; 2: some figure failed (warnings); 1: error.
+#[derive(Args)]
+struct PlotArgs {
+    /// A complete results folder of `sweep run`.
+    #[arg(required_unless_present = "trace")]
+    dir: Option<PathBuf>,
+    /// png, svg or both.
+    #[arg(long, default_value = "png")]
+    format: sweep::plot::Format,
+    /// Heatmaps of this metric column of metrics.csv too (repeatable), e.g. loss_power_w.
+    #[arg(long = "metric", value_name = "NAME")]
+    metrics: Vec<String>,
+    /// Only the heatmaps over these two axes (paths or unique suffixes, or `window`), x first.
+    #[arg(long, value_name = "X,Y")]
+    axes: Option<String>,
+    /// The axis with one isolation curve per value (default: controller.slip_rpm if swept).
+    #[arg(long, value_name = "AXIS")]
+    curves: Option<String>,
+    /// How a heatmap cell combines the rows that differ in other axes: mean, min or max.
+    #[arg(long, default_value = "mean")]
+    aggregate: sweep::plot::heatmap::Aggregate,
+    /// Plot this `sweep trace` CSV instead (to its path with the extension .png/.svg, or --out).
+    #[arg(long, value_name = "CSV", conflicts_with = "dir")]
+    trace: Option<PathBuf>,
+    /// With --trace: the output path without extension.
+    #[arg(long, requires = "trace")]
+    out: Option<PathBuf>,
+}
+
+/// Merge complete shard folders of one grid into one results folder.
+#[derive(Args)]
+struct MergeArgs {
+    /// The shard folders.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// The merged results folder.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 /// Applies `path=value` overrides; values parse as JSON (numbers, booleans) or else as strings.
@@ -231,280 +279,415 @@ fn scenario_named(name: &str) -> Result<Scenario> {
 
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Point { scenario, set, dt } => {
-            let mut p = DrivelineParams::default();
-            apply_overrides(&mut p, &set)?;
-            let inst = Instance::prepare(&p, &scenario_named(&scenario)?)
-                .context("preparing the instance")?;
-            let eq = &inst.equilibrium;
-            eprintln!(
-                "equilibrium: T_m {:.2} N m, T_d {:.2} N m, u {:.4}, slip {:.3} rpm, grade {:.5}, stator free {}, stick {}",
-                eq.engine_torque, eq.damper_torque, eq.command, sweep::units::rad_s_to_rpm(eq.slip), eq.grade_sin,
-                eq.converter.stator_free, eq.modes.stick
-            );
-            let r = cpu::run_instance::<f64>(&inst, dt, |_| {});
-            println!("{}", serde_json::to_string_pretty(&r)?);
-            Ok(
-                if matches!(r.status, sweep::metrics::InstanceStatus::Completed) {
-                    ExitCode::SUCCESS
-                } else {
-                    ExitCode::from(2)
-                },
-            )
-        }
-        Command::Characteristic { pump_rpm } => {
-            let conv = sweep::model::converter::Converter::from_params(
-                &DrivelineParams::default().converter,
-            );
-            let srs: Vec<f64> = (0..=19).map(|k| k as f64 * 0.05).collect();
-            println!("speed_ratio,torque_ratio,capacity_factor_rpm_per_sqrt_nm,efficiency,pump_torque_nm,flow_m3s,stator_free");
-            for p in sweep::model::converter::characteristic(&conv, pump_rpm, &srs)
-                .into_iter()
-                .flatten()
-            {
-                println!(
-                    "{:.2},{:.4},{:.2},{:.4},{:.3},{:.5},{}",
-                    p.speed_ratio,
-                    p.torque_ratio,
-                    p.capacity_factor,
-                    p.efficiency,
-                    p.pump_torque,
-                    p.flow,
-                    p.stator_free
-                );
-            }
-            if let Some(c) = sweep::model::converter::coupling_point(&conv, pump_rpm) {
-                eprintln!("coupling point (stator reaction changes sign): speed ratio {c:.4}");
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Trace {
-            scenario,
-            set,
-            dt,
-            every,
-            out,
-            plot,
-        } => {
-            let mut p = DrivelineParams::default();
-            apply_overrides(&mut p, &set)?;
-            let inst = Instance::prepare(&p, &scenario_named(&scenario)?)
-                .context("preparing the instance")?;
-            let (r, rows) = sweep::trace::trace(&inst, dt, every);
-            let text = sweep::export::csv(&sweep::trace::TRACE_COLUMNS, rows);
-            sweep::export::write_atomic(&out, text.as_bytes())
-                .with_context(|| format!("writing {}", out.display()))?;
-            eprintln!(
-                "trace: {} ({}), status {}",
-                out.display(),
-                r.steps,
-                r.status.label()
-            );
-            if plot {
-                for f in sweep::plot::plot_trace(&out, None, sweep::plot::Format::Png)? {
-                    eprintln!("plot: {}", f.display());
-                }
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Run {
-            grid,
-            out,
-            backend,
-            resume,
-            shard,
-            batch,
-            dry_run,
-            no_plots,
-        } => run_grid(
-            &grid, out, backend, resume, shard, batch, dry_run, !no_plots,
-        ),
-        Command::Plan {
-            grid,
-            backend,
-            shard,
-            batch,
-        } => {
-            let plan = SweepPlan::load(&grid)?;
-            let report = sweep::run::plan_report(
-                &plan,
-                backend.unwrap_or(plan.backend),
-                shard,
-                batch.unwrap_or(plan.batch_size),
-            )?;
-            println!("{report}");
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Bench {
-            backend,
-            instances,
-            steps,
-            cpu_max,
-            json,
-            flops,
-            ablation,
-        } => {
-            if flops {
-                let rows = sweep::bench::cost_rows(1e-4);
-                if json {
-                    println!("{}", serde_json::to_string_pretty(&rows)?);
-                } else {
-                    print!("{}", sweep::bench::cost_table(&rows));
-                }
-                return Ok(ExitCode::SUCCESS);
-            }
-            let backend: sweep::integrate::Backend = backend.parse().map_err(anyhow::Error::msg)?;
-            let mut ctx = match backend {
-                sweep::integrate::Backend::Cpu => None,
-                _ => match sweep::integrate::gpu::GpuContext::new(
-                    sweep::integrate::gpu::AdapterChoice::PreferHardware,
-                ) {
-                    Ok(c) => {
-                        eprintln!("bench: GPU {}", c.describe());
-                        Some(c)
-                    }
-                    Err(e) if backend == sweep::integrate::Backend::Auto => {
-                        eprintln!("bench: no GPU ({e}); CPU only");
-                        None
-                    }
-                    Err(e) => return Err(e.into()),
-                },
-            };
-            let counts: Vec<usize> = instances.iter().map(|&n| n as usize).collect();
-            use sweep::integrate::gpu::layout::ShaderVariant;
-            let variants: &[ShaderVariant] = if ablation {
-                &[ShaderVariant::PrivateParams, ShaderVariant::StorageParams]
-            } else {
-                &[ShaderVariant::PrivateParams]
-            };
-            let rows = sweep::bench::run(
-                ctx.as_mut(),
-                &counts,
-                steps,
-                1e-4,
-                cpu_max as usize,
-                variants,
-            );
-            if json {
-                println!("{}", serde_json::to_string_pretty(&rows)?);
-            } else {
-                print!("{}", sweep::bench::table(&rows));
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Table {
-            dir,
-            nvh_max,
-            fuel_max,
-            knee,
-            smooth,
-            max_step,
-            s_min,
-            s_max,
-            no_closed_loop,
-            constant_slip,
-            ramp_grade,
-        } => {
-            use sweep::table::{Rule, TableOptions};
-            let rule = match (nvh_max, fuel_max, knee) {
-                (Some(x), _, _) => Some(Rule::NvhMax(x)),
-                (_, Some(y), _) => Some(Rule::FuelMax(y)),
-                (_, _, true) => Some(Rule::Knee),
-                _ => None,
-            };
-            let opts = TableOptions {
-                rule,
-                lambda: smooth,
-                max_step,
-                s_min,
-                s_max,
-                closed_loop: (!no_closed_loop).then(|| sweep::closed_loop::LoopOptions {
-                    constant_slip_rpm: constant_slip,
-                    grade_sin: ramp_grade,
-                    ..Default::default()
-                }),
-            };
-            let report = sweep::table::table(&dir, &opts)?;
-            print!("{}", sweep::table::text(&report));
-            Ok(ExitCode::from(report.exit_code()))
-        }
-        Command::Plot {
-            dir,
-            format,
-            metrics,
-            axes,
-            curves,
-            aggregate,
-            trace,
-            out,
-        } => {
-            if let Some(csv) = trace {
-                for f in sweep::plot::plot_trace(&csv, out.as_deref(), format)? {
-                    println!("plot: {}", f.display());
-                }
-                return Ok(ExitCode::SUCCESS);
-            }
-            let axes = match axes.as_deref().map(|a| a.split_once(',')) {
-                None => None,
-                Some(Some((x, y))) => Some((x.trim().to_string(), y.trim().to_string())),
-                Some(None) => bail!("--axes expects two axes, X,Y (e.g. --axes phi1_deg,phi2_deg)"),
-            };
-            let opts = sweep::plot::PlotOptions {
-                format,
-                metrics,
-                axes,
-                curves,
-                aggregate,
-            };
-            let dir = dir.expect("clap requires DIR without --trace");
-            let report = sweep::plot::plot_results(&dir, &opts)?;
-            print!("{}", sweep::plot::text(&report));
-            Ok(ExitCode::from(report.exit_code()))
-        }
-        Command::Merge { dirs, out } => {
-            let report = sweep::run::merge(&dirs, &out)?;
-            println!(
-                "merged {} folders: {} instances ({}) -> {}",
-                dirs.len(),
-                report.selected,
-                counts_text(&report.counts),
-                out.display()
-            );
-            Ok(ExitCode::from(report.exit_code()))
-        }
-        Command::Jig { every } => {
-            let s = sweep::jig::JigSettings {
-                sample_every: every,
-                ..Default::default()
-            };
-            let run = sweep::jig::run_jig(&DrivelineParams::default().converter, &s, (5.0, 30.0));
-            println!("t,T_in,w_p,w_t,w_s,Q,tau_p,tau_t,tau_s,stator_clutch,free,SR,TR");
-            for x in &run.samples {
-                println!(
-                    "{:.3},{},{:.3},{:.3},{:.3},{:.5},{:.2},{:.2},{:.2},{:.2},{},{:.3},{:.3}",
-                    x.t_s,
-                    x.input_torque,
-                    x.w_pump,
-                    x.w_turbine,
-                    x.w_stator,
-                    x.flow,
-                    x.tau[0],
-                    x.tau[1],
-                    x.tau[2],
-                    x.stator_clutch_torque,
-                    x.stator_free,
-                    x.speed_ratio(),
-                    x.torque_ratio()
-                );
-            }
-            eprintln!(
-                "{:?} residual {:e}",
-                run.energy,
-                run.energy.relative_residual()
-            );
-            Ok(ExitCode::SUCCESS)
+        Command::Point(a) => cmd_point(a),
+        Command::Characteristic(a) => cmd_characteristic(a),
+        Command::Trace(a) => cmd_trace(a),
+        Command::Run(a) => cmd_run(a),
+        Command::Plan(a) => cmd_plan(a),
+        Command::Bench(a) => cmd_bench(a),
+        Command::Table(a) => cmd_table(a),
+        Command::Plot(a) => cmd_plot(a),
+        Command::Merge(a) => cmd_merge(a),
+        Command::Jig(a) => cmd_jig(a),
+        Command::Params(a) => cmd_params(a),
+    }
+}
+
+fn cmd_point(args: PointArgs) -> Result<ExitCode> {
+    let PointArgs { scenario, set, dt } = args;
+    let mut p = DrivelineParams::default();
+    apply_overrides(&mut p, &set)?;
+    let inst =
+        Instance::prepare(&p, &scenario_named(&scenario)?).context("preparing the instance")?;
+    let eq = &inst.equilibrium;
+    eprintln!(
+        "equilibrium: T_m {:.2} N m, T_d {:.2} N m, u {:.4}, slip {:.3} rpm, grade {:.5}, stator free {}, stick {}",
+        eq.engine_torque, eq.damper_torque, eq.command, sweep::units::rad_s_to_rpm(eq.slip), eq.grade_sin,
+        eq.converter.stator_free, eq.modes.stick
+    );
+    let r = cpu::run_instance::<f64>(&inst, dt, |_| {});
+    println!("{}", serde_json::to_string_pretty(&r)?);
+    Ok(
+        if matches!(r.status, sweep::metrics::InstanceStatus::Completed) {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(2)
+        },
+    )
+}
+
+fn cmd_characteristic(args: CharacteristicArgs) -> Result<ExitCode> {
+    let CharacteristicArgs { pump_rpm } = args;
+    let conv =
+        sweep::model::converter::Converter::from_params(&DrivelineParams::default().converter);
+    let srs: Vec<f64> = (0..=19).map(|k| k as f64 * 0.05).collect();
+    println!("speed_ratio,torque_ratio,capacity_factor_rpm_per_sqrt_nm,efficiency,pump_torque_nm,flow_m3s,stator_free");
+    for p in sweep::model::converter::characteristic(&conv, pump_rpm, &srs)
+        .into_iter()
+        .flatten()
+    {
+        println!(
+            "{:.2},{:.4},{:.2},{:.4},{:.3},{:.5},{}",
+            p.speed_ratio,
+            p.torque_ratio,
+            p.capacity_factor,
+            p.efficiency,
+            p.pump_torque,
+            p.flow,
+            p.stator_free
+        );
+    }
+    if let Some(c) = sweep::model::converter::coupling_point(&conv, pump_rpm) {
+        eprintln!("coupling point (stator reaction changes sign): speed ratio {c:.4}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_trace(args: TraceArgs) -> Result<ExitCode> {
+    let TraceArgs {
+        scenario,
+        set,
+        dt,
+        every,
+        out,
+        plot,
+    } = args;
+    let mut p = DrivelineParams::default();
+    apply_overrides(&mut p, &set)?;
+    let inst =
+        Instance::prepare(&p, &scenario_named(&scenario)?).context("preparing the instance")?;
+    let (r, rows) = sweep::trace::trace(&inst, dt, every);
+    let text = sweep::export::csv(&sweep::trace::TRACE_COLUMNS, rows);
+    sweep::export::write_atomic(&out, text.as_bytes())
+        .with_context(|| format!("writing {}", out.display()))?;
+    eprintln!(
+        "trace: {} ({}), status {}",
+        out.display(),
+        r.steps,
+        r.status.label()
+    );
+    if plot {
+        for f in sweep::plot::plot_trace(&out, None, sweep::plot::Format::Png)? {
+            eprintln!("plot: {}", f.display());
         }
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_run(args: RunArgs) -> Result<ExitCode> {
+    let RunArgs {
+        grid,
+        out,
+        backend,
+        resume,
+        shard,
+        batch,
+        dry_run,
+        no_plots,
+    } = args;
+    run_grid(
+        &grid, out, backend, resume, shard, batch, dry_run, !no_plots,
+    )
+}
+
+fn cmd_plan(args: PlanArgs) -> Result<ExitCode> {
+    let PlanArgs {
+        grid,
+        backend,
+        shard,
+        batch,
+    } = args;
+    let plan = SweepPlan::load(&grid)?;
+    let report = sweep::run::plan_report(
+        &plan,
+        backend.unwrap_or(plan.backend),
+        shard,
+        batch.unwrap_or(plan.batch_size),
+    )?;
+    println!("{report}");
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
+    let BenchArgs {
+        backend,
+        instances,
+        steps,
+        cpu_max,
+        json,
+        flops,
+        ablation,
+    } = args;
+    if flops {
+        let rows = sweep::bench::cost_rows(1e-4);
+        if json {
+            println!("{}", serde_json::to_string_pretty(&rows)?);
+        } else {
+            print!("{}", sweep::bench::cost_table(&rows));
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let backend: sweep::integrate::Backend = backend.parse().map_err(anyhow::Error::msg)?;
+    let mut ctx = match backend {
+        sweep::integrate::Backend::Cpu => None,
+        _ => match sweep::integrate::gpu::GpuContext::new(
+            sweep::integrate::gpu::AdapterChoice::PreferHardware,
+        ) {
+            Ok(c) => {
+                eprintln!("bench: GPU {}", c.describe());
+                Some(c)
+            }
+            Err(e) if backend == sweep::integrate::Backend::Auto => {
+                eprintln!("bench: no GPU ({e}); CPU only");
+                None
+            }
+            Err(e) => return Err(e.into()),
+        },
+    };
+    let counts: Vec<usize> = instances.iter().map(|&n| n as usize).collect();
+    use sweep::integrate::gpu::layout::ShaderVariant;
+    let variants: &[ShaderVariant] = if ablation {
+        &[ShaderVariant::PrivateParams, ShaderVariant::StorageParams]
+    } else {
+        &[ShaderVariant::PrivateParams]
+    };
+    let rows = sweep::bench::run(
+        ctx.as_mut(),
+        &counts,
+        steps,
+        1e-4,
+        cpu_max as usize,
+        variants,
+    );
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        print!("{}", sweep::bench::table(&rows));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_table(args: TableArgs) -> Result<ExitCode> {
+    let TableArgs {
+        dir,
+        nvh_max,
+        fuel_max,
+        knee,
+        smooth,
+        max_step,
+        s_min,
+        s_max,
+        no_closed_loop,
+        constant_slip,
+        ramp_grade,
+    } = args;
+    use sweep::table::{Rule, TableOptions};
+    let rule = match (nvh_max, fuel_max, knee) {
+        (Some(x), _, _) => Some(Rule::NvhMax(x)),
+        (_, Some(y), _) => Some(Rule::FuelMax(y)),
+        (_, _, true) => Some(Rule::Knee),
+        _ => None,
+    };
+    let opts = TableOptions {
+        rule,
+        lambda: smooth,
+        max_step,
+        s_min,
+        s_max,
+        closed_loop: (!no_closed_loop).then(|| sweep::closed_loop::LoopOptions {
+            constant_slip_rpm: constant_slip,
+            grade_sin: ramp_grade,
+            ..Default::default()
+        }),
+    };
+    let report = sweep::table::table(&dir, &opts)?;
+    print!("{}", sweep::table::text(&report));
+    Ok(ExitCode::from(report.exit_code()))
+}
+
+fn cmd_plot(args: PlotArgs) -> Result<ExitCode> {
+    let PlotArgs {
+        dir,
+        format,
+        metrics,
+        axes,
+        curves,
+        aggregate,
+        trace,
+        out,
+    } = args;
+    if let Some(csv) = trace {
+        for f in sweep::plot::plot_trace(&csv, out.as_deref(), format)? {
+            println!("plot: {}", f.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let axes = match axes.as_deref().map(|a| a.split_once(',')) {
+        None => None,
+        Some(Some((x, y))) => Some((x.trim().to_string(), y.trim().to_string())),
+        Some(None) => bail!("--axes expects two axes, X,Y (e.g. --axes phi1_deg,phi2_deg)"),
+    };
+    let opts = sweep::plot::PlotOptions {
+        format,
+        metrics,
+        axes,
+        curves,
+        aggregate,
+    };
+    let dir = dir.expect("clap requires DIR without --trace");
+    let report = sweep::plot::plot_results(&dir, &opts)?;
+    print!("{}", sweep::plot::text(&report));
+    Ok(ExitCode::from(report.exit_code()))
+}
+
+fn cmd_merge(args: MergeArgs) -> Result<ExitCode> {
+    let MergeArgs { dirs, out } = args;
+    let report = sweep::run::merge(&dirs, &out)?;
+    println!(
+        "merged {} folders: {} instances ({}) -> {}",
+        dirs.len(),
+        report.selected,
+        counts_text(&report.counts),
+        out.display()
+    );
+    Ok(ExitCode::from(report.exit_code()))
+}
+
+fn cmd_jig(args: JigArgs) -> Result<ExitCode> {
+    let JigArgs { every } = args;
+    let s = sweep::jig::JigSettings {
+        sample_every: every,
+        ..Default::default()
+    };
+    let run = sweep::jig::run_jig(&DrivelineParams::default().converter, &s, (5.0, 30.0));
+    println!("t,T_in,w_p,w_t,w_s,Q,tau_p,tau_t,tau_s,stator_clutch,free,SR,TR");
+    for x in &run.samples {
+        println!(
+            "{:.3},{},{:.3},{:.3},{:.3},{:.5},{:.2},{:.2},{:.2},{:.2},{},{:.3},{:.3}",
+            x.t_s,
+            x.input_torque,
+            x.w_pump,
+            x.w_turbine,
+            x.w_stator,
+            x.flow,
+            x.tau[0],
+            x.tau[1],
+            x.tau[2],
+            x.stator_clutch_torque,
+            x.stator_free,
+            x.speed_ratio(),
+            x.torque_ratio()
+        );
+    }
+    eprintln!(
+        "{:?} residual {:e}",
+        run.energy,
+        run.energy.relative_residual()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// List the model's parameters: dotted path, unit, default, bounds and meaning.
+#[derive(Args)]
+struct ParamsArgs {
+    /// Only paths starting with this prefix (e.g. `damper` or `transmission.stages.1`).
+    prefix: Option<String>,
+    /// Print JSON (an array of {path, kind, unit, default, bounds, choices, meaning, source}).
+    #[arg(long)]
+    json: bool,
+}
+
+fn cmd_params(args: ParamsArgs) -> Result<ExitCode> {
+    let prefix = args.prefix.unwrap_or_default();
+    let rows: Vec<_> = DrivelineParams::listing()
+        .into_iter()
+        .filter(|p| {
+            prefix.is_empty()
+                || p.path == prefix
+                || p.path
+                    .starts_with(&format!("{}.", prefix.trim_end_matches('.')))
+        })
+        .collect();
+    if rows.is_empty() {
+        let all = DrivelineParams::listing();
+        // A prefix may be a component (`damper`) or a whole path: suggest among both.
+        let prefixes: std::collections::BTreeSet<&str> = all
+            .iter()
+            .flat_map(|p| {
+                p.path
+                    .match_indices('.')
+                    .map(|(i, _)| &p.path[..i])
+                    .chain([p.path.as_str()])
+            })
+            .collect();
+        let suggestion = sweep::model::params::nearest(&prefix, prefixes.into_iter());
+        bail!(
+            "no parameter path starts with `{prefix}`{}",
+            suggestion
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default()
+        );
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let default_text = |v: &serde_json::Value| match v {
+        serde_json::Value::Null => "(law default)".to_string(),
+        serde_json::Value::String(s) => s.clone(),
+        other => {
+            let t = other.to_string();
+            if t.len() > 40 {
+                format!(
+                    "{}…",
+                    &t[..t.char_indices().nth(39).map_or(t.len(), |(i, _)| i)]
+                )
+            } else {
+                t
+            }
+        }
+    };
+    let cells: Vec<[String; 5]> = rows
+        .iter()
+        .map(|p| {
+            [
+                p.path.clone(),
+                p.unit.to_string(),
+                default_text(&p.default),
+                p.bounds.clone(),
+                p.meaning.clone(),
+            ]
+        })
+        .collect();
+    let header = ["path", "unit", "default", "bounds", "meaning"];
+    let width = |k: usize| {
+        cells
+            .iter()
+            .map(|c| c[k].chars().count())
+            .chain([header[k].len()])
+            .max()
+            .unwrap_or(0)
+    };
+    let w: Vec<usize> = (0..4).map(width).collect();
+    let line = |c: [&str; 5]| {
+        let pad =
+            |s: &str, n: usize| format!("{s}{}", " ".repeat(n.saturating_sub(s.chars().count())));
+        format!(
+            "{}  {}  {}  {}  {}",
+            pad(c[0], w[0]),
+            pad(c[1], w[1]),
+            pad(c[2], w[2]),
+            pad(c[3], w[3]),
+            c[4]
+        )
+        .trim_end()
+        .to_string()
+    };
+    println!("{}", line(header));
+    for c in &cells {
+        println!("{}", line([&c[0], &c[1], &c[2], &c[3], &c[4]]));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn counts_text(counts: &std::collections::BTreeMap<String, usize>) -> String {

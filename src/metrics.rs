@@ -176,7 +176,6 @@ impl<T: Real> Default for WindowSums<T> {
     }
 }
 
-
 impl<T: Real> WindowSums<T> {
     /// Closes one revolution into this window.
     pub fn add_revolution(&mut self, rev: &RevolutionSums<T>, slip_req_rpm: T) {

@@ -33,7 +33,6 @@ pub const TRACE_COLUMNS: [&str; 22] = [
     "stator_free",
 ];
 
-
 /// Runs the instance and returns every `every`-th step as CSV rows (after the step).
 pub fn trace(inst: &Instance, dt_s: f64, every: u64) -> (InstanceResult, Vec<Vec<String>>) {
     let mut rows = Vec::new();

@@ -11,3 +11,4 @@ pub mod equilibrium;
 pub mod params;
 pub mod plant;
 pub mod solve;
+pub mod spec;

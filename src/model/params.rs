@@ -1,431 +1,323 @@
-//! Readable driveline parameters: the defaults of MODEL.md section 8, in the units an engineer types.
+//! Readable driveline parameters: the defaults of the model, in the units an engineer types.
 //!
 //! This is the *spec* side of the model: a serde tree that mirrors what a grid file may override,
 //! addressed by dotted paths (`damper.phi1_deg`, `controller.slip_rpm`, `transmission.stages.1.stiffness`).
 //! Fields are SI unless their name carries a unit suffix (`_deg`, `_rpm`, `_nm_per_deg`); those are the
-//! only places where degrees and rpm enter, and [`crate::model::plant::Plant::compile`] converts them once.
+//! only places where degrees and rpm enter, and [`crate::model::plant::Plant::compile`] converts them once
+//! (through [`crate::units`]).
 //!
-//! Every field's doc gives unit, default and source (E estimate, C fitted, T thesis, L literature; the
-//! letters of MODEL.md section 8).
+//! Each component declares every parameter once, with [`crate::component!`]: type, default, unit,
+//! bound, source and meaning. That declaration is the struct, its `Default`, its range validation,
+//! the listing of `sweep params` and the plot labels ([`crate::model::spec`]). The source letters:
+//! E estimate, C fitted to a converter data sheet, T the 2011 thesis, L literature.
 
-use serde::{Deserialize, Serialize};
-
+use crate::choice;
+use crate::component;
 use crate::error::ParamError;
+use crate::model::spec::{self, unit, Bound, Component, ParamInfo};
 
-/// Everything that defines one driveline instance (plant, controller, governor and operating point).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DrivelineParams {
-    pub engine: EngineParams,
-    pub converter: ConverterParams,
-    pub clutch: ClutchParams,
-    pub damper: DamperParams,
-    pub transmission: TransmissionParams,
-    pub side_shafts: SideShaftParams,
-    pub wheels: WheelParams,
-    pub vehicle: VehicleParams,
-    pub controller: ControllerParams,
-    pub governor: GovernorParams,
-    pub operating: OperatingPoint,
-    pub metrics: MetricParams,
-}
-
-impl Default for DrivelineParams {
-    fn default() -> Self {
-        Self {
-            engine: EngineParams::default(),
-            converter: ConverterParams::default(),
-            clutch: ClutchParams::default(),
-            damper: DamperParams::default(),
-            transmission: TransmissionParams::default(),
-            side_shafts: SideShaftParams::default(),
-            wheels: WheelParams::default(),
-            vehicle: VehicleParams::default(),
-            controller: ControllerParams::default(),
-            governor: GovernorParams::default(),
-            operating: OperatingPoint::default(),
-            metrics: MetricParams::default(),
-        }
+component! {
+    /// Everything that defines one driveline instance (plant, controller, governor and operating point).
+    pub struct DrivelineParams {
+        /// Engine
+        engine: EngineParams = EngineParams::default(), unit::NONE, Bound::Typed, "";
+        /// Torque converter
+        converter: ConverterParams = ConverterParams::default(), unit::NONE, Bound::Typed, "";
+        /// Lock-up clutch
+        clutch: ClutchParams = ClutchParams::default(), unit::NONE, Bound::Typed, "";
+        /// TCC damper
+        damper: DamperParams = DamperParams::default(), unit::NONE, Bound::Typed, "";
+        /// Transmission
+        transmission: TransmissionParams = TransmissionParams::default(), unit::NONE, Bound::Typed, "";
+        /// Side shafts
+        side_shafts: SideShaftParams = SideShaftParams::default(), unit::NONE, Bound::Typed, "";
+        /// Wheels
+        wheels: WheelParams = WheelParams::default(), unit::NONE, Bound::Typed, "";
+        /// Vehicle and road load
+        vehicle: VehicleParams = VehicleParams::default(), unit::NONE, Bound::Typed, "";
+        /// ECCC slip controller
+        controller: ControllerParams = ControllerParams::default(), unit::NONE, Bound::Typed, "";
+        /// Mean-speed governor
+        governor: GovernorParams = GovernorParams::default(), unit::NONE, Bound::Typed, "";
+        /// Operating point
+        operating: OperatingPoint = OperatingPoint::default(), unit::NONE, Bound::Typed, "";
+        /// Metric constants
+        metrics: MetricParams = MetricParams::default(), unit::NONE, Bound::Typed, "";
     }
 }
 
-/// Engine: crank + front cover + pump are one rigid rotor (MODEL 2.1).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EngineParams {
-    /// Engine (crank) inertia J_e, kg m². Default 0.15 (E, 2.0 L turbo I4).
-    pub inertia: f64,
-    /// Speeds of the full-load curve, rpm, strictly increasing. Default: MODEL 8 (E/L, Saab 2.0T).
-    pub wot_speed_rpm: Vec<f64>,
-    /// Full-load (wide-open-throttle) torque at `wot_speed_rpm`, N m. Default: MODEL 8.
-    pub wot_torque: Vec<f64>,
-    /// Relative amplitudes a_2, a_4, a_6 of the combustion orders 2, 4, 6. Default 2.3, 0.85, 0.27 (C).
-    pub order_amplitude: [f64; 3],
-    /// Phases ψ_2, ψ_4, ψ_6 of the orders, degrees. Default 6, 35, 74 (C).
-    pub order_phase_deg: [f64; 3],
-    /// Friction torque T_f, N m (scales the gas-torque pulsation with T_m + T_f). Default 20 (E).
-    pub friction_torque: f64,
-    /// Oscillating-mass term J_osc = 2 m_osc r², kg m². Default 2.0e-3 (E).
-    pub oscillating_inertia: f64,
-}
-
-impl Default for EngineParams {
-    fn default() -> Self {
-        Self {
-            inertia: 0.15,
-            wot_speed_rpm: vec![
-                800.0, 1000.0, 1250.0, 1500.0, 1750.0, 2000.0, 2250.0, 2500.0, 4000.0, 4500.0,
-                5000.0, 5500.0, 6000.0,
-            ],
-            wot_torque: vec![
-                140.0, 160.0, 185.0, 210.0, 240.0, 265.0, 285.0, 300.0, 300.0, 290.0, 280.0, 267.0,
-                235.0,
-            ],
-            order_amplitude: [2.3, 0.85, 0.27],
-            order_phase_deg: [6.0, 35.0, 74.0],
-            friction_torque: 20.0,
-            oscillating_inertia: 2.0e-3,
-        }
+component! {
+    /// Engine: crank + front cover + pump are one rigid rotor (model section 2.1).
+    pub struct EngineParams {
+        /// Engine (crank) inertia J_e
+        inertia: f64 = 0.15, unit::KG_M2, Bound::Positive, "E: 2.0 L turbo I4";
+        /// Speeds of the full-load curve
+        /// Strictly increasing, 2 to 16 points, as many as `wot_torque`.
+        wot_speed_rpm: Vec<f64> = vec![
+            800.0, 1000.0, 1250.0, 1500.0, 1750.0, 2000.0, 2250.0, 2500.0, 4000.0, 4500.0,
+            5000.0, 5500.0, 6000.0,
+        ], unit::RPM, Bound::NonNegative, "E/L: Saab 2.0T";
+        /// Full-load (wide-open-throttle) torque
+        /// At `wot_speed_rpm`; linear between points, held at the ends.
+        wot_torque: Vec<f64> = vec![
+            140.0, 160.0, 185.0, 210.0, 240.0, 265.0, 285.0, 300.0, 300.0, 290.0, 280.0, 267.0,
+            235.0,
+        ], unit::NM, Bound::NonNegative, "E/L: Saab 2.0T";
+        /// Relative amplitudes a_2, a_4, a_6 of the combustion orders 2, 4, 6
+        order_amplitude: [f64; 3] = [2.3, 0.85, 0.27], unit::NONE, Bound::NonNegative, "C";
+        /// Phases ψ_2, ψ_4, ψ_6 of the combustion orders
+        order_phase_deg: [f64; 3] = [6.0, 35.0, 74.0], unit::DEG, Bound::closed(-360.0, 360.0), "C";
+        /// Friction torque T_f
+        /// Scales the gas-torque pulsation with T_m + T_f.
+        friction_torque: f64 = 20.0, unit::NM, Bound::NonNegative, "E";
+        /// Oscillating-mass term J_osc = 2 m_osc r²
+        oscillating_inertia: f64 = 2.0e-3, unit::KG_M2, Bound::NonNegative, "E";
     }
 }
 
-/// Hrovat–Tobler torque converter geometry and inertias (MODEL 2.2, fitted values of section 8).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ConverterParams {
-    /// Fluid density ρ, kg/m³. Default 850 (E, hot ATF).
-    pub density: f64,
-    /// Mean exit radius of the pump R_p, m. Default 0.105 (C).
-    pub r_pump: f64,
-    /// Mean exit radius of the turbine R_t, m. Default 0.05569 (C).
-    pub r_turbine: f64,
-    /// Mean exit radius of the stator R_s, m. Default 0.0550 (C).
-    pub r_stator: f64,
-    /// Flow area A perpendicular to the torus flow, m². Default 0.013886 (C).
-    pub flow_area: f64,
-    /// Fluid path length L_f around the torus, m. Default 0.15 (C).
-    pub path_length: f64,
-    /// Exit blade angles α_p, α_t, α_s, degrees. Default −22.35, −69.44, +21.64 (C).
-    pub exit_angle_deg: [f64; 3],
-    /// Inlet blade angles α_pi, α_ti, α_si, degrees. Default −70.0, +70.0, −49.18 (C).
-    pub inlet_angle_deg: [f64; 3],
-    /// Blade-shape integrals S_p, S_t, S_s = ∫ r tan α dl, m². Default −5.227e-3, 9.764e-4, −4.754e-4 (C).
-    pub shape: [f64; 3],
-    /// Shock-loss coefficients C_p, C_t, C_s. Default 1, 1, 1 (T).
-    pub shock_loss: [f64; 3],
-    /// Fluid friction factor f. Default 0.25 (T: 0.2–0.3).
-    pub friction_factor: f64,
-    /// Pump inertia I_p (with fluid), kg m². Joins the engine rotor. Default 0.0847 (E).
-    pub i_pump: f64,
-    /// Turbine inertia I_t (with fluid), kg m². Joins the turbine hub rotor. Default 0.0347 (E).
-    pub i_turbine: f64,
-    /// Stator inertia I_s (with fluid), kg m². Default 0.0041 (E).
-    pub i_stator: f64,
-}
-
-impl Default for ConverterParams {
-    fn default() -> Self {
-        Self {
-            density: 850.0,
-            r_pump: 0.105,
-            r_turbine: 0.05569,
-            r_stator: 0.0550,
-            flow_area: 0.013886,
-            path_length: 0.15,
-            exit_angle_deg: [-22.35, -69.44, 21.64],
-            inlet_angle_deg: [-70.0, 70.0, -49.18],
-            shape: [-5.227e-3, 9.764e-4, -4.754e-4],
-            shock_loss: [1.0, 1.0, 1.0],
-            friction_factor: 0.25,
-            i_pump: 0.0847,
-            i_turbine: 0.0347,
-            i_stator: 0.0041,
-        }
+component! {
+    /// Hrovat–Tobler torque converter geometry and inertias (model section 2.2).
+    pub struct ConverterParams {
+        /// Fluid density ρ
+        density: f64 = 850.0, unit::KG_M3, Bound::Positive, "E: hot ATF";
+        /// Mean exit radius of the pump R_p
+        r_pump: f64 = 0.105, unit::M, Bound::Positive, "C";
+        /// Mean exit radius of the turbine R_t
+        r_turbine: f64 = 0.05569, unit::M, Bound::Positive, "C";
+        /// Mean exit radius of the stator R_s
+        r_stator: f64 = 0.0550, unit::M, Bound::Positive, "C";
+        /// Flow area A perpendicular to the torus flow
+        flow_area: f64 = 0.013886, unit::M2, Bound::Positive, "C";
+        /// Fluid path length L_f around the torus
+        path_length: f64 = 0.15, unit::M, Bound::Positive, "C";
+        /// Exit blade angles α_p, α_t, α_s
+        exit_angle_deg: [f64; 3] = [-22.35, -69.44, 21.64], unit::DEG, Bound::open(-89.0, 89.0), "C";
+        /// Inlet blade angles α_pi, α_ti, α_si
+        inlet_angle_deg: [f64; 3] = [-70.0, 70.0, -49.18], unit::DEG, Bound::open(-89.0, 89.0), "C";
+        /// Blade-shape integrals S_p, S_t, S_s = ∫ r tan α dl
+        shape: [f64; 3] = [-5.227e-3, 9.764e-4, -4.754e-4], unit::M2, Bound::Finite, "C";
+        /// Shock-loss coefficients C_p, C_t, C_s
+        shock_loss: [f64; 3] = [1.0, 1.0, 1.0], unit::NONE, Bound::NonNegative, "T";
+        /// Fluid friction factor f
+        friction_factor: f64 = 0.25, unit::NONE, Bound::NonNegative, "T: 0.2–0.3";
+        /// Pump inertia I_p (with fluid)
+        /// Joins the engine rotor.
+        i_pump: f64 = 0.0847, unit::KG_M2, Bound::Positive, "E";
+        /// Turbine inertia I_t (with fluid)
+        /// Joins the turbine hub rotor.
+        i_turbine: f64 = 0.0347, unit::KG_M2, Bound::Positive, "E";
+        /// Stator inertia I_s (with fluid)
+        i_stator: f64 = 0.0041, unit::KG_M2, Bound::Positive, "E";
     }
 }
 
-/// Lock-up clutch (MODEL 2.4).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ClutchParams {
-    /// Friction capacity T_lu,max at u = 1, N m. Default 400 (E).
-    pub capacity: f64,
-    /// Slip speed dV of the tanh friction law, rpm (96 % of capacity at 1 dV). Default 1 (T, eq. 2.1).
-    pub dv_rpm: f64,
-    /// Clutch plate inertia J_c, kg m². Default 0.012 (E).
-    pub plate_inertia: f64,
-    /// Friction law: `karnopp` (tanh slip law plus stick mode, MODEL 2.4) or `tanh` (the bare thesis
-    /// law eq. 2.1, no stick mode: stiff near zero slip, needs dt ≈ 2e-6 s; kept as a reference).
-    pub friction_law: FrictionLaw,
-}
-
-/// Lock-up clutch friction law (MODEL 2.4).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FrictionLaw {
-    Karnopp,
-    Tanh,
-}
-
-impl Default for ClutchParams {
-    fn default() -> Self {
-        Self {
-            capacity: 400.0,
-            dv_rpm: 1.0,
-            plate_inertia: 0.012,
-            friction_law: FrictionLaw::Karnopp,
-        }
+component! {
+    /// Lock-up clutch (model section 2.4).
+    pub struct ClutchParams {
+        /// Lock-up friction capacity T_lu,max at u = 1
+        capacity: f64 = 400.0, unit::NM, Bound::Positive, "E";
+        /// Slip speed dV of the tanh friction law
+        /// 96 % of the capacity at a slip of 1 dV.
+        dv_rpm: f64 = 1.0, unit::RPM, Bound::Positive, "T: eq. 2.1";
+        /// Clutch plate inertia J_c
+        plate_inertia: f64 = 0.012, unit::KG_M2, Bound::Positive, "E";
+        /// Friction law
+        /// `karnopp`: the tanh slip law plus a stick mode; `tanh`: the bare thesis law eq. 2.1, no
+        /// stick mode (stiff near zero slip, needs dt ≈ 2e-6 s; kept as a reference).
+        friction_law: FrictionLaw = FrictionLaw::Karnopp, unit::NONE, Bound::Typed, "T";
     }
 }
 
-/// Two-stage TCC damper with elastic end-stops (MODEL 2.5).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DamperParams {
-    /// Stage-1 stiffness k_1, N m/deg. Default 15 (E).
-    pub k1_nm_per_deg: f64,
-    /// Twist at which stage 2 engages, φ_1, degrees. Default 15.5 (T).
-    pub phi1_deg: f64,
-    /// Additional stage-2 stiffness k_2, N m/deg. Default 60 (E).
-    pub k2_nm_per_deg: f64,
-    /// Twist of the hard end-stop φ_2, degrees. Default 16.9 (T).
-    pub phi2_deg: f64,
-    /// Hard-stop contact stiffness k_stop, N m/deg. Default 1e4 (E).
-    pub k_stop_nm_per_deg: f64,
-    /// Stage-1 viscous damping c_1, N m s/rad. Default 1 (E).
-    pub c1: f64,
-    /// Stage-2 contact damping c_2, N m s/rad. Default 1 (E).
-    pub c2: f64,
-    /// Hard-stop contact damping c_stop, N m s/rad. Default 5 (E).
-    pub c_stop: f64,
-    /// Penetration p_95 at which contact damping reaches 95 %, degrees. Default 0.2 (E, MCCL0A style).
-    pub p95_deg: f64,
-}
-
-impl Default for DamperParams {
-    fn default() -> Self {
-        Self {
-            k1_nm_per_deg: 15.0,
-            phi1_deg: 15.5,
-            k2_nm_per_deg: 60.0,
-            phi2_deg: 16.9,
-            k_stop_nm_per_deg: 1.0e4,
-            c1: 1.0,
-            c2: 1.0,
-            c_stop: 5.0,
-            p95_deg: 0.2,
-        }
+choice! {
+    /// Lock-up clutch friction law (model section 2.4).
+    pub enum FrictionLaw {
+        Karnopp = "karnopp",
+        Tanh = "tanh",
     }
 }
 
-/// One connection of the transmission chain and the rotor at its output (MODEL 2.6).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ChainStage {
-    /// A name for reports (e.g. "input_shaft").
-    pub name: String,
-    /// Torsional stiffness k referred to the output side, N m/rad.
-    pub stiffness: f64,
-    /// Viscous damping c referred to the output side, N m s/rad (acts only in contact).
-    pub damping: f64,
-    /// Speed ratio i = ω_in/ω_out (use positive ratios; planetary sign flips do not matter).
-    pub ratio: f64,
-    /// Total free play b on the output side, degrees (0 = none).
-    pub backlash_deg: f64,
-    /// A rigid connection (k = ∞): its output rotor is merged into the input rotor before integration.
-    pub rigid: bool,
-    /// Inertia of the rotor at the output of this connection, kg m².
-    pub output_inertia: f64,
-}
-
-impl Default for ChainStage {
-    fn default() -> Self {
-        Self {
-            name: String::new(),
-            stiffness: 1.0e4,
-            damping: 1.0,
-            ratio: 1.0,
-            backlash_deg: 0.0,
-            rigid: false,
-            output_inertia: 0.01,
-        }
+component! {
+    /// Two-stage TCC damper with elastic end-stops (model section 2.5).
+    pub struct DamperParams {
+        /// Damper stage-1 stiffness k_1
+        k1_nm_per_deg: f64 = 15.0, unit::NM_PER_DEG, Bound::Positive, "E";
+        /// Damper φ1, stage-2 angle
+        /// The twist at which stage 2 engages.
+        phi1_deg: f64 = 15.5, unit::DEG, Bound::open(0.0, 90.0), "T";
+        /// Damper additional stage-2 stiffness k_2
+        k2_nm_per_deg: f64 = 60.0, unit::NM_PER_DEG, Bound::NonNegative, "E";
+        /// Damper φ2, end-stop angle
+        /// The twist of the hard end-stop.
+        phi2_deg: f64 = 16.9, unit::DEG, Bound::open(0.0, 90.0), "T";
+        /// Damper hard-stop contact stiffness k_stop
+        k_stop_nm_per_deg: f64 = 1.0e4, unit::NM_PER_DEG, Bound::Positive, "E";
+        /// Damper stage-1 viscous damping c_1
+        c1: f64 = 1.0, unit::NM_S_PER_RAD, Bound::NonNegative, "E";
+        /// Damper stage-2 contact damping c_2
+        c2: f64 = 1.0, unit::NM_S_PER_RAD, Bound::NonNegative, "E";
+        /// Damper hard-stop contact damping c_stop
+        c_stop: f64 = 5.0, unit::NM_S_PER_RAD, Bound::NonNegative, "E";
+        /// Damper contact penetration p_95
+        /// The penetration at which contact damping reaches 95 %.
+        p95_deg: f64 = 0.2, unit::DEG, Bound::Positive, "E: MCCL0A style";
     }
 }
 
-/// Transmission: turbine hub group `J_0 = I_t + J_in`, then a chain of stages. The output rotor of the
-/// last stage is the differential, where the side shafts start.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TransmissionParams {
-    /// Transmission input inertia J_in (joins the turbine hub), kg m². Default 0.02 (E).
-    pub input_inertia: f64,
-    /// The chain. Default: input shaft (1.5e4 N m/rad, 0.5 N m s/rad) to the gearset (0.02 kg m²), then
-    /// mesh + final drive (2.0e6 N m/rad, 5 N m s/rad, i = 0.859 × 3.2 = 2.749) to the differential
-    /// (0.06 kg m²). All E but the ratio (T). This reduced chain keeps every mode below ~1.1 kHz.
-    pub stages: Vec<ChainStage>,
-}
-
-impl Default for TransmissionParams {
-    fn default() -> Self {
-        Self {
-            input_inertia: 0.02,
-            stages: vec![
-                ChainStage {
-                    name: "input_shaft".into(),
-                    stiffness: 1.5e4,
-                    damping: 0.5,
-                    ratio: 1.0,
-                    backlash_deg: 0.0,
-                    rigid: false,
-                    output_inertia: 0.02,
-                },
-                ChainStage {
-                    name: "mesh_final_drive".into(),
-                    stiffness: 2.0e6,
-                    damping: 5.0,
-                    ratio: 2.749,
-                    backlash_deg: 0.0,
-                    rigid: false,
-                    output_inertia: 0.06,
-                },
-            ],
-        }
+component! {
+    /// One connection of the transmission chain and the rotor at its output (model section 2.6).
+    pub struct ChainStage {
+        /// Stage name
+        /// A name for reports (e.g. "input_shaft").
+        name: String = String::new(), unit::NONE, Bound::Typed, "";
+        /// Stage torsional stiffness k
+        /// Referred to the output side.
+        stiffness: f64 = 1.0e4, unit::NM_PER_RAD, Bound::Positive, "E", unless rigid;
+        /// Stage viscous damping c
+        /// Referred to the output side; acts only in contact.
+        damping: f64 = 1.0, unit::NM_S_PER_RAD, Bound::NonNegative, "E";
+        /// Stage speed ratio i = ω_in/ω_out
+        /// Positive; planetary sign flips do not matter.
+        ratio: f64 = 1.0, unit::NONE, Bound::Positive, "E";
+        /// Stage total free play b
+        /// On the output side; 0 = none.
+        backlash_deg: f64 = 0.0, unit::DEG, Bound::closed_open(0.0, 90.0), "E";
+        /// Rigid connection (k = ∞)
+        /// Its output rotor is merged into the input rotor before integration.
+        rigid: bool = false, unit::NONE, Bound::Typed, "";
+        /// Inertia of the rotor at the stage's output
+        output_inertia: f64 = 0.01, unit::KG_M2, Bound::Positive, "E";
     }
 }
 
-/// Side shafts: two equal shafts carry equal torque; modelled as one of 2k, 2c (MODEL 2.7).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SideShaftParams {
-    /// Stiffness of each shaft k_ss, N m/rad. Default 8000 (E).
-    pub stiffness_each: f64,
-    /// Damping of each shaft c_ss, N m s/rad. Default 5 (E).
-    pub damping_each: f64,
-    /// Total free play b_ss, degrees. Default 0 (E).
-    pub backlash_deg: f64,
-}
-
-impl Default for SideShaftParams {
-    fn default() -> Self {
-        Self {
-            stiffness_each: 8000.0,
-            damping_each: 5.0,
-            backlash_deg: 0.0,
-        }
+component! {
+    /// Transmission: turbine hub group `J_0 = I_t + J_in`, then a chain of stages. The output rotor
+    /// of the last stage is the differential, where the side shafts start.
+    pub struct TransmissionParams {
+        /// Transmission input inertia J_in
+        /// Joins the turbine hub.
+        input_inertia: f64 = 0.02, unit::KG_M2, Bound::Positive, "E";
+        /// Transmission chain
+        /// Default: input shaft (1.5e4 N m/rad, 0.5 N m s/rad) to the gearset (0.02 kg m²), then
+        /// mesh + final drive (2.0e6 N m/rad, 5 N m s/rad, i = 0.859 × 3.2 = 2.749) to the
+        /// differential (0.06 kg m²). All E but the ratio (T). This reduced chain keeps every mode
+        /// below ~1.1 kHz.
+        stages: Vec<ChainStage> = vec![
+            ChainStage {
+                name: "input_shaft".into(),
+                stiffness: 1.5e4,
+                damping: 0.5,
+                ratio: 1.0,
+                backlash_deg: 0.0,
+                rigid: false,
+                output_inertia: 0.02,
+            },
+            ChainStage {
+                name: "mesh_final_drive".into(),
+                stiffness: 2.0e6,
+                damping: 5.0,
+                ratio: 2.749,
+                backlash_deg: 0.0,
+                rigid: false,
+                output_inertia: 0.06,
+            },
+        ], unit::NONE, Bound::Typed, "E, ratio T";
     }
 }
 
-/// Wheels (MODEL 2.7).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WheelParams {
-    /// Inertia of each driven wheel J_w, kg m² (the rim rotor is 2 J_w). Default 0.9 (E).
-    pub inertia_each: f64,
-    /// Rolling radius r_w, m. Default 0.31 (E).
-    pub radius: f64,
-}
-
-impl Default for WheelParams {
-    fn default() -> Self {
-        Self {
-            inertia_each: 0.9,
-            radius: 0.31,
-        }
+component! {
+    /// Side shafts: two equal shafts carry equal torque; modelled as one of 2k, 2c (model section 2.7).
+    pub struct SideShaftParams {
+        /// Side-shaft stiffness k_ss (each shaft)
+        stiffness_each: f64 = 8000.0, unit::NM_PER_RAD, Bound::Positive, "E";
+        /// Side-shaft damping c_ss (each shaft)
+        damping_each: f64 = 5.0, unit::NM_S_PER_RAD, Bound::NonNegative, "E";
+        /// Side-shaft total free play b_ss
+        backlash_deg: f64 = 0.0, unit::DEG, Bound::closed_open(0.0, 90.0), "E";
     }
 }
 
-/// Vehicle and road load (MODEL 2.7, thesis eq. 1.6–1.10).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct VehicleParams {
-    /// Vehicle mass m, kg. Default 1500 (E/L).
-    pub mass: f64,
-    /// Drag coefficient c_d. Default 0.29 (E/L).
-    pub drag_coefficient: f64,
-    /// Frontal area A_f, m². Default 2.2 (E/L).
-    pub frontal_area: f64,
-    /// Air density ρ_a, kg/m³. Default 1.2 (L).
-    pub air_density: f64,
-    /// Rolling-resistance coefficient f_r0. Default 0.011 (L).
-    pub rolling_f0: f64,
-    /// Speed-proportional rolling resistance f_r1, s/m. Default 0 (L).
-    pub rolling_f1: f64,
-    /// Longitudinal slip stiffness of each driven tyre C_x, N per unit slip. Default 8e4 (L, ≈ 18 F_z).
-    pub tyre_slip_stiffness_each: f64,
-    /// Rigid tyres: rim and vehicle are one rotor (thesis eq. 1.10). Default false.
-    pub rigid_tyres: bool,
-    /// Gravitational acceleration g, m/s². Default 9.81.
-    pub gravity: f64,
-}
-
-impl Default for VehicleParams {
-    fn default() -> Self {
-        Self {
-            mass: 1500.0,
-            drag_coefficient: 0.29,
-            frontal_area: 2.2,
-            air_density: 1.2,
-            rolling_f0: 0.011,
-            rolling_f1: 0.0,
-            tyre_slip_stiffness_each: 8.0e4,
-            rigid_tyres: false,
-            gravity: 9.81,
-        }
+component! {
+    /// Wheels (model section 2.7).
+    pub struct WheelParams {
+        /// Inertia of each driven wheel J_w
+        /// The rim rotor is 2 J_w.
+        inertia_each: f64 = 0.9, unit::KG_M2, Bound::Positive, "E";
+        /// Rolling radius r_w
+        radius: f64 = 0.31, unit::M, Bound::Positive, "E";
     }
 }
 
-/// How the lock-up clutch command u is produced (MODEL 3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ControlLaw {
-    /// `u = sat(k_ff T_m/T_lu,max + x_I + K_P e)`, `ẋ_I = K_I e`, error in rpm (MODEL 3 default law).
-    Default,
-    /// The thesis's law with the sign corrected: normalised error `e = s̄/s_req − 1`, no feed-forward.
-    Thesis,
-    /// A constant command `u = command` (0 = open clutch, 1 = fully applied); no slip feedback.
-    Fixed,
+component! {
+    /// Vehicle and road load (model section 2.7).
+    pub struct VehicleParams {
+        /// Vehicle mass m
+        mass: f64 = 1500.0, unit::KG, Bound::Positive, "E/L";
+        /// Drag coefficient c_d
+        drag_coefficient: f64 = 0.29, unit::NONE, Bound::NonNegative, "E/L";
+        /// Frontal area A_f
+        frontal_area: f64 = 2.2, unit::M2, Bound::NonNegative, "E/L";
+        /// Air density ρ_a
+        air_density: f64 = 1.2, unit::KG_M3, Bound::NonNegative, "L";
+        /// Rolling-resistance coefficient f_r0
+        rolling_f0: f64 = 0.011, unit::NONE, Bound::NonNegative, "L";
+        /// Speed-proportional rolling resistance f_r1
+        rolling_f1: f64 = 0.0, unit::S_PER_M, Bound::NonNegative, "L";
+        /// Longitudinal slip stiffness of each driven tyre C_x
+        /// Newton per unit of longitudinal slip.
+        tyre_slip_stiffness_each: f64 = 8.0e4, unit::N, Bound::Positive, "L: ≈ 18 F_z";
+        /// Rigid tyres
+        /// Rim and vehicle are one rotor (thesis eq. 1.10).
+        rigid_tyres: bool = false, unit::NONE, Bound::Typed, "T";
+        /// Gravitational acceleration g
+        gravity: f64 = 9.81, unit::M_S2, Bound::Positive, "";
+    }
 }
 
-/// ECCC slip controller (MODEL 3).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ControllerParams {
-    /// The law. Default `default`.
-    pub law: ControlLaw,
-    /// Slip setpoint s_req, rpm. 0 = fully locked (controller off, u = 1, thesis 5.1). Default 0.
-    pub slip_rpm: f64,
-    /// Torque feed-forward gain k_ff. Default 1 for the default law, 0 for the thesis law.
-    pub k_ff: Option<f64>,
-    /// Proportional gain K_P: 1/rpm for the default law (default 0), 1 for the thesis law (default 1).
-    pub kp: Option<f64>,
-    /// Integral gain K_I: 1/(rpm s) for the default law (default 0.015), 1/s for the thesis law (default 0.5).
-    pub ki: Option<f64>,
-    /// Time constant τ_f of the first-order filters on pump and turbine speed, s. Default 0.01 (T "mean blocks").
-    pub filter_tau: f64,
-    /// Command for the `fixed` law, in [0, 1]. Default 1.
-    pub command: f64,
-    /// Slip look-up table (issue 5, the thesis's end product): engine speeds, rpm, strictly increasing.
-    /// When given, the setpoint is `s_req = table(n̄)`, linear between points and held at the ends, with
-    /// n̄ the governor's mean engine speed (two lags of τ_g, so the firing ripple does not modulate the
-    /// setpoint), and `slip_rpm` is unused. Empty (the default): the constant `slip_rpm`.
-    pub table_speed_rpm: Vec<f64>,
-    /// Slip setpoints at `table_speed_rpm`, rpm (as many entries).
-    pub table_slip_rpm: Vec<f64>,
+choice! {
+    /// How the lock-up clutch command u is produced (model section 3).
+    pub enum ControlLaw {
+        /// `u = sat(k_ff T_m/T_lu,max + x_I + K_P e)`, `ẋ_I = K_I e`, error in rpm.
+        Default = "default",
+        /// The thesis's law with the sign corrected: normalised error `e = s̄/s_req − 1`, no feed-forward.
+        Thesis = "thesis",
+        /// A constant command `u = command` (0 = open clutch, 1 = fully applied); no slip feedback.
+        Fixed = "fixed",
+    }
 }
 
-impl Default for ControllerParams {
-    fn default() -> Self {
-        Self {
-            law: ControlLaw::Default,
-            slip_rpm: 0.0,
-            k_ff: None,
-            kp: None,
-            ki: None,
-            filter_tau: 0.01,
-            command: 1.0,
-            table_speed_rpm: Vec::new(),
-            table_slip_rpm: Vec::new(),
-        }
+component! {
+    /// ECCC slip controller (model section 3).
+    pub struct ControllerParams {
+        /// Slip control law
+        /// `default` (PI on the slip error in rpm with torque feed-forward), `thesis` (normalised
+        /// error, no feed-forward) or `fixed` (a constant command).
+        law: ControlLaw = ControlLaw::Default, unit::NONE, Bound::Typed, "T";
+        /// Slip setpoint s_req
+        /// 0 = fully locked (controller off, u = 1).
+        slip_rpm: f64 = 0.0, unit::RPM, Bound::closed(0.0, 500.0), "T";
+        /// Torque feed-forward gain k_ff
+        /// Absent: 1 for the default law, 0 for the thesis law.
+        k_ff: Option<f64> = None, unit::NONE, Bound::NonNegative, "E";
+        /// Proportional gain K_P
+        /// 1/rpm for the default law (absent: 0), – for the thesis law (absent: 1).
+        kp: Option<f64> = None, unit::BY_LAW, Bound::NonNegative, "E";
+        /// Integral gain K_I
+        /// 1/(rpm s) for the default law (absent: 0.015), 1/s for the thesis law (absent: 0.5).
+        ki: Option<f64> = None, unit::BY_LAW, Bound::NonNegative, "E";
+        /// Speed-filter time constant τ_f
+        /// The first-order filters on pump and turbine speed.
+        filter_tau: f64 = 0.01, unit::S, Bound::Positive, "T: mean blocks";
+        /// Clutch command of the `fixed` law
+        command: f64 = 1.0, unit::NONE, Bound::closed(0.0, 1.0), "";
+        /// Slip-table engine speeds
+        /// Strictly increasing, > 0. When given, the setpoint is `s_req = table(n̄)`, linear
+        /// between points and held at the ends, with n̄ the governor's mean engine speed (two lags
+        /// of τ_g, so the firing ripple does not modulate the setpoint), and `slip_rpm` is unused.
+        /// Empty: the constant `slip_rpm`.
+        table_speed_rpm: Vec<f64> = Vec::new(), unit::RPM, Bound::Positive, "";
+        /// Slip-table setpoints
+        /// At `table_speed_rpm` (as many entries); > 0 with the thesis law, which divides by it.
+        table_slip_rpm: Vec<f64> = Vec::new(), unit::RPM, Bound::closed(0.0, 500.0), "";
     }
 }
 
@@ -445,74 +337,54 @@ impl ControllerParams {
     }
 }
 
-/// Slow mean-speed governor that sets the engine's mean torque (MODEL 4).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GovernorParams {
-    /// Proportional gain K_g,P, N m s/rad. Default 5 (checked: 25 removes the shuffle damping).
-    pub kp: f64,
-    /// Integral gain K_g,I, N m/rad. Default 1.5.
-    pub ki: f64,
-    /// Time constant τ_g of each of the two speed lags, s. Default 0.1 (20 ms forces stick–slip).
-    pub tau: f64,
-}
-
-impl Default for GovernorParams {
-    fn default() -> Self {
-        Self {
-            kp: 5.0,
-            ki: 1.5,
-            tau: 0.1,
-        }
+component! {
+    /// Slow mean-speed governor that sets the engine's mean torque (model section 4).
+    pub struct GovernorParams {
+        /// Governor proportional gain K_g,P
+        /// Checked: 25 removes the shuffle damping.
+        kp: f64 = 5.0, unit::NM_S_PER_RAD, Bound::NonNegative, "E";
+        /// Governor integral gain K_g,I
+        ki: f64 = 1.5, unit::NM_PER_RAD, Bound::NonNegative, "E";
+        /// Governor lag time constant τ_g
+        /// Each of the two speed lags; 20 ms forces stick–slip.
+        tau: f64 = 0.1, unit::S, Bound::Positive, "E";
     }
 }
 
-/// How the road load of the `steady` scenario is given (MODEL 4).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LoadSpec {
-    /// The grade is solved so that the engine's mean torque at equilibrium is `torque`.
-    Torque,
-    /// The grade `grade_sin` = sin χ is given.
-    Grade,
-}
-
-/// Operating point of the `steady` scenario (the ramp uses only `grade_sin` and starts at its own speed).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OperatingPoint {
-    /// Mean engine speed n, rpm. Default 1250 (thesis chapter 6).
-    pub speed_rpm: f64,
-    /// Whether `torque` or `grade_sin` defines the load. Default `torque`.
-    pub load: LoadSpec,
-    /// Target mean engine torque T_m at equilibrium, N m (with `load = "torque"`). Default 150.
-    pub torque: f64,
-    /// Road grade sin χ (with `load = "grade"`; the ramp always uses it). Default 0.
-    pub grade_sin: f64,
-}
-
-impl Default for OperatingPoint {
-    fn default() -> Self {
-        Self {
-            speed_rpm: 1250.0,
-            load: LoadSpec::Torque,
-            torque: 150.0,
-            grade_sin: 0.0,
-        }
+choice! {
+    /// How the road load of the `steady` scenario is given (model section 4).
+    pub enum LoadSpec {
+        /// The grade is solved so that the engine's mean torque at equilibrium is `torque`.
+        Torque = "torque",
+        /// The grade `grade_sin` = sin χ is given.
+        Grade = "grade",
     }
 }
 
-/// Constants used only by the metrics (MODEL 5).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MetricParams {
-    /// Reference acceleration α_ref of N_abs = rms(α_d − ᾱ_d)/α_ref (thesis 6.4), rad/s². Default 100 (E).
-    pub alpha_ref: f64,
+component! {
+    /// Operating point of the `steady` scenario (the ramp uses only `grade_sin` and starts at its own speed).
+    pub struct OperatingPoint {
+        /// Engine speed
+        /// The mean engine speed n of the steady scenario.
+        speed_rpm: f64 = 1250.0, unit::RPM, Bound::closed(300.0, 7000.0), "T: chapter 6";
+        /// Road-load specification
+        /// Whether `torque` or `grade_sin` defines the load.
+        load: LoadSpec = LoadSpec::Torque, unit::NONE, Bound::Typed, "";
+        /// Mean engine torque
+        /// The target mean engine torque T_m at equilibrium (with `load = "torque"`).
+        torque: f64 = 150.0, unit::NM, Bound::NonNegative, "T: chapter 6";
+        /// Road grade sin χ
+        /// With `load = "grade"`; the ramp always uses it.
+        grade_sin: f64 = 0.0, unit::NONE, Bound::open(-0.5, 0.5), "";
+    }
 }
 
-impl Default for MetricParams {
-    fn default() -> Self {
-        Self { alpha_ref: 100.0 }
+component! {
+    /// Constants used only by the metrics (model section 5).
+    pub struct MetricParams {
+        /// Reference acceleration α_ref of N_abs
+        /// N_abs = rms(α_d − ᾱ_d)/α_ref.
+        alpha_ref: f64 = 100.0, unit::RAD_S2, Bound::Positive, "E";
     }
 }
 
@@ -520,267 +392,84 @@ impl Default for MetricParams {
 // Validation
 // ---------------------------------------------------------------------------------------------
 
-/// `value` must satisfy `ok`; otherwise an error naming path, value and bound.
-fn check(path: &str, value: f64, ok: bool, bound: &str) -> Result<(), ParamError> {
-    if ok && value.is_finite() {
-        Ok(())
-    } else {
-        Err(ParamError::OutOfRange {
-            path: path.to_string(),
-            value,
-            bound: bound.to_string(),
-        })
-    }
-}
-
-fn positive(path: &str, v: f64) -> Result<(), ParamError> {
-    check(path, v, v > 0.0, "> 0")
-}
-
-fn non_negative(path: &str, v: f64) -> Result<(), ParamError> {
-    check(path, v, v >= 0.0, ">= 0")
-}
-
 impl DrivelineParams {
-    /// Rejects physically impossible values, naming the parameter path, its value and the bound.
+    /// Rejects physically impossible values, naming the parameter path, its value and the bound:
+    /// first every declared bound, then the relations between fields.
     pub fn validate(&self) -> Result<(), ParamError> {
+        self.check_bounds("")?;
+        let inconsistent = |path: &str, reason: String| ParamError::Inconsistent {
+            path: path.into(),
+            reason,
+        };
+
         let e = &self.engine;
-        positive("engine.inertia", e.inertia)?;
-        non_negative("engine.friction_torque", e.friction_torque)?;
-        non_negative("engine.oscillating_inertia", e.oscillating_inertia)?;
         let max_points = crate::model::engine::WOT_POINTS;
         if e.wot_speed_rpm.len() != e.wot_torque.len()
             || !(2..=max_points).contains(&e.wot_speed_rpm.len())
         {
-            return Err(ParamError::Inconsistent {
-                path: "engine.wot_torque".into(),
-                reason: format!(
+            return Err(inconsistent(
+                "engine.wot_torque",
+                format!(
                     "needs as many entries as engine.wot_speed_rpm, between 2 and {max_points}; got {} and {}",
                     e.wot_torque.len(),
                     e.wot_speed_rpm.len()
                 ),
-            });
+            ));
         }
-        for (k, w) in e.wot_speed_rpm.windows(2).enumerate() {
-            check(
-                &format!("engine.wot_speed_rpm.{}", k + 1),
-                w[1],
-                w[1] > w[0],
-                &format!("> {} (strictly increasing)", w[0]),
-            )?;
-        }
-        for (k, &t) in e.wot_torque.iter().enumerate() {
-            non_negative(&format!("engine.wot_torque.{k}"), t)?;
-        }
-        for (k, &a) in e.order_amplitude.iter().enumerate() {
-            non_negative(&format!("engine.order_amplitude.{k}"), a)?;
-        }
-        for (k, &p) in e.order_phase_deg.iter().enumerate() {
-            check(
-                &format!("engine.order_phase_deg.{k}"),
-                p,
-                p.abs() <= 360.0,
-                "within [-360, 360] deg",
-            )?;
-        }
+        strictly_increasing("engine.wot_speed_rpm", &e.wot_speed_rpm)?;
 
-        let c = &self.converter;
-        positive("converter.density", c.density)?;
-        positive("converter.r_pump", c.r_pump)?;
-        positive("converter.r_turbine", c.r_turbine)?;
-        positive("converter.r_stator", c.r_stator)?;
-        positive("converter.flow_area", c.flow_area)?;
-        positive("converter.path_length", c.path_length)?;
-        for (k, &a) in c
-            .exit_angle_deg
-            .iter()
-            .chain(c.inlet_angle_deg.iter())
-            .enumerate()
-        {
-            let path = if k < 3 {
-                format!("converter.exit_angle_deg.{k}")
-            } else {
-                format!("converter.inlet_angle_deg.{}", k - 3)
-            };
-            check(&path, a, a.abs() < 89.0, "within (-89, 89) deg")?;
+        if self.transmission.stages.is_empty() {
+            return Err(inconsistent(
+                "transmission.stages",
+                "needs at least one stage (its output rotor is the differential)".into(),
+            ));
         }
-        for (k, &s) in c.shock_loss.iter().enumerate() {
-            non_negative(&format!("converter.shock_loss.{k}"), s)?;
-        }
-        non_negative("converter.friction_factor", c.friction_factor)?;
-        positive("converter.i_pump", c.i_pump)?;
-        positive("converter.i_turbine", c.i_turbine)?;
-        positive("converter.i_stator", c.i_stator)?;
-        for (k, &s) in c.shape.iter().enumerate() {
-            check(&format!("converter.shape.{k}"), s, true, "finite")?;
-        }
-
-        let cl = &self.clutch;
-        positive("clutch.capacity", cl.capacity)?;
-        positive("clutch.dv_rpm", cl.dv_rpm)?;
-        positive("clutch.plate_inertia", cl.plate_inertia)?;
-
-        let d = &self.damper;
-        positive("damper.k1_nm_per_deg", d.k1_nm_per_deg)?;
-        non_negative("damper.k2_nm_per_deg", d.k2_nm_per_deg)?;
-        positive("damper.k_stop_nm_per_deg", d.k_stop_nm_per_deg)?;
-        check(
-            "damper.phi1_deg",
-            d.phi1_deg,
-            d.phi1_deg > 0.0 && d.phi1_deg < 90.0,
-            "within (0, 90) deg",
-        )?;
-        check(
-            "damper.phi2_deg",
-            d.phi2_deg,
-            d.phi2_deg > 0.0 && d.phi2_deg < 90.0,
-            "within (0, 90) deg",
-        )?;
-        non_negative("damper.c1", d.c1)?;
-        non_negative("damper.c2", d.c2)?;
-        non_negative("damper.c_stop", d.c_stop)?;
-        positive("damper.p95_deg", d.p95_deg)?;
-
-        let t = &self.transmission;
-        positive("transmission.input_inertia", t.input_inertia)?;
-        if t.stages.is_empty() {
-            return Err(ParamError::Inconsistent {
-                path: "transmission.stages".into(),
-                reason: "needs at least one stage (its output rotor is the differential)".into(),
-            });
-        }
-        for (k, s) in t.stages.iter().enumerate() {
-            let p = |f: &str| format!("transmission.stages.{k}.{f}");
-            if !s.rigid {
-                positive(&p("stiffness"), s.stiffness)?;
-            }
-            non_negative(&p("damping"), s.damping)?;
-            positive(&p("ratio"), s.ratio)?;
-            check(
-                &p("backlash_deg"),
-                s.backlash_deg,
-                (0.0..90.0).contains(&s.backlash_deg),
-                "within [0, 90) deg",
-            )?;
-            positive(&p("output_inertia"), s.output_inertia)?;
-        }
-
-        let ss = &self.side_shafts;
-        positive("side_shafts.stiffness_each", ss.stiffness_each)?;
-        non_negative("side_shafts.damping_each", ss.damping_each)?;
-        check(
-            "side_shafts.backlash_deg",
-            ss.backlash_deg,
-            (0.0..90.0).contains(&ss.backlash_deg),
-            "within [0, 90) deg",
-        )?;
-
-        positive("wheels.inertia_each", self.wheels.inertia_each)?;
-        positive("wheels.radius", self.wheels.radius)?;
-
-        let v = &self.vehicle;
-        positive("vehicle.mass", v.mass)?;
-        non_negative("vehicle.drag_coefficient", v.drag_coefficient)?;
-        non_negative("vehicle.frontal_area", v.frontal_area)?;
-        non_negative("vehicle.air_density", v.air_density)?;
-        non_negative("vehicle.rolling_f0", v.rolling_f0)?;
-        non_negative("vehicle.rolling_f1", v.rolling_f1)?;
-        positive(
-            "vehicle.tyre_slip_stiffness_each",
-            v.tyre_slip_stiffness_each,
-        )?;
-        positive("vehicle.gravity", v.gravity)?;
 
         let ct = &self.controller;
-        check(
-            "controller.slip_rpm",
-            ct.slip_rpm,
-            (0.0..=500.0).contains(&ct.slip_rpm),
-            "within [0, 500] rpm",
-        )?;
-        positive("controller.filter_tau", ct.filter_tau)?;
-        check(
-            "controller.command",
-            ct.command,
-            (0.0..=1.0).contains(&ct.command),
-            "within [0, 1]",
-        )?;
         let max_points = crate::model::control::MAX_TABLE_POINTS;
         if ct.table_speed_rpm.len() != ct.table_slip_rpm.len()
             || ct.table_speed_rpm.len() > max_points
         {
-            return Err(ParamError::Inconsistent {
-                path: "controller.table_slip_rpm".into(),
-                reason: format!(
+            return Err(inconsistent(
+                "controller.table_slip_rpm",
+                format!(
                     "needs as many entries as controller.table_speed_rpm, at most {max_points}; got {} and {}",
                     ct.table_slip_rpm.len(),
                     ct.table_speed_rpm.len()
                 ),
-            });
+            ));
         }
         if !ct.table_speed_rpm.is_empty() && ct.law == ControlLaw::Fixed {
-            return Err(ParamError::Inconsistent {
-                path: "controller.table_slip_rpm".into(),
-                reason: "a slip table needs a feedback law (`default` or `thesis`), not `fixed`"
-                    .into(),
-            });
+            return Err(inconsistent(
+                "controller.table_slip_rpm",
+                "a slip table needs a feedback law (`default` or `thesis`), not `fixed`".into(),
+            ));
         }
-        for (k, &n) in ct.table_speed_rpm.iter().enumerate() {
-            let prev = if k == 0 {
-                f64::NEG_INFINITY
-            } else {
-                ct.table_speed_rpm[k - 1]
-            };
-            check(
-                &format!("controller.table_speed_rpm.{k}"),
-                n,
-                n > prev && n > 0.0,
-                &if k == 0 {
-                    "> 0 rpm".to_string()
-                } else {
-                    format!("> {prev} (strictly increasing)")
-                },
-            )?;
+        strictly_increasing("controller.table_speed_rpm", &ct.table_speed_rpm)?;
+        if ct.law == ControlLaw::Thesis {
+            // The thesis law divides by the setpoint.
+            for (k, &s) in ct.table_slip_rpm.iter().enumerate() {
+                Bound::open_closed(0.0, 500.0)
+                    .check(&format!("controller.table_slip_rpm.{k}"), s, unit::RPM)
+                    .map_err(|e| match e {
+                        ParamError::OutOfRange { path, value, bound } => ParamError::OutOfRange {
+                            path,
+                            value,
+                            bound: format!("{bound} (the thesis law divides by the setpoint)"),
+                        },
+                        other => other,
+                    })?;
+            }
         }
-        let thesis = ct.law == ControlLaw::Thesis;
-        for (k, &s) in ct.table_slip_rpm.iter().enumerate() {
-            check(
-                &format!("controller.table_slip_rpm.{k}"),
-                s,
-                s <= 500.0 && if thesis { s > 0.0 } else { s >= 0.0 },
-                if thesis {
-                    "within (0, 500] rpm (the thesis law divides by the setpoint)"
-                } else {
-                    "within [0, 500] rpm"
-                },
-            )?;
-        }
+        // The law's default gains fill absent ones; the declared bounds checked the given ones.
         let (ff, kp, ki) = ct.resolved_gains();
-        non_negative("controller.k_ff", ff)?;
-        non_negative("controller.kp", kp)?;
-        non_negative("controller.ki", ki)?;
-
-        let g = &self.governor;
-        non_negative("governor.kp", g.kp)?;
-        non_negative("governor.ki", g.ki)?;
-        positive("governor.tau", g.tau)?;
-
-        let o = &self.operating;
-        check(
-            "operating.speed_rpm",
-            o.speed_rpm,
-            (300.0..=7000.0).contains(&o.speed_rpm),
-            "within [300, 7000] rpm",
-        )?;
-        non_negative("operating.torque", o.torque)?;
-        check(
-            "operating.grade_sin",
-            o.grade_sin,
-            o.grade_sin.abs() < 0.5,
-            "|sin χ| < 0.5",
-        )?;
-
-        positive("metrics.alpha_ref", self.metrics.alpha_ref)?;
+        for (path, v) in [
+            ("controller.k_ff", ff),
+            ("controller.kp", kp),
+            ("controller.ki", ki),
+        ] {
+            Bound::NonNegative.check(path, v, unit::NONE)?;
+        }
         Ok(())
     }
 
@@ -792,8 +481,31 @@ impl DrivelineParams {
             speed_rpm,
         )
     }
+
+    /// Every addressable parameter with its unit, default, bound and meaning (`sweep params`).
+    pub fn listing() -> Vec<ParamInfo> {
+        spec::listing::<Self>()
+    }
+
+    /// The short label of a parameter path for plots (`slip setpoint s_req (rpm)`), if declared.
+    pub fn label(path: &str) -> Option<String> {
+        spec::label::<Self>(path)
+    }
 }
 
+/// Each entry of `values` (the list at `path`) must exceed the one before it.
+fn strictly_increasing(path: &str, values: &[f64]) -> Result<(), ParamError> {
+    for (k, w) in values.windows(2).enumerate() {
+        if !(w[1] > w[0]) {
+            return Err(ParamError::OutOfRange {
+                path: format!("{path}.{}", k + 1),
+                value: w[1],
+                bound: format!("> {} (strictly increasing)", w[0]),
+            });
+        }
+    }
+    Ok(())
+}
 /// Piecewise-linear interpolation on increasing `xs`, held constant outside.
 pub fn interp_held<T: crate::real::Real>(xs: &[T], ys: &[T], x: T) -> T {
     let n = xs.len();
@@ -965,6 +677,7 @@ fn levenshtein(a: &str, b: &str) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::spec;
     use serde_json::json;
 
     #[test]
@@ -1066,6 +779,167 @@ mod tests {
         p.controller.law = ControlLaw::Fixed;
         let e = p.validate().unwrap_err().to_string();
         assert!(e.contains("feedback law"), "{e}");
+    }
+
+    /// `sweep params` lists exactly the paths a grid accepts: every leaf of the serde tree (what
+    /// `set_path` walks) is listed, and every listed path takes its own default back through
+    /// `set_path` and reads it back through `get_path`.
+    #[test]
+    fn the_listing_is_the_set_of_accepted_paths() {
+        let listed: Vec<String> = DrivelineParams::listing()
+            .into_iter()
+            .map(|p| p.path)
+            .collect();
+        let listed_set: std::collections::BTreeSet<&str> =
+            listed.iter().map(String::as_str).collect();
+        assert_eq!(listed.len(), listed_set.len(), "a path is listed twice");
+        let defaults = DrivelineParams::default();
+        for leaf in defaults.leaf_paths() {
+            assert!(
+                listed_set.contains(leaf.as_str()),
+                "`{leaf}` is accepted but not listed"
+            );
+        }
+        for info in DrivelineParams::listing() {
+            let mut p = DrivelineParams::default();
+            p.set_path(&info.path, info.default.clone())
+                .unwrap_or_else(|e| panic!("listed `{}` is not accepted: {e}", info.path));
+            assert_eq!(p, defaults, "{}", info.path);
+            assert_eq!(
+                p.get_path(&info.path).unwrap(),
+                info.default,
+                "{}",
+                info.path
+            );
+            assert!(
+                spec::describe::<DrivelineParams>(&info.path).is_some(),
+                "{} has no declaration",
+                info.path
+            );
+            assert!(
+                !info.unit.is_empty() && !info.meaning.is_empty(),
+                "{}",
+                info.path
+            );
+        }
+        // Unknown paths are neither listed nor accepted.
+        assert!(spec::describe::<DrivelineParams>("damper.phi3_deg").is_none());
+        assert!(spec::describe::<DrivelineParams>("damper.phi1_deg.0").is_none());
+        assert!(DrivelineParams::default()
+            .set_path("damper.phi3_deg", json!(1.0))
+            .is_err());
+    }
+
+    /// Every declared bound is enforced by `validate`, with the path and the bound in the message:
+    /// for each numeric parameter, a value just outside its bound is refused.
+    #[test]
+    fn every_declared_bound_is_enforced() {
+        let mut checked = 0;
+        for info in DrivelineParams::listing() {
+            let field = spec::describe::<DrivelineParams>(&info.path).unwrap();
+            let element = matches!(field.kind, spec::Kind::Array | spec::Kind::List);
+            let scalar = matches!(field.kind, spec::Kind::Number | spec::Kind::OptionalNumber);
+            if !(scalar
+                || element
+                    && info
+                        .path
+                        .rsplit('.')
+                        .next()
+                        .unwrap()
+                        .parse::<usize>()
+                        .is_ok())
+            {
+                continue;
+            }
+            let outside = match field.bound {
+                Bound::Positive => 0.0,
+                Bound::NonNegative => -1.0,
+                Bound::Range { lo, lo_open, .. } => {
+                    if lo_open {
+                        lo
+                    } else {
+                        lo - 1.0
+                    }
+                }
+                Bound::Finite | Bound::Typed => continue,
+            };
+            let mut p = DrivelineParams::default();
+            p.set_path(&info.path, json!(outside)).unwrap();
+            let msg = p
+                .validate()
+                .expect_err(&format!("{} = {outside} validated", info.path))
+                .to_string();
+            assert!(
+                msg.contains(&format!("`{}`", info.path))
+                    && msg.contains(&info.bounds.replace(" (unless rigid)", "")),
+                "{}: {msg}",
+                info.path
+            );
+            checked += 1;
+        }
+        assert!(checked > 60, "only {checked} bounds checked");
+    }
+
+    /// A rigid stage lifts the stiffness bound its declaration marks `unless rigid`.
+    #[test]
+    fn a_rigid_stage_needs_no_stiffness() {
+        let mut p = DrivelineParams::default();
+        p.transmission.stages[0].stiffness = 0.0;
+        assert!(p.validate().is_err());
+        p.transmission.stages[0].rigid = true;
+        p.validate().unwrap();
+    }
+
+    component! {
+        /// A test-only component: a three-stage damper, as a new engineer would declare one.
+        pub struct ThreeStageDamper {
+            /// Stage-3 stiffness k_3
+            /// Engages past φ_3.
+            k3_nm_per_deg: f64 = 90.0, unit::NM_PER_DEG, Bound::Positive, "E: test";
+            /// Damper φ3, stage-3 angle
+            phi3_deg: f64 = 18.0, unit::DEG, Bound::open(0.0, 90.0), "E: test";
+        }
+    }
+
+    /// One declaration of a new parameter yields its struct field and default, its validation
+    /// message, its listing entry and its plot label.
+    #[test]
+    fn one_declaration_yields_default_validation_listing_and_label() {
+        let d = ThreeStageDamper::default();
+        assert_eq!((d.k3_nm_per_deg, d.phi3_deg), (90.0, 18.0));
+        d.check_bounds("damper3").unwrap();
+        let bad = ThreeStageDamper {
+            phi3_deg: 95.0,
+            ..d.clone()
+        };
+        let msg = bad.check_bounds("damper3").unwrap_err().to_string();
+        assert!(
+            msg.contains("`damper3.phi3_deg`")
+                && msg.contains("95")
+                && msg.contains("within (0, 90) deg"),
+            "{msg}"
+        );
+        let listing = spec::listing::<ThreeStageDamper>();
+        assert_eq!(listing.len(), 2);
+        assert_eq!(listing[0].path, "k3_nm_per_deg");
+        assert_eq!(
+            (listing[0].unit, listing[0].default.clone()),
+            ("N m/deg", json!(90.0))
+        );
+        assert_eq!(listing[0].bounds, "> 0");
+        assert_eq!(
+            listing[0].meaning,
+            "Stage-3 stiffness k_3. Engages past φ_3."
+        );
+        assert_eq!(listing[0].source, "E: test");
+        assert_eq!(
+            spec::label::<ThreeStageDamper>("phi3_deg").as_deref(),
+            Some("Damper φ3, stage-3 angle (deg)")
+        );
+        // Grids write it as TOML with the same keys; unknown keys are refused.
+        let parsed: ThreeStageDamper = toml::from_str("k3_nm_per_deg = 70.0").unwrap();
+        assert_eq!((parsed.k3_nm_per_deg, parsed.phi3_deg), (70.0, 18.0));
+        assert!(toml::from_str::<ThreeStageDamper>("k4_nm_per_deg = 70.0").is_err());
     }
 
     #[test]

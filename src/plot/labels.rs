@@ -1,27 +1,23 @@
 //! Axis and metric labels with units, and number formatting for ticks.
 //!
-//! Parameters are SI unless their path says otherwise (`_rpm`, `_deg`; MODEL 8), metrics carry
-//! their unit in the column name (METRIC_COLUMNS); levels are dB re 1 deg/s.
+//! Parameters are labelled by their declaration (meaning and unit, [`crate::model::spec`]);
+//! metrics carry their unit in the column name (METRIC_COLUMNS); levels are dB re 1 deg/s.
 
-/// The label of a swept axis (a dotted parameter path, or `window` for a ramp's speed windows).
+use crate::model::params::DrivelineParams;
+
+/// The label of a swept axis: a dotted parameter path gets the short label and unit its component
+/// declares ([`DrivelineParams::label`]); `window` is a ramp's speed windows.
 pub fn axis_label(path: &str) -> String {
-    let known = match path {
-        "controller.slip_rpm" => Some("slip setpoint (rpm)"),
-        "operating.speed_rpm" => Some("engine speed (rpm)"),
-        "operating.torque" => Some("mean engine torque (N m)"),
-        "operating.grade_sin" => Some("road grade sin θ (–)"),
-        "damper.phi1_deg" => Some("damper φ1, stage-2 angle (deg)"),
-        "damper.phi2_deg" => Some("damper φ2, end-stop angle (deg)"),
-        "window" => Some("engine speed, window centre (rpm)"),
-        _ => None,
-    };
-    if let Some(k) = known {
-        return k.to_string();
+    if path == "window" {
+        return "engine speed, window centre (rpm)".into();
+    }
+    if let Some(label) = DrivelineParams::label(path) {
+        return label;
     }
     let last = path.rsplit('.').next().unwrap_or(path);
     match unit_of(last) {
         Some(u) => format!("{path} ({u})"),
-        // Parameters without a unit suffix are SI (MODEL 8).
+        // Parameters without a unit suffix are SI.
         None => format!("{path} (SI)"),
     }
 }
@@ -195,12 +191,29 @@ mod tests {
 
     #[test]
     fn labels_carry_units() {
-        assert_eq!(axis_label("controller.slip_rpm"), "slip setpoint (rpm)");
+        assert_eq!(
+            axis_label("controller.slip_rpm"),
+            "Slip setpoint s_req (rpm)"
+        );
         assert_eq!(
             axis_label("damper.k_stop_nm_per_deg"),
-            "damper.k_stop_nm_per_deg (N m/deg)"
+            "Damper hard-stop contact stiffness k_stop (N m/deg)"
         );
-        assert_eq!(axis_label("damper.c1"), "damper.c1 (SI)");
+        assert_eq!(
+            axis_label("damper.c1"),
+            "Damper stage-1 viscous damping c_1 (N m s/rad)"
+        );
+        assert_eq!(
+            axis_label("transmission.stages.1.ratio"),
+            "Stage speed ratio i = ω_in/ω_out (–)"
+        );
+        assert_eq!(
+            axis_label("engine.order_phase_deg.2"),
+            "Phases ψ_2, ψ_4, ψ_6 of the combustion orders (deg)"
+        );
+        assert_eq!(axis_label("window"), "engine speed, window centre (rpm)");
+        // Not a declared parameter: the unit its suffix says.
+        assert_eq!(axis_label("generated.gap_deg"), "generated.gap_deg (deg)");
         assert_eq!(
             metric_label("level_diff_db"),
             "order-2 level, differential (dB re 1 deg/s)"

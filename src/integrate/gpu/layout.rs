@@ -70,9 +70,14 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
             width_rpm,
             count,
             ..
-        } => {
-            (1.0, 0.0, 0.0, rpm_to_rad_s(*lo_rpm), rpm_to_rad_s(*width_rpm), *count as f64)
-        }
+        } => (
+            1.0,
+            0.0,
+            0.0,
+            rpm_to_rad_s(*lo_rpm),
+            rpm_to_rad_s(*width_rpm),
+            *count as f64,
+        ),
     };
     let max_steps = inst.schedule.max_steps(dt_s);
     let f = |x: f64| vec![x as f32];
