@@ -226,7 +226,7 @@ fn sweep_run_plots_and_every_kind_renders_as_png_and_svg() {
     for want in [
         "fuel index F (–)",
         "engine speed (rpm)",
-        "slip setpoint (rpm)",
+        "slip setpoint s_req (rpm)",
         "1250",
         "1350",
         "0",

@@ -934,7 +934,7 @@ mod tests {
         assert_eq!(listing[0].source, "E: test");
         assert_eq!(
             spec::label::<ThreeStageDamper>("phi3_deg").as_deref(),
-            Some("Damper φ3, stage-3 angle (deg)")
+            Some("damper φ3, stage-3 angle (deg)")
         );
         // Grids write it as TOML with the same keys; unknown keys are refused.
         let parsed: ThreeStageDamper = toml::from_str("k3_nm_per_deg = 70.0").unwrap();

@@ -567,9 +567,20 @@ pub fn describe<C: Component>(path: &str) -> Option<&'static FieldSpec> {
     found
 }
 
+/// `Damper φ1` → `damper φ1` (axis labels read like the metric labels); acronyms stay.
+fn lower_first(s: &str) -> String {
+    let mut c = s.chars();
+    match (c.next(), c.next()) {
+        (Some(a), Some(b)) if a.is_uppercase() && !b.is_uppercase() => {
+            a.to_lowercase().chain(s.chars().skip(1)).collect()
+        }
+        _ => s.to_string(),
+    }
+}
+
 /// The short label of a parameter for plots and reports: the first line of its meaning and its
 /// unit, `slip setpoint s_req (rpm)`; `None` for a path no component declares.
 pub fn label<C: Component>(path: &str) -> Option<String> {
     let f = describe::<C>(path)?;
-    Some(format!("{} ({})", short_label(f), f.unit.0))
+    Some(format!("{} ({})", lower_first(short_label(f)), f.unit.0))
 }

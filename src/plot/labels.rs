@@ -193,23 +193,23 @@ mod tests {
     fn labels_carry_units() {
         assert_eq!(
             axis_label("controller.slip_rpm"),
-            "Slip setpoint s_req (rpm)"
+            "slip setpoint s_req (rpm)"
         );
         assert_eq!(
             axis_label("damper.k_stop_nm_per_deg"),
-            "Damper hard-stop contact stiffness k_stop (N m/deg)"
+            "damper hard-stop contact stiffness k_stop (N m/deg)"
         );
         assert_eq!(
             axis_label("damper.c1"),
-            "Damper stage-1 viscous damping c_1 (N m s/rad)"
+            "damper stage-1 viscous damping c_1 (N m s/rad)"
         );
         assert_eq!(
             axis_label("transmission.stages.1.ratio"),
-            "Stage speed ratio i = ω_in/ω_out (–)"
+            "stage speed ratio i = ω_in/ω_out (–)"
         );
         assert_eq!(
             axis_label("engine.order_phase_deg.2"),
-            "Phases ψ_2, ψ_4, ψ_6 of the combustion orders (deg)"
+            "phases ψ_2, ψ_4, ψ_6 of the combustion orders (deg)"
         );
         assert_eq!(axis_label("window"), "engine speed, window centre (rpm)");
         // Not a declared parameter: the unit its suffix says.

@@ -1,0 +1,289 @@
+//! The `[sweep]` section and its scenario settings (`[sweep.steady]`, `[sweep.ramp]`).
+
+use super::*;
+
+pub(super) struct SweepSection {
+    pub(super) name: String,
+    pub(super) description: Option<String>,
+    pub(super) scenario: Scenario,
+    pub(super) step: StepSize,
+    pub(super) backend: Backend,
+    pub(super) batch: usize,
+}
+
+pub(super) fn parse_sweep(cx: &Ctx, v: &Item, stem: &str) -> Result<SweepSection, GridError> {
+    let t = table_of(cx, v, "[sweep]", "a table")?;
+    for (k, _) in entries(t) {
+        if !SWEEP_KEYS.contains(&k.get_ref().as_ref()) {
+            return Err(unknown_key(cx, k, "[sweep]", SWEEP_KEYS));
+        }
+    }
+    let name = match t.get("name") {
+        Some(n) => {
+            let s = string(
+                cx,
+                n,
+                "[sweep] name",
+                "a string (the results folder's name)",
+            )?;
+            let ok = !s.is_empty()
+                && !s.starts_with('.')
+                && s.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+            if !ok {
+                return Err(expected(
+                    cx,
+                    n,
+                    "[sweep] name",
+                    "a name of letters, digits, `-`, `_` and `.` (it names the results folder)",
+                ));
+            }
+            s.to_string()
+        }
+        None => {
+            let s: String = stem
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || "-_".contains(c) {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            if s.is_empty() {
+                "sweep".into()
+            } else {
+                s
+            }
+        }
+    };
+    let description = match t.get("description") {
+        Some(d) => Some(string(cx, d, "[sweep] description", "a string")?.to_string()),
+        None => None,
+    };
+    let scen = t.get("scenario").ok_or_else(|| {
+        cx.err(
+            v.span(),
+            "[sweep] scenario",
+            GridErrorKind::MissingKey {
+                key: "scenario".into(),
+                expected: "scenario = \"steady\" or \"ramp\"".into(),
+            },
+        )
+    })?;
+    let sname = string(cx, scen, "[sweep] scenario", "\"steady\" or \"ramp\"")?;
+    let steady_t = t.get("steady");
+    let ramp_t = t.get("ramp");
+    let scenario = match sname {
+        "steady" => {
+            if let Some(r) = ramp_t {
+                return Err(cx.err(r.span(), "[sweep.ramp]", GridErrorKind::Invalid(
+                    "[sweep.ramp] settings are given but scenario = \"steady\"; expected [sweep.steady] (or scenario = \"ramp\")".into(),
+                )));
+            }
+            Scenario::Steady(match steady_t {
+                Some(s) => parse_steady(cx, s)?,
+                None => SteadySettings::default(),
+            })
+        }
+        "ramp" => {
+            if let Some(s) = steady_t {
+                return Err(cx.err(s.span(), "[sweep.steady]", GridErrorKind::Invalid(
+                    "[sweep.steady] settings are given but scenario = \"ramp\"; expected [sweep.ramp] (or scenario = \"steady\")".into(),
+                )));
+            }
+            Scenario::Ramp(match ramp_t {
+                Some(r) => parse_ramp(cx, r)?,
+                None => RampSettings::default(),
+            })
+        }
+        "jig" | "characteristic" => {
+            return Err(cx.err(scen.span(), "[sweep] scenario", GridErrorKind::Unsupported(format!(
+                "scenario \"{sname}\" exercises the converter alone and is not supported in grid files yet; use `sweep {sname}`, or scenario = \"steady\" or \"ramp\""
+            ))))
+        }
+        other => {
+            return Err(cx.err(scen.span(), "[sweep] scenario", GridErrorKind::UnknownValue {
+                what: "scenario".into(),
+                found: other.into(),
+                suggestion: nearest(other, SCENARIOS[..2].iter().copied()),
+                expected: "\"steady\" or \"ramp\"".into(),
+            }))
+        }
+    };
+    let step = match t.get("step") {
+        None => StepSize::Fixed(DEFAULT_STEP_S),
+        Some(s) => match s.get_ref() {
+            DeValue::String(x) if x.as_ref() == "auto" => StepSize::Auto,
+            DeValue::Integer(_) | DeValue::Float(_) => {
+                let what = format!("\"auto\" or a step in seconds within (0, {MAX_STEP_S}]");
+                let x = number(cx, s, "[sweep] step")
+                    .map_err(|_| expected(cx, s, "[sweep] step", &what))?;
+                if !(x > 0.0 && x <= MAX_STEP_S) {
+                    return Err(expected(cx, s, "[sweep] step", &what));
+                }
+                StepSize::Fixed(x)
+            }
+            _ => {
+                return Err(expected(
+                    cx,
+                    s,
+                    "[sweep] step",
+                    &format!("\"auto\" or a step in seconds within (0, {MAX_STEP_S}]"),
+                ))
+            }
+        },
+    };
+    let backend = match t.get("backend") {
+        None => Backend::Auto,
+        Some(b) => {
+            let s = string(cx, b, "[sweep] backend", "\"auto\", \"gpu\" or \"cpu\"")?;
+            s.parse().map_err(|_| {
+                cx.err(
+                    b.span(),
+                    "[sweep] backend",
+                    GridErrorKind::UnknownValue {
+                        what: "backend".into(),
+                        found: s.into(),
+                        suggestion: nearest(s, BACKENDS.iter().copied()),
+                        expected: "\"auto\", \"gpu\" or \"cpu\"".into(),
+                    },
+                )
+            })?
+        }
+    };
+    let batch = match t.get("batch") {
+        None => DEFAULT_BATCH,
+        Some(b) => {
+            let n = integer(cx, b, "[sweep] batch")?;
+            if !(1..=1_000_000).contains(&n) {
+                return Err(expected(
+                    cx,
+                    b,
+                    "[sweep] batch",
+                    "a batch size within [1, 1000000] instances",
+                ));
+            }
+            n as usize
+        }
+    };
+    Ok(SweepSection {
+        name,
+        description,
+        scenario,
+        step,
+        backend,
+        batch,
+    })
+}
+
+pub(super) fn parse_steady(cx: &Ctx, v: &Item) -> Result<SteadySettings, GridError> {
+    let t = table_of(cx, v, "[sweep.steady]", "a table (settle_s, window_revs)")?;
+    let mut s = SteadySettings::default();
+    for (k, x) in entries(t) {
+        let key = format!("[sweep.steady] {}", k.get_ref());
+        match k.get_ref().as_ref() {
+            "settle_s" => {
+                let y = number(cx, x, &key)?;
+                if !(0.0..=3600.0).contains(&y) {
+                    return Err(expected(cx, x, &key, "a settling time within [0, 3600] s"));
+                }
+                s.settle_s = y;
+            }
+            "window_revs" => {
+                let n = integer(cx, x, &key)?;
+                if !(1..=1_000_000).contains(&n) {
+                    return Err(expected(
+                        cx,
+                        x,
+                        &key,
+                        "a whole number of crank revolutions within [1, 1000000]",
+                    ));
+                }
+                s.window_revs = n as u32;
+            }
+            _ => return Err(unknown_key(cx, k, "[sweep.steady]", STEADY_KEYS)),
+        }
+    }
+    Ok(s)
+}
+
+pub(super) fn parse_ramp(cx: &Ctx, v: &Item) -> Result<RampSettings, GridError> {
+    let t = table_of(
+        cx,
+        v,
+        "[sweep.ramp]",
+        "a table (from_rpm, to_rpm, duration_s, hold_s, window_rpm)",
+    )?;
+    let mut r = RampSettings::default();
+    let mut spans: Vec<(String, Range<usize>)> = Vec::new();
+    for (k, x) in entries(t) {
+        let name = k.get_ref().as_ref();
+        let key = format!("[sweep.ramp] {name}");
+        let slot = match name {
+            "from_rpm" => &mut r.from_rpm,
+            "to_rpm" => &mut r.to_rpm,
+            "duration_s" => &mut r.duration_s,
+            "hold_s" => &mut r.hold_s,
+            "window_rpm" => &mut r.window_rpm,
+            _ => return Err(unknown_key(cx, k, "[sweep.ramp]", RAMP_KEYS)),
+        };
+        *slot = number(cx, x, &key)?;
+        spans.push((name.to_string(), x.span()));
+    }
+    let at = |name: &str| {
+        spans
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or(v.span(), |(_, s)| s.clone())
+    };
+    let bad = |name: &str, what: String| {
+        cx.err(
+            at(name),
+            format!("[sweep.ramp] {name}"),
+            GridErrorKind::Invalid(what),
+        )
+    };
+    if !(300.0..=7000.0).contains(&r.from_rpm) {
+        return Err(bad(
+            "from_rpm",
+            format!("from_rpm = {} must be within [300, 7000] rpm", r.from_rpm),
+        ));
+    }
+    if !(r.to_rpm > r.from_rpm && r.to_rpm <= 7000.0) {
+        return Err(bad(
+            "to_rpm",
+            format!(
+                "to_rpm = {} must be > from_rpm ({}) and ≤ 7000 rpm",
+                r.to_rpm, r.from_rpm
+            ),
+        ));
+    }
+    if !(r.duration_s > 0.0 && r.duration_s <= 3600.0) {
+        return Err(bad(
+            "duration_s",
+            format!("duration_s = {} must be within (0, 3600] s", r.duration_s),
+        ));
+    }
+    if !(0.0..=3600.0).contains(&r.hold_s) {
+        return Err(bad(
+            "hold_s",
+            format!("hold_s = {} must be within [0, 3600] s", r.hold_s),
+        ));
+    }
+    if r.window_rpm <= 0.0 || (r.to_rpm - r.from_rpm) / r.window_rpm > MAX_RAMP_WINDOWS as f64 {
+        return Err(bad(
+            "window_rpm",
+            format!(
+                "window_rpm = {} must be > 0 and give at most {MAX_RAMP_WINDOWS} windows",
+                r.window_rpm
+            ),
+        ));
+    }
+    Ok(r)
+}
+
+/// `[base]` entries as (dotted path, key, value); nested TOML tables extend the path.
+/// A `[base]` entry: dotted path, the span of its key chain, its value.
+pub(super) type BaseEntry<'t, 'i> = (String, Range<usize>, &'t Item<'i>);
