@@ -8,9 +8,7 @@ use crate::real::Real;
 
 use crate::units::RAD_S_TO_RPM;
 
-/// Most points a slip look-up table may have (`controller.table_speed_rpm`): a sanity bound, far
-/// above any table read off a sweep.
-pub const MAX_TABLE_POINTS: usize = 4096;
+pub use crate::model::params::MAX_TABLE_POINTS;
 
 /// The slip setpoint as a function of mean engine speed (the ECCC look-up table, issue 5):
 /// `s_req(n̄) = s_i + (n̄ − n_i)(s_{i+1} − s_i)/(n_{i+1} − n_i)` on `[n_i, n_{i+1}]`, held at the ends.

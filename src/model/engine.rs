@@ -5,8 +5,7 @@ use crate::model::params::EngineParams;
 use crate::real::Real;
 use crate::units::{deg_to_rad, rpm_to_rad_s};
 
-/// Most points of the full-load curve the device layout holds (`WOT_POINTS` in the shader).
-pub const WOT_POINTS: usize = 16;
+pub use crate::model::params::WOT_POINTS;
 
 /// Engine constants in SI.
 #[derive(Clone, Copy, Debug)]

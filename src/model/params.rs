@@ -16,6 +16,14 @@ use crate::component;
 use crate::error::ParamError;
 use crate::model::spec::{self, unit, Bound, Component, ParamInfo};
 
+/// Most points of the full-load curve (`engine.wot_*`); the device layout holds this many
+/// (`WOT_POINTS` in the shader).
+pub const WOT_POINTS: usize = 16;
+
+/// Most points a slip look-up table may have (`controller.table_speed_rpm`): a sanity bound, far
+/// above any table read off a sweep.
+pub const MAX_TABLE_POINTS: usize = 4096;
+
 component! {
     /// Everything that defines one driveline instance (plant, controller, governor and operating point).
     pub struct DrivelineParams {
@@ -403,7 +411,7 @@ impl DrivelineParams {
         };
 
         let e = &self.engine;
-        let max_points = crate::model::engine::WOT_POINTS;
+        let max_points = WOT_POINTS;
         if e.wot_speed_rpm.len() != e.wot_torque.len()
             || !(2..=max_points).contains(&e.wot_speed_rpm.len())
         {
@@ -426,7 +434,7 @@ impl DrivelineParams {
         }
 
         let ct = &self.controller;
-        let max_points = crate::model::control::MAX_TABLE_POINTS;
+        let max_points = MAX_TABLE_POINTS;
         if ct.table_speed_rpm.len() != ct.table_slip_rpm.len()
             || ct.table_speed_rpm.len() > max_points
         {
