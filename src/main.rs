@@ -68,22 +68,24 @@ struct PointArgs {
     /// Parameter overrides `path=value` (e.g. `controller.slip_rpm=20`).
     #[arg(long = "set", value_name = "PATH=VALUE")]
     set: Vec<String>,
-    /// Step size, s.
-    #[arg(long, default_value_t = 1e-4)]
+    /// Step size, s (within [1e-7, 1e-2]).
+    #[arg(long, default_value_t = 1e-4, value_parser = step_s, allow_negative_numbers = true)]
     dt: f64,
 }
 
 /// Run the converter test jig (thesis 3.1) and print sampled CSV.
 #[derive(Args)]
 struct JigArgs {
-    #[arg(long, default_value_t = 1000)]
+    /// Keep every n-th step.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
     every: u64,
 }
 
 /// Print the converter's steady characteristic (torque ratio, capacity factor, efficiency).
 #[derive(Args)]
 struct CharacteristicArgs {
-    #[arg(long, default_value_t = 1000.0)]
+    /// Pump speed, rpm (> 0).
+    #[arg(long, default_value_t = 1000.0, value_parser = positive, allow_negative_numbers = true)]
     pump_rpm: f64,
 }
 
@@ -94,10 +96,11 @@ struct TraceArgs {
     scenario: String,
     #[arg(long = "set", value_name = "PATH=VALUE")]
     set: Vec<String>,
-    #[arg(long, default_value_t = 1e-4)]
+    /// Step size, s (within [1e-7, 1e-2]).
+    #[arg(long, default_value_t = 1e-4, value_parser = step_s, allow_negative_numbers = true)]
     dt: f64,
     /// Keep every n-th step.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     every: u64,
     #[arg(long, default_value = "trace.csv")]
     out: PathBuf,
@@ -154,13 +157,13 @@ struct BenchArgs {
     #[arg(long, default_value = "auto")]
     backend: String,
     /// Instance counts, comma-separated (e.g. 1e3,1e4,1e5).
-    #[arg(long, default_value = "1e3,1e4", value_delimiter = ',')]
+    #[arg(long, default_value = "1e3,1e4", value_delimiter = ',', value_parser = instance_count, allow_negative_numbers = true)]
     instances: Vec<f64>,
-    /// Steps per instance.
-    #[arg(long, default_value_t = 2000)]
+    /// Steps per instance (1 to 1e7).
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     steps: u64,
     /// Largest instance count also run on the CPU reference.
-    #[arg(long, default_value_t = 100000.0)]
+    #[arg(long, default_value_t = 100000.0, value_parser = non_negative, allow_negative_numbers = true)]
     cpu_max: f64,
     /// Print the rows as JSON instead of a table.
     #[arg(long)]
@@ -182,34 +185,34 @@ struct TableArgs {
     /// A complete results folder of `sweep run`.
     dir: PathBuf,
     /// Rule: least fuel_index subject to nvh_index <= X.
-    #[arg(long, value_name = "X", group = "rule")]
+    #[arg(long, value_name = "X", group = "rule", value_parser = positive, allow_negative_numbers = true)]
     nvh_max: Option<f64>,
     /// Rule: least nvh_index subject to fuel_index <= Y.
-    #[arg(long, value_name = "Y", group = "rule")]
+    #[arg(long, value_name = "Y", group = "rule", value_parser = positive, allow_negative_numbers = true)]
     fuel_max: Option<f64>,
     /// Rule: the knee of each front (the default when neither the grid nor a flag names one).
     #[arg(long, group = "rule")]
     knee: bool,
     /// Smooth the table with weight LAMBDA on second differences (QP, MODEL 6).
-    #[arg(long, value_name = "LAMBDA")]
+    #[arg(long, value_name = "LAMBDA", value_parser = non_negative, allow_negative_numbers = true)]
     smooth: Option<f64>,
     /// Rate limit between neighbouring windows, rpm (default: the grid's, else none).
-    #[arg(long, value_name = "DELTA")]
+    #[arg(long, value_name = "DELTA", value_parser = positive, allow_negative_numbers = true)]
     max_step: Option<f64>,
     /// Least slip of the smoothed table, rpm (default: the grid's, else the least swept slip).
-    #[arg(long, value_name = "A")]
+    #[arg(long, value_name = "A", value_parser = slip_rpm, allow_negative_numbers = true)]
     s_min: Option<f64>,
     /// Greatest slip of the smoothed table, rpm (default: the grid's, else the greatest swept).
-    #[arg(long, value_name = "B")]
+    #[arg(long, value_name = "B", value_parser = slip_rpm, allow_negative_numbers = true)]
     s_max: Option<f64>,
     /// Skip the closing stage (re-simulation at the smoothed slips and the closed-loop ramp).
     #[arg(long)]
     no_closed_loop: bool,
     /// Setpoint of the closed-loop ramp's constant-slip variant, rpm.
-    #[arg(long, value_name = "RPM", default_value_t = 50.0)]
+    #[arg(long, value_name = "RPM", default_value_t = 50.0, value_parser = slip_rpm, allow_negative_numbers = true)]
     constant_slip: f64,
     /// Road grade sin χ of the closed-loop ramp (0: the thesis's flat road).
-    #[arg(long, value_name = "SIN", default_value_t = 0.0)]
+    #[arg(long, value_name = "SIN", default_value_t = 0.0, value_parser = grade_sin, allow_negative_numbers = true)]
     ramp_grade: f64,
 }
 
@@ -254,6 +257,70 @@ struct MergeArgs {
     /// The merged results folder.
     #[arg(long)]
     out: PathBuf,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Numbers on the command line: a non-finite or out-of-range value is a usage error (exit 1),
+// never a run that hangs or a fake result.
+// ---------------------------------------------------------------------------------------------
+
+fn finite(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("`{s}` is not finite"))
+    }
+}
+
+fn within(s: &str, ok: impl Fn(f64) -> bool, bound: &str) -> Result<f64, String> {
+    let v = finite(s)?;
+    if ok(v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is out of range: must be {bound}"))
+    }
+}
+
+fn positive(s: &str) -> Result<f64, String> {
+    within(s, |v| v > 0.0, "> 0")
+}
+
+fn non_negative(s: &str) -> Result<f64, String> {
+    within(s, |v| v >= 0.0, ">= 0")
+}
+
+/// An integration step, s: within [MIN_STEP_S, MAX_STEP_S] like a grid's `step`.
+fn step_s(s: &str) -> Result<f64, String> {
+    use sweep::grid::{MAX_STEP_S, MIN_STEP_S};
+    within(
+        s,
+        |v| (MIN_STEP_S..=MAX_STEP_S).contains(&v),
+        &format!("within [{MIN_STEP_S:e}, {MAX_STEP_S:e}] s"),
+    )
+}
+
+/// A slip setpoint, rpm: the bound of `controller.slip_rpm`.
+fn slip_rpm(s: &str) -> Result<f64, String> {
+    within(s, |v| (0.0..=500.0).contains(&v), "within [0, 500] rpm")
+}
+
+/// A road grade sin χ: the bound of `operating.grade_sin`.
+fn grade_sin(s: &str) -> Result<f64, String> {
+    within(s, |v| v.abs() < 0.5, "within (-0.5, 0.5)")
+}
+
+/// Instances of a bench row: a whole number from 1 to the largest grid (MAX_INSTANCES).
+fn instance_count(s: &str) -> Result<f64, String> {
+    let max = sweep::grid::MAX_INSTANCES as f64;
+    within(
+        s,
+        |v| v >= 1.0 && v <= max && v.fract() == 0.0,
+        &format!("a whole number within [1, {max:e}]"),
+    )
 }
 
 /// Applies `path=value` overrides; values parse as JSON (numbers, booleans) or else as strings.

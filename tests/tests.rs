@@ -4,6 +4,7 @@
 mod cases;
 mod cli;
 mod gpu_vs_cpu;
+mod integrity;
 mod physics;
 mod plot;
 mod table;

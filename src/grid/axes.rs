@@ -263,7 +263,13 @@ pub(super) fn claim(
 ) -> Result<(), GridError> {
     for c in claims.iter() {
         let clash = if c.what.contains("[base]") {
+            // A swept path may refine a [base] value (base sets a curve, the axis one point of
+            // it), but an axis that replaces a table or list whose child [base] sets would drop
+            // the base value.
             c.path == e.path
+                || c.path
+                    .strip_prefix(e.path.as_str())
+                    .is_some_and(|r| r.starts_with('.'))
         } else {
             overlaps(&c.path, &e.path)
         };

@@ -70,6 +70,8 @@ pub(super) fn number(cx: &Ctx, v: &Item, key: &str) -> Result<f64, GridError> {
         _ => return Err(expected(cx, v, key, "a number")),
     };
     match x {
+        // −0.0 is the same value of every parameter as 0.0: one value, one instance id.
+        Some(x) if x == 0.0 => Ok(0.0),
         Some(x) if x.is_finite() => Ok(x),
         _ => Err(expected(cx, v, key, "a finite number")),
     }

@@ -86,6 +86,10 @@ pub const MAX_RAMP_WINDOWS: usize = 10_000;
 pub const DEFAULT_STEP_S: f64 = 1e-4;
 /// Largest step accepted, s.
 pub const MAX_STEP_S: f64 = 1e-2;
+/// Smallest step accepted, s. The stiffest law of the model (the bare tanh clutch law) needs
+/// ≈ 2e-6 s; a step twenty times smaller than that only makes a run that never ends (and on the
+/// device, whose clock is f32, steps below ≈ 1e-6 s at t ≈ 20 s are lost in rounding anyway).
+pub const MIN_STEP_S: f64 = 1e-7;
 /// Default instances per batch.
 pub const DEFAULT_BATCH: usize = 256;
 /// Version of the canonical form hashed into instance ids; bump it to change the id scheme on purpose.

@@ -108,7 +108,13 @@ pub(super) fn one_of(list: &[&str]) -> String {
 /// Shortest decimal that is the same f64 after removing binary noise beyond 13 significant digits
 /// (so `0.1 * 3` is written `0.3`).
 pub(super) fn clean(x: f64) -> f64 {
-    format!("{x:.12e}").parse().unwrap_or(x)
+    let c: f64 = format!("{x:.12e}").parse().unwrap_or(x);
+    // −0.0 and 0.0 are one value.
+    if c == 0.0 {
+        0.0
+    } else {
+        c
+    }
 }
 
 /// A parameter path set somewhere in the grid, for duplicate detection.

@@ -117,10 +117,12 @@ pub(super) fn parse_sweep(cx: &Ctx, v: &Item, stem: &str) -> Result<SweepSection
         Some(s) => match s.get_ref() {
             DeValue::String(x) if x.as_ref() == "auto" => StepSize::Auto,
             DeValue::Integer(_) | DeValue::Float(_) => {
-                let what = format!("\"auto\" or a step in seconds within (0, {MAX_STEP_S}]");
+                let what = format!(
+                    "\"auto\" or a step in seconds within [{MIN_STEP_S:e}, {MAX_STEP_S:e}]"
+                );
                 let x = number(cx, s, "[sweep] step")
                     .map_err(|_| expected(cx, s, "[sweep] step", &what))?;
-                if !(x > 0.0 && x <= MAX_STEP_S) {
+                if !(MIN_STEP_S..=MAX_STEP_S).contains(&x) {
                     return Err(expected(cx, s, "[sweep] step", &what));
                 }
                 StepSize::Fixed(x)
@@ -130,7 +132,9 @@ pub(super) fn parse_sweep(cx: &Ctx, v: &Item, stem: &str) -> Result<SweepSection
                     cx,
                     s,
                     "[sweep] step",
-                    &format!("\"auto\" or a step in seconds within (0, {MAX_STEP_S}]"),
+                    &format!(
+                        "\"auto\" or a step in seconds within [{MIN_STEP_S:e}, {MAX_STEP_S:e}]"
+                    ),
                 ))
             }
         },

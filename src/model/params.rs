@@ -136,6 +136,48 @@ component! {
     }
 }
 
+impl ConverterParams {
+    /// The converter's mass matrix must be positive definite in every mode, or the plant has no
+    /// well-defined accelerations (the block factorisation of the plant would fail).
+    ///
+    /// The block (model §2.2) is the rotor inertias `d = [J_e + I_p (+ J_c), I_t + J_in (+ merged
+    /// rigid stages), I_s]` bordered by `ρ S_i`, with the fluid inertance `ρ L_f / A` in the corner;
+    /// it is positive definite iff its Schur complement is positive:
+    ///
+    /// `ρ L_f / A − Σ_i (ρ S_i)² / d_i > 0  ⇔  ρ < (L_f / A) / Σ_i (S_i² / d_i)`.
+    ///
+    /// Checked for the stricter case of every mode: the stator free (all three rows), the clutch
+    /// slipping (no plate inertia) and no rigid stage merged into the hub (merging only adds inertia).
+    pub fn check_mass_matrix(
+        &self,
+        engine_inertia: f64,
+        transmission_input_inertia: f64,
+    ) -> Result<(), ParamError> {
+        let d = [
+            engine_inertia + self.i_pump,
+            self.i_turbine + transmission_input_inertia,
+            self.i_stator,
+        ];
+        let coupling: f64 = (0..3).map(|i| self.shape[i] * self.shape[i] / d[i]).sum();
+        let inertance_per_density = self.path_length / self.flow_area;
+        let max_density = inertance_per_density / coupling;
+        if self.density * coupling < inertance_per_density {
+            Ok(())
+        } else {
+            Err(ParamError::OutOfRange {
+                path: "converter.density".into(),
+                value: self.density,
+                bound: format!(
+                    "< {max_density:.6e} kg/m³ with these blade shapes, flow area, path length and \
+                     inertias: the converter's mass matrix must be positive definite, \
+                     ρ Σ S_i²/d_i < L_f/A (here Σ S_i²/d_i = {coupling:.6e} m²/kg, \
+                     L_f/A = {inertance_per_density:.6e} 1/m)"
+                ),
+            })
+        }
+    }
+}
+
 choice! {
     /// Lock-up clutch friction law (model section 2.4).
     pub enum FrictionLaw {
@@ -425,6 +467,8 @@ impl DrivelineParams {
             ));
         }
         strictly_increasing("engine.wot_speed_rpm", &e.wot_speed_rpm)?;
+        self.converter
+            .check_mass_matrix(e.inertia, self.transmission.input_inertia)?;
 
         if self.transmission.stages.is_empty() {
             return Err(inconsistent(

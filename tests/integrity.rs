@@ -1,0 +1,192 @@
+//! Values that pass a type check but not the physics, and command-line numbers that make no sense:
+//! each gets a clear error (exit 1, the bound named) within a bounded time — never a panic, a hang
+//! or a fake result. Each test is named after the behaviour it pins down.
+
+use std::fs;
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::cases::{text, BIN, ROOT};
+
+/// Runs `sweep ARGS` in the crate root and fails the test if it is still running after
+/// `limit_s` seconds (a hang), killing it.
+fn sweep_within(args: &[&str], limit_s: u64) -> Output {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .current_dir(ROOT)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the sweep binary runs");
+    let start = Instant::now();
+    loop {
+        if child.try_wait().expect("wait").is_some() {
+            return child.wait_with_output().expect("output");
+        }
+        if start.elapsed() > Duration::from_secs(limit_s) {
+            let _ = child.kill();
+            let o = child.wait_with_output().expect("output");
+            panic!(
+                "`sweep {}` still running after {limit_s} s\n{}",
+                args.join(" "),
+                text(&o)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A grid file in a fresh scratch folder.
+fn grid(name: &str, body: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sweep-integrity-{}-{name}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    let p = d.join(format!("{name}.toml"));
+    fs::write(&p, body).unwrap();
+    p
+}
+
+#[test]
+fn a_density_that_breaks_the_converter_mass_matrix_is_refused_not_a_panic() {
+    for set in [
+        "converter.density=85000",
+        "converter.flow_area=1.0",
+        "converter.path_length=1e-3",
+    ] {
+        let o = sweep_within(&["point", "--set", set], 20);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{set}: {}", text(&o));
+        assert!(
+            e.contains("converter.density")
+                && e.contains("positive definite")
+                && !e.contains("panicked"),
+            "{set}: {e}"
+        );
+    }
+    // Just inside the bound the instance is well posed and runs.
+    let o = sweep_within(
+        &["point", "--set", "converter.density=5.7e4", "--dt", "1e-4"],
+        120,
+    );
+    assert!(
+        matches!(o.status.code(), Some(0) | Some(2)) && !stderr(&o).contains("panicked"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn a_grid_step_below_the_floor_is_refused() {
+    for step in ["1e-300", "0", "-1e-4", "5e-8"] {
+        let g = grid(
+            "tiny-step",
+            &format!("[sweep]\nscenario = \"steady\"\nstep = {step}\n[axes]\n\"controller.slip_rpm\" = [0, 10]\n"),
+        );
+        let o = sweep_within(&["plan", g.to_str().unwrap()], 20);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "step {step}: {}", text(&o));
+        assert!(
+            e.contains("tiny-step.toml:3:")
+                && e.contains("[sweep] step")
+                && e.contains("[1e-7, 1e-2]"),
+            "step {step}: {e}"
+        );
+    }
+}
+
+#[test]
+fn non_finite_or_non_positive_command_line_numbers_are_usage_errors() {
+    let cases: &[&[&str]] = &[
+        &["point", "--dt", "0"],
+        &["point", "--dt", "-1"],
+        &["point", "--dt", "NaN"],
+        &["point", "--dt", "inf"],
+        &["trace", "--dt", "1e-300"],
+        &["trace", "--every", "0"],
+        &["characteristic", "--pump-rpm", "0"],
+        &["characteristic", "--pump-rpm", "-1000"],
+        &["jig", "--every", "0"],
+        &["bench", "--instances", "0"],
+        &["bench", "--instances", "1e13"],
+        &["bench", "--instances", "1.5"],
+        &["bench", "--steps", "0"],
+        &["table", "results", "--constant-slip", "NaN"],
+        &["table", "results", "--ramp-grade", "5"],
+        &["table", "results", "--nvh-max", "-0.1"],
+        &["table", "results", "--smooth", "inf"],
+    ];
+    for args in cases {
+        let o = sweep_within(args, 10);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", text(&o));
+        assert!(
+            e.contains("invalid value")
+                && (e.contains("out of range") || e.contains("not finite") || e.contains("not in")),
+            "{args:?}: {e}"
+        );
+    }
+}
+
+#[test]
+fn a_base_value_under_a_swept_parent_is_refused_not_dropped() {
+    let g = grid(
+        "base-child",
+        r#"[sweep]
+scenario = "steady"
+[base]
+"transmission.stages.1.ratio" = 3.0
+[axes]
+"transmission.stages" = [[{ name = "a", stiffness = 1.5e4, damping = 0.5, ratio = 1.0, output_inertia = 0.02 }, { name = "b", stiffness = 2e6, damping = 5, ratio = 2.749, output_inertia = 0.06 }]]
+"#,
+    );
+    let o = sweep_within(&["plan", g.to_str().unwrap()], 20);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        e.contains("base-child.toml:6:")
+            && e.contains("transmission.stages.1.ratio")
+            && e.contains("[base]"),
+        "{e}"
+    );
+    // The other way round is a refinement, not a loss: [base] sets the whole curve, an axis one
+    // point of it.
+    let g = grid(
+        "base-parent",
+        "[sweep]\nscenario = \"steady\"\n[base]\n\"engine.order_amplitude\" = [2.3, 0.85, 0.27]\n[axes]\n\"engine.order_amplitude.1\" = [0.8, 0.9]\n",
+    );
+    let o = sweep_within(&["plan", g.to_str().unwrap()], 20);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+}
+
+#[test]
+fn signed_zeros_are_one_value() {
+    let g = grid(
+        "signed-zero",
+        "[sweep]\nscenario = \"steady\"\n[axes]\n\"controller.slip_rpm\" = [0.0, -0.0, 10]\n",
+    );
+    let o = sweep_within(&["plan", g.to_str().unwrap()], 20);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        e.contains("signed-zero.toml:4:") && e.contains("given twice"),
+        "{e}"
+    );
+    // −0.0 in [base] is 0.0: the same plan (and instance ids) as 0.0.
+    let a = sweep::grid::SweepPlan::parse(
+        "[sweep]\nscenario = \"steady\"\n[base]\n\"operating.grade_sin\" = -0.0\n[axes]\n\"controller.slip_rpm\" = [0, 10]\n",
+        "a.toml",
+    )
+    .unwrap();
+    let b = sweep::grid::SweepPlan::parse(
+        "[sweep]\nscenario = \"steady\"\n[base]\n\"operating.grade_sin\" = 0.0\n[axes]\n\"controller.slip_rpm\" = [0, 10]\n",
+        "b.toml",
+    )
+    .unwrap();
+    assert_eq!(a.base_tree(), b.base_tree());
+}
