@@ -190,3 +190,11 @@ fn signed_zeros_are_one_value() {
     .unwrap();
     assert_eq!(a.base_tree(), b.base_tree());
 }
+
+#[test]
+fn a_grid_file_that_never_ends_is_refused() {
+    let o = sweep_within(&["plan", "/dev/zero"], 30);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(e.contains("/dev/zero") && e.contains("larger than"), "{e}");
+}

@@ -90,6 +90,8 @@ pub const MAX_STEP_S: f64 = 1e-2;
 /// ≈ 2e-6 s; a step twenty times smaller than that only makes a run that never ends (and on the
 /// device, whose clock is f32, steps below ≈ 1e-6 s at t ≈ 20 s are lost in rounding anyway).
 pub const MIN_STEP_S: f64 = 1e-7;
+/// Largest grid file read, bytes (a grid is a short text; this only stops a runaway read).
+pub const MAX_GRID_BYTES: u64 = 16 << 20;
 /// Default instances per batch.
 pub const DEFAULT_BATCH: usize = 256;
 /// Version of the canonical form hashed into instance ids; bump it to change the id scheme on purpose.

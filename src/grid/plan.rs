@@ -105,6 +105,24 @@ pub(super) fn one_of(list: &[&str]) -> String {
     list.join(", ")
 }
 
+/// Reads a text file of at most `limit` bytes. Reads through `take`, so a device that never ends
+/// (`/dev/zero`, a FIFO left open) is refused at the limit instead of filling memory.
+pub(super) fn read_bounded(path: &Path, limit: u64) -> Result<String, String> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::new();
+    f.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > limit {
+        return Err(format!(
+            "larger than {} (a grid is a short text file)",
+            human_bytes(limit as f64)
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| format!("not UTF-8 text ({e})"))
+}
+
 /// Shortest decimal that is the same f64 after removing binary noise beyond 13 significant digits
 /// (so `0.1 * 3` is written `0.3`).
 pub(super) fn clean(x: f64) -> f64 {
@@ -143,14 +161,15 @@ impl SweepPlan {
     /// Reads and parses a grid file.
     pub fn load(path: &Path) -> Result<Self, GridError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| GridError {
+        let io = |what: String| GridError {
             file: file.clone(),
             line: 0,
             column: 0,
             key: String::new(),
-            kind: GridErrorKind::Io(e.to_string()),
+            kind: GridErrorKind::Io(what),
             snippet: String::new(),
-        })?;
+        };
+        let text = read_bounded(path, MAX_GRID_BYTES).map_err(io)?;
         Self::parse(&text, &file)
     }
 
