@@ -3,6 +3,7 @@
 
 mod cases;
 mod cli;
+mod declarations;
 mod gpu_vs_cpu;
 mod integrity;
 mod physics;

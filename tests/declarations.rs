@@ -1,0 +1,105 @@
+//! Every parameter declared once (`component!` in `src/model/params.rs`) reaches the model: a
+//! parameter that is declared, listed by `sweep params` and validated but never plumbed into the
+//! compiled plant would be a silent no-op in every sweep. For each numeric parameter path, a small
+//! change within its bound must change what the device is given — the packed f32 parameter block or
+//! the initial state — unless the parameter is one of the few whose effect lives elsewhere, each
+//! listed below with where it acts.
+
+use sweep::integrate::gpu::layout::{pack_params, DeviceLayout};
+use sweep::model::params::DrivelineParams;
+use sweep::model::spec::{self, Bound, Kind};
+use sweep::scenario::{Instance, Scenario, SteadySettings};
+
+/// Parameters that act outside the device blocks of the default steady instance, and where.
+const ACTS_ELSEWHERE: &[(&str, &str)] = &[
+    (
+        "operating.grade_sin",
+        "with the default `load = torque` the grade is solved from operating.torque; it acts with load = grade and in the ramp",
+    ),
+    ("metrics.alpha_ref", "the host reduction of N_abs (metrics.rs)"),
+];
+
+/// A value of `v` moved slightly inside `bound` (relative 1e-3, or 1e-3 from zero).
+fn nudged(v: f64, bound: &Bound) -> f64 {
+    let up = v + 1e-3 * v.abs().max(1.0);
+    let down = v - 1e-3 * v.abs().max(1.0);
+    if bound.admits(up) {
+        up
+    } else {
+        assert!(bound.admits(down), "no admissible nudge of {v}");
+        down
+    }
+}
+
+/// What the device is given for one instance: its parameter block and initial state, as bits.
+fn device_input(p: &DrivelineParams) -> (Vec<u32>, Vec<u32>) {
+    let inst = Instance::prepare(p, &Scenario::Steady(SteadySettings::default()))
+        .expect("a nudged parameter set prepares");
+    let layout = DeviceLayout::of(&inst);
+    let params = pack_params(&layout, std::slice::from_ref(&inst), 1e-4);
+    let state = layout.initial_state(&inst);
+    (
+        params.iter().map(|x| x.to_bits()).collect(),
+        state.iter().map(|x| x.to_bits()).collect(),
+    )
+}
+
+#[test]
+fn every_declared_numeric_parameter_reaches_the_device() {
+    let base = DrivelineParams::default();
+    let reference = device_input(&base);
+    let mut reached = 0;
+    let mut elsewhere = Vec::new();
+    for info in DrivelineParams::listing() {
+        let field = spec::describe::<DrivelineParams>(&info.path).unwrap();
+        let is_element = info
+            .path
+            .rsplit('.')
+            .next()
+            .is_some_and(|s| s.parse::<usize>().is_ok());
+        let value = match (field.kind, &info.default) {
+            (Kind::Number, serde_json::Value::Number(n)) => n.as_f64().unwrap(),
+            (Kind::Array | Kind::List, serde_json::Value::Number(n)) if is_element => {
+                n.as_f64().unwrap()
+            }
+            // An absent gain takes the law's default: give it that default, nudged.
+            (Kind::OptionalNumber, serde_json::Value::Null) => {
+                let (ff, kp, ki) = base.controller.resolved_gains();
+                match info.path.as_str() {
+                    "controller.k_ff" => ff,
+                    "controller.kp" => kp,
+                    "controller.ki" => ki,
+                    other => panic!("optional parameter {other} has no known default"),
+                }
+            }
+            _ => continue,
+        };
+        let mut p = base.clone();
+        p.set_path(&info.path, serde_json::json!(nudged(value, &field.bound)))
+            .unwrap();
+        p.validate()
+            .unwrap_or_else(|e| panic!("{}: nudged value invalid: {e}", info.path));
+        let changed = device_input(&p) != reference;
+        match ACTS_ELSEWHERE.iter().find(|(path, _)| *path == info.path) {
+            Some(_) => {
+                assert!(
+                    !changed,
+                    "{} is listed as acting elsewhere but changes the device input: drop it from ACTS_ELSEWHERE",
+                    info.path
+                );
+                elsewhere.push(info.path);
+            }
+            None => {
+                assert!(
+                    changed,
+                    "{} is declared but a change of it does not reach the device (not plumbed into the plant?)",
+                    info.path
+                );
+                reached += 1;
+            }
+        }
+    }
+    assert_eq!(elsewhere.len(), ACTS_ELSEWHERE.len(), "{elsewhere:?}");
+    assert!(reached > 70, "only {reached} parameters checked");
+    eprintln!("{reached} declared numeric parameters reach the device; {elsewhere:?} act elsewhere");
+}
