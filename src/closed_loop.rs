@@ -19,6 +19,7 @@ use serde_json::Value as Json;
 use crate::integrate::cpu::run_all;
 use crate::metrics::WindowMetrics;
 use crate::model::params::{DrivelineParams, LoadSpec};
+use crate::results::{float_cell, schema, Manifest};
 use crate::scenario::{Instance, RampSettings, Scenario};
 use crate::table::{f4, TableReport, SLIP};
 
@@ -105,13 +106,13 @@ fn cell_value(cell: &str) -> Json {
 }
 
 /// Parameters and step of the study, from its manifest.
-fn study_base(manifest: &Json) -> Result<(DrivelineParams, f64), LoopError> {
-    let base: DrivelineParams = serde_json::from_value(manifest["resolved_base"].clone())
+fn study_base(manifest: Option<&Manifest>) -> Result<(DrivelineParams, f64), LoopError> {
+    let m = manifest.ok_or_else(|| {
+        LoopError("manifest.json: missing (the closed loop needs the study's parameters)".into())
+    })?;
+    let base: DrivelineParams = serde_json::from_value(m.resolved_base.clone())
         .map_err(|e| LoopError(format!("manifest.json: `resolved_base` unreadable: {e}")))?;
-    let dt = manifest["step"]["dt_s"]
-        .as_f64()
-        .ok_or_else(|| LoopError("manifest.json: no `step.dt_s`".into()))?;
-    Ok((base, dt))
+    Ok((base, m.step.dt_s))
 }
 
 /// The table as `(speeds, slips)`, in rpm, from the windows that have a speed and a value.
@@ -132,12 +133,12 @@ fn table_points(
 /// Re-simulates every smoothed window of a steady study and runs the closed-loop ramp.
 pub fn close_the_loop(
     report: &TableReport,
-    manifest: &Json,
+    manifest: Option<&Manifest>,
     opts: &LoopOptions,
 ) -> Result<ClosedLoopReport, LoopError> {
     let (base, study_dt) = study_base(manifest)?;
     let dt = opts.step_s.unwrap_or(study_dt);
-    let scenario: Option<Scenario> = serde_json::from_value(manifest["scenario"].clone()).ok();
+    let scenario: Option<Scenario> = manifest.map(|m| m.scenario.clone());
     let (raw_n, raw_s) = table_points(report, |w| w.raw_slip_rpm);
     let (sm_n, sm_s) = table_points(report, |w| w.smoothed_slip_rpm);
     if raw_n.is_empty() {
@@ -358,37 +359,24 @@ pub fn close_the_loop(
 
 /// Rows of `closed_loop.csv`: one per variant × ramp window that the run reached.
 pub fn csv_rows(r: &ClosedLoopReport) -> (Vec<&'static str>, Vec<Vec<String>>) {
-    let header = vec![
-        "variant",
-        "window_lo_rpm",
-        "window_hi_rpm",
-        "compared",
-        "mean_speed_rpm",
-        "fuel_index",
-        "nvh_index",
-        "slip_mean_rpm",
-        "slip_req_rpm",
-        "slip_err_max_rpm",
-        "u_mean",
-        "engine_torque_mean",
-    ];
+    let header = schema::names(&schema::CLOSED_LOOP_COLUMNS);
     let mut rows = Vec::new();
     for v in &r.variants {
         for (k, m) in v.windows.iter().enumerate() {
             let Some(m) = m else { continue };
             rows.push(vec![
                 v.name.replace(' ', "_"),
-                r.windows_rpm[k][0].to_string(),
-                r.windows_rpm[k][1].to_string(),
+                float_cell(r.windows_rpm[k][0]),
+                float_cell(r.windows_rpm[k][1]),
                 r.compared_windows.contains(&k).to_string(),
-                format!("{}", m.mean_speed_rpm),
-                format!("{}", m.fuel_index),
-                format!("{}", m.nvh_index),
-                format!("{}", m.slip_mean_rpm),
-                format!("{}", m.slip_req_rpm),
-                format!("{}", m.slip_err_max_rpm),
-                format!("{}", m.u_mean),
-                format!("{}", m.engine_torque_mean),
+                float_cell(m.mean_speed_rpm),
+                float_cell(m.fuel_index),
+                float_cell(m.nvh_index),
+                float_cell(m.slip_mean_rpm),
+                float_cell(m.slip_req_rpm),
+                float_cell(m.slip_err_max_rpm),
+                float_cell(m.u_mean),
+                float_cell(m.engine_torque_mean),
             ]);
         }
     }

@@ -20,7 +20,8 @@
 //!    window with compensated sums → [`metrics::InstanceResult`] (a status and per-window
 //!    [`metrics::WindowMetrics`]). No trajectory is stored, except by [`trace`].
 //! 5. **Run** ([`run`]): batches, a durable journal, resume and shards → a results folder
-//!    (`manifest.json`, `metrics.csv`, `summary.md`) written atomically ([`export`]).
+//!    (`manifest.json`, `metrics.csv`, `summary.md`) written and read through the typed results
+//!    contract ([`results`]; docs/results.md).
 //! 6. **Decide** ([`pareto`], [`smooth`]): exact Pareto fronts per window, table rules, and a
 //!    clarabel QP that smooths the slip table under bounds, rate limits and the NVH bound;
 //!    [`table`] reads them off a results folder.
@@ -46,6 +47,7 @@ pub mod model;
 pub mod pareto;
 pub mod plot;
 pub mod real;
+pub mod results;
 pub mod run;
 pub mod scenario;
 pub mod smooth;

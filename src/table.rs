@@ -30,10 +30,15 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use serde_json::{json, Value as Json};
+use serde_json::json;
 
 use crate::closed_loop::{close_the_loop, ClosedLoopReport, LoopOptions};
-use crate::export::{csv, write_atomic};
+use crate::results::manifest::{SmoothRecord, TableRecord};
+use crate::results::schema;
+use crate::results::{
+    cell_label, float_cell, opt_float_cell, write_atomic, write_csv, CsvReader, Manifest,
+    ResultsError, MANIFEST, METRICS, SUMMARY,
+};
 use crate::pareto::{
     hypervolume, knee, min_f_subject_to_n, min_n_subject_to_f, non_dominated_sort, FrontEntry,
     Infeasible, Point,
@@ -46,11 +51,8 @@ use crate::smooth::{
 pub const SLIP: &str = "controller.slip_rpm";
 /// Default decision axes (those swept).
 pub const DEFAULT_DECISION: [&str; 3] = [SLIP, "damper.phi1_deg", "damper.phi2_deg"];
-/// Files written into the results folder.
-pub const PARETO_CSV: &str = "pareto.csv";
-pub const TABLE_CSV: &str = "slip_table.csv";
-pub const TABLE_JSON: &str = "slip_table.json";
-pub const CLOSED_LOOP_CSV: &str = "closed_loop.csv";
+/// Files written into the results folder (declared by the results contract).
+pub use crate::results::{CLOSED_LOOP_CSV, PARETO_CSV, TABLE_CSV, TABLE_JSON};
 
 /// A setup error of `sweep table` (missing folder, no usable rows, unsupported rule, …).
 #[derive(Debug, thiserror::Error)]
@@ -304,7 +306,20 @@ fn interp(xs: &[f64], ys: &[f64], x: f64) -> Option<f64> {
 }
 
 fn fmt_opt(x: Option<f64>) -> String {
-    x.map(|v| format!("{v}")).unwrap_or_default()
+    opt_float_cell(x)
+}
+
+/// An axis label back as a CSV cell: a number as a float ([`float_cell`]), text as it is.
+fn number_cell(label: &str) -> String {
+    match parse_num(label) {
+        Some(x) => float_cell(x),
+        None => label.to_string(),
+    }
+}
+
+/// A contract error as a table error (its text names file, line and column).
+fn table_err(e: ResultsError) -> TableError {
+    TableError(e.to_string())
 }
 
 fn active_text(a: &ActiveConstraints) -> String {
@@ -327,29 +342,28 @@ fn csv_safe(s: &str) -> String {
     s.replace([',', '\n', '\r', '"'], " ")
 }
 
-/// The rule in the manifest's `[table]` (as serialised by [`crate::grid::TableSpec`]).
-fn manifest_rule(t: &Json, objectives: &[String; 2]) -> Result<Option<Rule>, TableError> {
-    if t.is_null() {
+/// The rule of the manifest's `[table]`, if it has one.
+fn manifest_rule(
+    t: Option<&TableRecord>,
+    objectives: &[String; 2],
+) -> Result<Option<Rule>, TableError> {
+    let Some(t) = t else {
         return Ok(None);
-    }
-    match t["rule"].as_str() {
-        Some("knee") => Ok(Some(Rule::Knee)),
-        Some("min_subject_to") => {
-            let minimise = t["minimise"].as_str().unwrap_or(&objectives[0]).to_string();
-            let st = t["subject_to"].as_array().cloned().unwrap_or_default();
-            if st.len() != 1 {
+    };
+    match t.rule.as_str() {
+        "knee" => Ok(Some(Rule::Knee)),
+        "min_subject_to" => {
+            let minimise = t.minimise.clone().unwrap_or_else(|| objectives[0].clone());
+            let [(metric, limit)] = t.subject_to.as_slice() else {
                 return err(format!(
                     "the grid's [table] has {} subject_to constraints; sweep table supports exactly one (use --nvh-max, --fuel-max or --knee)",
-                    st.len()
+                    t.subject_to.len()
                 ));
-            }
-            let metric = st[0][0].as_str().unwrap_or("");
-            let Some(limit) = st[0][1].as_f64() else {
-                return err("the grid's [table] subject_to limit is not a number");
             };
-            if minimise == objectives[0] && metric == objectives[1] {
+            let limit = *limit;
+            if minimise == objectives[0] && *metric == objectives[1] {
                 Ok(Some(Rule::NvhMax(limit)))
-            } else if minimise == objectives[1] && metric == objectives[0] {
+            } else if minimise == objectives[1] && *metric == objectives[0] {
                 Ok(Some(Rule::FuelMax(limit)))
             } else {
                 err(format!(
@@ -359,8 +373,7 @@ fn manifest_rule(t: &Json, objectives: &[String; 2]) -> Result<Option<Rule>, Tab
             }
         }
         other => err(format!(
-            "unknown table rule {:?} in the manifest (expected \"min_subject_to\" or \"knee\")",
-            other.unwrap_or("(missing)")
+            "unknown table rule {other:?} in the manifest (expected \"min_subject_to\" or \"knee\")"
         )),
     }
 }
@@ -374,55 +387,30 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     if !dir.is_dir() {
         return err(format!("results folder {} does not exist", dir.display()));
     }
-    let metrics_p = dir.join(crate::run::METRICS);
-    let text = fs::read_to_string(&metrics_p).map_err(|e| {
-        TableError(format!(
-            "cannot read {} ({e}); is {} a complete results folder of `sweep run`?",
+    let metrics_p = dir.join(METRICS);
+    let mut csv = CsvReader::open(&metrics_p).map_err(|e| match e {
+        ResultsError::Io { source, .. } => TableError(format!(
+            "cannot read {} ({source}); is {} a complete results folder of `sweep run`?",
             metrics_p.display(),
             dir.display()
-        ))
+        )),
+        e => TableError(e.to_string()),
     })?;
-    let manifest: Json = match fs::read_to_string(dir.join(crate::run::MANIFEST)) {
-        Ok(s) => serde_json::from_str(&s).map_err(|e| {
-            TableError(format!(
-                "{}: invalid JSON: {e}",
-                dir.join(crate::run::MANIFEST).display()
-            ))
-        })?,
-        Err(_) => Json::Null,
-    };
+    let manifest = Manifest::read_if_exists(&dir.join(MANIFEST)).map_err(table_err)?;
 
     // Header.
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| TableError(format!("{} is empty", metrics_p.display())))?
-        .split(',')
-        .collect();
-    let col = |name: &str| header.iter().position(|h| *h == name);
+    let header: Vec<String> = csv.header().to_vec();
+    let col = |name: &str| header.iter().position(|h| h == name);
     let (Some(c_window), Some(c_status)) = (col("window"), col("status")) else {
         return err(format!(
             "{} has no `window`/`status` columns: not a metrics.csv of `sweep run`",
             metrics_p.display()
         ));
     };
-    let axes: Vec<String> = header[1..c_window].iter().map(|s| s.to_string()).collect();
+    let axes: Vec<String> = header[1..c_window].to_vec();
     let (c_lo, c_hi) = (col("window_lo_rpm"), col("window_hi_rpm"));
 
-    let obj = &manifest["objectives"];
-    let minimise: Vec<String> = obj["minimise"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|v| v.as_str().map(String::from))
-                .collect()
-        })
-        .unwrap_or_default();
-    let objectives: [String; 2] = if minimise.len() == 2 {
-        [minimise[0].clone(), minimise[1].clone()]
-    } else {
-        ["fuel_index".into(), "nvh_index".into()]
-    };
+    let objectives = Manifest::objective_pair(manifest.as_ref());
     let (Some(c_f), Some(c_n)) = (col(&objectives[0]), col(&objectives[1])) else {
         return err(format!(
             "{} has no `{}`/`{}` columns",
@@ -431,12 +419,12 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
             objectives[1]
         ));
     };
-    let decision: Vec<String> = match obj["decision"].as_array() {
-        Some(a) if !a.is_empty() => a
-            .iter()
-            .filter_map(|v| v.as_str().map(String::from))
-            .filter(|p| axes.contains(p))
-            .collect(),
+    let decision_given: &[String] = manifest
+        .as_ref()
+        .and_then(|m| m.objectives.as_ref())
+        .map_or(&[], |o| o.decision.as_slice());
+    let decision: Vec<String> = match decision_given {
+        a if !a.is_empty() => a.iter().filter(|p| axes.contains(p)).cloned().collect(),
         _ => DEFAULT_DECISION
             .iter()
             .filter(|p| axes.iter().any(|a| a == *p))
@@ -455,37 +443,25 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         .filter(|&i| !decision.contains(&axes[i]))
         .collect();
 
-    // Rows.
+    // Rows. Axis cells are kept as labels (`1100.0` → `1100`): the window keys read as the grid
+    // spells the values, in folders of every schema version.
     let mut rows = Vec::new();
-    for (ln, line) in lines.enumerate() {
-        if line.is_empty() {
+    while csv.advance().map_err(table_err)? {
+        if csv.cell(c_status) != "completed" {
             continue;
         }
-        let c: Vec<&str> = line.split(',').collect();
-        if c.len() != header.len() {
-            return err(format!(
-                "{}:{}: {} cells, expected {}",
-                metrics_p.display(),
-                ln + 2,
-                c.len(),
-                header.len()
-            ));
-        }
-        if c[c_status] != "completed" {
-            continue;
-        }
-        let (Some(f), Some(n)) = (parse_num(c[c_f]), parse_num(c[c_n])) else {
+        let (Some(f), Some(n)) = (parse_num(csv.cell(c_f)), parse_num(csv.cell(c_n))) else {
             continue;
         };
-        if !(f.is_finite() && n.is_finite()) || parse_num(c[1 + slip_ix]).is_none() {
+        if !(f.is_finite() && n.is_finite()) || parse_num(csv.cell(1 + slip_ix)).is_none() {
             continue;
         }
         rows.push(Row {
-            id: c[0].to_string(),
-            axes: c[1..c_window].iter().map(|s| s.to_string()).collect(),
-            window: c[c_window].to_string(),
-            lo: c_lo.and_then(|i| parse_num(c[i])),
-            hi: c_hi.and_then(|i| parse_num(c[i])),
+            id: csv.cell(0).to_string(),
+            axes: (1..c_window).map(|i| cell_label(csv.cell(i))).collect(),
+            window: csv.cell(c_window).to_string(),
+            lo: c_lo.and_then(|i| parse_num(csv.cell(i))),
+            hi: c_hi.and_then(|i| parse_num(csv.cell(i))),
             f,
             n,
         });
@@ -531,7 +507,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     // Rule.
     let (rule, rule_source) = match opts.rule {
         Some(r) => (r, "command line"),
-        None => match manifest_rule(&manifest["table"], &objectives)? {
+        None => match manifest_rule(manifest.as_ref().and_then(|m| m.table.as_ref()), &objectives)? {
             Some(r) => (r, "grid [table]"),
             None => (Rule::Knee, "default"),
         },
@@ -597,8 +573,8 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
                     csv_safe(&key),
                     fmt_opt(speed_rpm),
                     (r + 1).to_string(),
-                    format!("{}", e.f),
-                    format!("{}", e.n),
+                    float_cell(e.f),
+                    float_cell(e.n),
                     e.ids
                         .iter()
                         .map(|&i| rows[i as usize].id.clone())
@@ -608,7 +584,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
                 row.extend(
                     dec_ix
                         .iter()
-                        .map(|&d| rows[e.ids[0] as usize].axes[d].clone()),
+                        .map(|&d| number_cell(&rows[e.ids[0] as usize].axes[d])),
                 );
                 pareto_rows.push(row);
             }
@@ -687,8 +663,11 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     timings.fronts_s = t_fronts.elapsed().as_secs_f64();
     // Smoothing.
     let t_smooth = std::time::Instant::now();
-    let grid_smooth = &manifest["table"]["smooth"];
-    let want_smooth = opts.lambda.is_some() || grid_smooth.is_object();
+    let grid_smooth = manifest
+        .as_ref()
+        .and_then(|m| m.table.as_ref())
+        .and_then(|t| t.smooth.as_ref());
+    let want_smooth = opts.lambda.is_some() || grid_smooth.is_some();
     let mut smoothing = None;
     let mut smoothing_note = None;
     if want_smooth {
@@ -705,13 +684,13 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
             .collect();
         let lo = all_slips.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = all_slips.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let gs = |k: &str| grid_smooth[k].as_f64();
+        let gs = |pick: fn(&SmoothRecord) -> Option<f64>| grid_smooth.and_then(pick);
         let mut settings = SmoothSettings::new(
-            opts.s_min.or(gs("s_min")).unwrap_or(lo),
-            opts.s_max.or(gs("s_max")).unwrap_or(hi),
+            opts.s_min.or(gs(|g| g.s_min)).unwrap_or(lo),
+            opts.s_max.or(gs(|g| g.s_max)).unwrap_or(hi),
         )
-        .with_lambda(opts.lambda.or(gs("lambda")).unwrap_or(1.0))
-        .with_max_step(opts.max_step.or(gs("max_step")));
+        .with_lambda(opts.lambda.or(gs(|g| g.lambda)).unwrap_or(1.0))
+        .with_max_step(opts.max_step.or(gs(|g| g.max_step)));
         settings.active_tol = 1e-6;
         let feasible: Vec<usize> = (0..windows.len())
             .filter(|&k| windows[k].raw_slip_rpm.is_some())
@@ -783,7 +762,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     };
     let t_loop = std::time::Instant::now();
     if let Some(o) = &opts.closed_loop {
-        match close_the_loop(&report, &manifest, o) {
+        match close_the_loop(&report, manifest.as_ref(), o) {
             Ok(c) => {
                 report.closed_loop = Some(c);
                 report.files.push(CLOSED_LOOP_CSV.into());
@@ -812,34 +791,13 @@ fn write_outputs(
     decision: &[&str],
 ) -> Result<(), TableError> {
     let dir = &r.dir;
-    let mut h = vec![
-        "window",
-        "speed_rpm",
-        "rank",
-        &r.objectives[0],
-        &r.objectives[1],
-        "ids",
-    ];
+    let mut h: Vec<&str> = schema::names(&schema::PARETO_LEAD);
+    h.extend([r.objectives[0].as_str(), &r.objectives[1], schema::PARETO_IDS.name]);
     h.extend(decision.iter().copied());
     let p = dir.join(PARETO_CSV);
-    write_atomic(&p, csv(&h, pareto_rows.iter().cloned()).as_bytes()).map_err(io(&p))?;
+    write_csv(&p, &h, pareto_rows.iter().cloned()).map_err(table_err)?;
 
-    let th = [
-        "window",
-        "speed_rpm",
-        "points",
-        "raw_id",
-        "raw_slip_rpm",
-        "raw_F",
-        "raw_N",
-        "nvh_lower_bound_rpm",
-        "smoothed_slip_rpm",
-        "smoothed_F",
-        "smoothed_N",
-        "smoothed_meets_limit",
-        "active",
-        "infeasible",
-    ];
+    let th = schema::names(&schema::SLIP_TABLE_COLUMNS);
     let rows = r.windows.iter().map(|w| {
         vec![
             csv_safe(&w.key),
@@ -861,7 +819,7 @@ fn write_outputs(
         ]
     });
     let p = dir.join(TABLE_CSV);
-    write_atomic(&p, csv(&th, rows).as_bytes()).map_err(io(&p))?;
+    write_csv(&p, &th, rows).map_err(table_err)?;
 
     let j = json!({
         "tool": format!("sweep {}", env!("CARGO_PKG_VERSION")),
@@ -880,13 +838,13 @@ fn write_outputs(
     if let Some(c) = &r.closed_loop {
         let (h, rows) = crate::closed_loop::csv_rows(c);
         let p = dir.join(CLOSED_LOOP_CSV);
-        write_atomic(&p, csv(&h, rows).as_bytes()).map_err(io(&p))?;
+        write_csv(&p, &h, rows).map_err(table_err)?;
     }
     let p = dir.join(TABLE_JSON);
     let text = serde_json::to_string_pretty(&j).expect("serialisable") + "\n";
     write_atomic(&p, text.as_bytes()).map_err(io(&p))?;
 
-    let p = dir.join(crate::run::SUMMARY);
+    let p = dir.join(SUMMARY);
     let old = fs::read_to_string(&p).unwrap_or_default();
     let base = match old.find("\n## Slip table") {
         Some(i) => &old[..i],

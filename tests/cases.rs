@@ -140,15 +140,10 @@ pub fn copy_results(src: &std::path::Path, name: &str) -> std::path::PathBuf {
     d
 }
 
-/// Header and rows of a small CSV file.
+/// Header and rows of a small CSV file, read through the results contract.
 pub fn csv_rows(p: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let t = std::fs::read_to_string(p).unwrap();
-    let mut l = t.lines();
-    let h = l.next().unwrap().split(',').map(String::from).collect();
-    let rows = l
-        .map(|r| r.split(',').map(String::from).collect())
-        .collect();
-    (h, rows)
+    let t = sweep::results::CsvTable::read(p).unwrap_or_else(|e| panic!("{e}"));
+    (t.header, t.rows)
 }
 
 /// The index of column `name`.

@@ -62,8 +62,7 @@ fn quick_grid_writes_a_complete_results_folder() {
     );
 
     let csv = fs::read_to_string(out.join("metrics.csv")).unwrap();
-    let mut rows = csv.lines();
-    let header: Vec<&str> = rows.next().unwrap().split(',').collect();
+    let (header, rows) = crate::cases::csv_rows(&out.join("metrics.csv"));
     assert_eq!(
         &header[..7],
         [
@@ -77,15 +76,14 @@ fn quick_grid_writes_a_complete_results_folder() {
         ]
     );
     for m in sweep::metrics::WindowMetrics::columns_names() {
-        assert!(header.contains(&m), "column {m}");
+        assert!(header.iter().any(|h| h == m), "column {m}");
     }
-    let rows: Vec<Vec<&str>> = rows.map(|r| r.split(',').collect()).collect();
     assert_eq!(
         rows.len(),
         3 * 16,
         "one row per instance (steady: one window)"
     );
-    let fuel = header.iter().position(|h| *h == "fuel_index").unwrap();
+    let fuel = header.iter().position(|h| h == "fuel_index").unwrap();
     for r in &rows {
         assert_eq!(r.len(), header.len());
         assert_eq!(r[0].len(), 16, "64-bit hex id");
@@ -98,10 +96,10 @@ fn quick_grid_writes_a_complete_results_folder() {
         assert!((0.99..1.2).contains(&f), "fuel index {f}");
     }
     assert!(!csv.contains("NaN") && !csv.contains("inf"));
-    // Plan order: speed slowest, slip fastest.
+    // Plan order: speed slowest, slip fastest; swept numbers are written as floats.
     assert_eq!(
-        (rows[0][1], rows[0][2], rows[1][2], rows[16][1]),
-        ("1100", "0", "1", "1250")
+        (&*rows[0][1], &*rows[0][2], &*rows[1][2], &*rows[16][1]),
+        ("1100.0", "0.0", "1.0", "1250.0")
     );
 
     let m = manifest(&out);

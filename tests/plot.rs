@@ -16,6 +16,7 @@ use sweep::plot::heatmap::{self, Aggregate, Grid, Heatmap, Layout};
 use sweep::plot::render::{png_bytes, FAILED, FAILED_HATCH};
 
 use crate::cases::{col, csv_rows as csv, json, sweep, text};
+use sweep::results::cell_label;
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -258,8 +259,8 @@ fn heatmap_cell_colours_match_their_values_through_the_colour_map() {
     let scale = Scale::of(f.iter().copied()).unwrap();
     let layout = Layout::new(heatmap::SIZE, speeds.len(), slips.len());
     for (r, v) in rows.iter().zip(&f) {
-        let ix = speeds.iter().position(|x| *x == r[cs]).unwrap();
-        let iy = slips.iter().position(|x| *x == r[cp]).unwrap();
+        let ix = speeds.iter().position(|x| *x == cell_label(&r[cs])).unwrap();
+        let iy = slips.iter().position(|x| *x == cell_label(&r[cp])).unwrap();
         let (px, py) = layout.cell_center(ix, iy);
         let want = VIRIDIS.rgb(scale.t(*v));
         let got = img.at(px, py);
@@ -292,7 +293,10 @@ fn non_finite_instances_are_drawn_as_failed_cells_and_counted() {
         ("1350", "0", "infeasible"),
     ];
     for r in rows.iter_mut() {
-        if let Some((_, _, st)) = failed.iter().find(|(a, b, _)| r[cs] == *a && r[cp] == *b) {
+        if let Some((_, _, st)) = failed
+            .iter()
+            .find(|(a, b, _)| cell_label(&r[cs]) == *a && cell_label(&r[cp]) == *b)
+        {
             r[cst] = st.to_string();
             for c in r.iter_mut().skip(first_metric) {
                 c.clear();
@@ -303,7 +307,7 @@ fn non_finite_instances_are_drawn_as_failed_cells_and_counted() {
     let cn = col(&h, "nvh_index");
     let odd = rows
         .iter()
-        .position(|r| r[cs] == "1250" && r[cp] == "30")
+        .position(|r| cell_label(&r[cs]) == "1250" && cell_label(&r[cp]) == "30")
         .unwrap();
     rows[odd][cn] = "NaN".into();
     let text_csv = std::iter::once(h.join(","))
@@ -454,6 +458,7 @@ fn plot_errors_name_the_file_and_plot_failures_never_fail_a_run() {
     let dir = copy_of("errors");
     let m = dir.join("metrics.csv");
     let good = fs::read_to_string(&m).unwrap();
+    let (good_header, good_rows) = csv(&m);
 
     let err = e(&sweep(&["plot", s(&dir.join("nope"))]));
     assert!(err.contains("nope does not exist"), "{err}");
@@ -474,9 +479,8 @@ fn plot_errors_name_the_file_and_plot_failures_never_fail_a_run() {
         "{err}"
     );
     let mut lines: Vec<String> = good.lines().map(String::from).collect();
-    let h: Vec<&str> = lines[0].split(',').collect();
-    let cf = h.iter().position(|c| *c == "fuel_index").unwrap();
-    let mut cells: Vec<String> = lines[2].split(',').map(String::from).collect();
+    let cf = col(&good_header, "fuel_index");
+    let mut cells = good_rows[1].clone();
     cells[cf] = "one".into();
     lines[2] = cells.join(",");
     fs::write(&m, lines.join("\n")).unwrap();

@@ -4,10 +4,16 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::{BufRead, BufReader};
+use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
 use super::PlotError;
+use crate::results::{cell_label, parse_float, CsvReader, CsvTable, ResultsError};
+
+/// A contract error as a plot error (its text names file, line and column).
+fn plot_err(e: ResultsError) -> PlotError {
+    PlotError(e.to_string())
+}
 
 fn perr<T>(s: impl Into<String>) -> Result<T, PlotError> {
     Err(PlotError(s.into()))
@@ -114,7 +120,8 @@ impl AxisBuilder {
         }
         Axis {
             name: self.name,
-            levels: order.iter().map(|&o| self.levels[o].clone()).collect(),
+            // Labels, not raw cells: `1100.0` and an older folder's `1100` both read `1100`.
+            levels: order.iter().map(|&o| cell_label(&self.levels[o])).collect(),
             values: order.iter().map(|&o| values[o]).collect(),
             of_row: self
                 .of_row
@@ -170,24 +177,10 @@ impl Metrics {
     }
 
     /// Parses a metrics.csv from `r`; `path` names it in errors.
-    pub fn from_reader(
-        path: &Path,
-        mut r: impl BufRead,
-        wanted: &[String],
-    ) -> Result<Self, PlotError> {
+    pub fn from_reader(path: &Path, r: impl Read, wanted: &[String]) -> Result<Self, PlotError> {
         let p = path.display();
-        let mut line = String::new();
-        let n = r
-            .read_line(&mut line)
-            .map_err(|e| PlotError(format!("cannot read {p}: {e}")))?;
-        if n == 0 || line.trim().is_empty() {
-            return perr(format!("{p} is empty (no header)"));
-        }
-        let header: Vec<String> = line
-            .trim_end_matches(['\n', '\r'])
-            .split(',')
-            .map(String::from)
-            .collect();
+        let mut csv = CsvReader::from_reader(path, r).map_err(plot_err)?;
+        let header: Vec<String> = csv.header().to_vec();
         let col = |name: &str| header.iter().position(|h| h == name);
         let (Some(c_window), Some(c_status)) = (col("window"), col("status")) else {
             return perr(format!(
@@ -231,33 +224,18 @@ impl Metrics {
         let mut completed = Vec::new();
         let mut status_counts: BTreeMap<String, usize> = BTreeMap::new();
         let mut row_vals = vec![f64::NAN; wanted.len()];
-        let mut lineno = 1usize;
-        loop {
-            line.clear();
-            let n = r
-                .read_line(&mut line)
-                .map_err(|e| PlotError(format!("cannot read {p}: {e}")))?;
-            if n == 0 {
-                break;
-            }
-            lineno += 1;
-            let l = line.trim_end_matches(['\n', '\r']);
-            if l.is_empty() {
-                continue;
-            }
-            let mut cells = 0usize;
+        while csv.advance().map_err(plot_err)? {
             let mut ok = false;
             let (mut lo, mut hi) = (None, None);
             let mut window_cell = "";
-            for (i, cell) in l.split(',').enumerate() {
-                cells += 1;
+            for (i, cell) in csv.cells().enumerate() {
                 let Some(&role) = roles.get(i) else { continue };
                 match role {
                     Role::Skip => {}
                     Role::Axis(a) => axes[a].push(cell),
                     Role::Window => window_cell = cell,
-                    Role::Lo => lo = cell.parse::<f64>().ok(),
-                    Role::Hi => hi = cell.parse::<f64>().ok(),
+                    Role::Lo => lo = parse_float(cell).ok().flatten(),
+                    Role::Hi => hi = parse_float(cell).ok().flatten(),
                     Role::Status => {
                         ok = cell == "completed";
                         match status_counts.get_mut(cell) {
@@ -268,30 +246,12 @@ impl Metrics {
                         }
                     }
                     Role::Metric(j) => {
-                        row_vals[j] = if cell.is_empty() {
-                            f64::NAN
-                        } else {
-                            match cell.parse::<f64>() {
-                                Ok(v) => v,
-                                Err(_) if matches!(cell, "NaN" | "nan" | "inf" | "-inf") => {
-                                    f64::NAN
-                                }
-                                Err(_) => {
-                                    return perr(format!(
-                                        "{p}:{lineno}: column `{}`: `{cell}` is not a number",
-                                        header[i]
-                                    ))
-                                }
-                            }
+                        row_vals[j] = match parse_float(cell) {
+                            Ok(v) => v.unwrap_or(f64::NAN),
+                            Err(()) => return Err(plot_err(csv.float(i).unwrap_err())),
                         }
                     }
                 }
-            }
-            if cells != header.len() {
-                return perr(format!(
-                    "{p}:{lineno}: {cells} cells, expected {}",
-                    header.len()
-                ));
             }
             if !bounds.contains_key(window_cell) {
                 bounds.insert(window_cell.to_string(), (lo, hi));
@@ -383,39 +343,19 @@ pub struct Csv {
     pub path: PathBuf,
     pub header: Vec<String>,
     pub rows: Vec<Vec<String>>,
+    /// The file line of each row.
+    pub lines: Vec<u64>,
 }
 
 impl Csv {
     /// Reads `path`; every row must have the header's number of cells.
     pub fn read(path: &Path) -> Result<Self, PlotError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| PlotError(format!("cannot read {}: {e}", path.display())))?;
-        let mut lines = text.lines();
-        let header: Vec<String> = match lines.next() {
-            Some(h) if !h.trim().is_empty() => h.split(',').map(String::from).collect(),
-            _ => return perr(format!("{} is empty (no header)", path.display())),
-        };
-        let mut rows = Vec::new();
-        for (k, l) in lines.enumerate() {
-            if l.is_empty() {
-                continue;
-            }
-            let r: Vec<String> = l.split(',').map(String::from).collect();
-            if r.len() != header.len() {
-                return perr(format!(
-                    "{}:{}: {} cells, expected {}",
-                    path.display(),
-                    k + 2,
-                    r.len(),
-                    header.len()
-                ));
-            }
-            rows.push(r);
-        }
+        let t = CsvTable::read(path).map_err(plot_err)?;
         Ok(Self {
-            path: path.to_path_buf(),
-            header,
-            rows,
+            path: t.path,
+            header: t.header,
+            rows: t.rows,
+            lines: t.lines,
         })
     }
 
@@ -432,16 +372,13 @@ impl Csv {
 
     /// The number in row `r`, column `c`; `None` for an empty cell.
     pub fn num(&self, r: usize, c: usize) -> Result<Option<f64>, PlotError> {
-        let cell = self.rows[r][c].trim();
-        if cell.is_empty() {
-            return Ok(None);
-        }
-        cell.parse::<f64>().map(Some).map_err(|_| {
+        parse_float(&self.rows[r][c]).map_err(|()| {
             PlotError(format!(
-                "{}:{}: column `{}`: `{cell}` is not a number",
+                "{}:{}: column `{}`: `{}` is not a number",
                 self.path.display(),
-                r + 2,
-                self.header[c]
+                self.lines[r],
+                self.header[c],
+                self.rows[r][c]
             ))
         })
     }
@@ -457,59 +394,14 @@ pub struct NumericCsv {
 }
 
 impl NumericCsv {
+    /// Reads `path`; every cell must be a number or empty (NaN).
     pub fn read(path: &Path) -> Result<Self, PlotError> {
-        let p = path.display();
-        let f = File::open(path).map_err(|e| PlotError(format!("cannot read {p}: {e}")))?;
-        let mut r = BufReader::new(f);
-        let mut line = String::new();
-        r.read_line(&mut line)
-            .map_err(|e| PlotError(format!("cannot read {p}: {e}")))?;
-        let header: Vec<String> = line
-            .trim_end_matches(['\n', '\r'])
-            .split(',')
-            .map(String::from)
-            .collect();
-        if line.trim().is_empty() {
-            return perr(format!("{p} is empty (no header)"));
-        }
+        let mut csv = CsvReader::open(path).map_err(plot_err)?;
+        let header = csv.header().to_vec();
         let mut columns = vec![Vec::new(); header.len()];
-        let mut lineno = 1;
-        loop {
-            line.clear();
-            if r.read_line(&mut line)
-                .map_err(|e| PlotError(format!("cannot read {p}: {e}")))?
-                == 0
-            {
-                break;
-            }
-            lineno += 1;
-            let l = line.trim_end_matches(['\n', '\r']);
-            if l.is_empty() {
-                continue;
-            }
-            let mut n = 0;
-            for (i, cell) in l.split(',').enumerate() {
-                n += 1;
-                if i >= header.len() {
-                    continue;
-                }
-                let v = if cell.is_empty() {
-                    f64::NAN
-                } else {
-                    cell.parse::<f64>().map_err(|_| {
-                        PlotError(format!(
-                            "{p}:{lineno}: column `{}`: `{cell}` is not a number",
-                            header[i]
-                        ))
-                    })?
-                };
-                columns[i].push(v);
-            }
-            if n != header.len() {
-                return perr(format!(
-                    "{p}:{lineno}: {n} cells, expected {}",
-                    header.len()
-                ));
+        while csv.advance().map_err(plot_err)? {
+            for (i, column) in columns.iter_mut().enumerate() {
+                column.push(csv.float(i).map_err(plot_err)?.unwrap_or(f64::NAN));
             }
         }
         Ok(Self {

@@ -18,6 +18,7 @@ use super::decimate::thin_scatter;
 use super::labels::{fmt_auto, metric_label};
 use super::render::{Figure, FAILED, FONT};
 use super::PlotError;
+use crate::results::{cell_label, CsvReader};
 use crate::table::{PARETO_CSV, SLIP, TABLE_CSV, TABLE_JSON};
 
 /// Image size of a front, px.
@@ -69,9 +70,9 @@ pub struct Fronts {
 
 /// The objective columns named by `pareto.csv`'s header (its 4th and 5th columns), if the file exists.
 pub fn objectives_of(dir: &Path) -> Option<[String; 2]> {
-    let text = std::fs::read_to_string(dir.join(PARETO_CSV)).ok()?;
-    let h: Vec<&str> = text.lines().next()?.split(',').collect();
-    (h.len() >= 6).then(|| [h[3].to_string(), h[4].to_string()])
+    let r = CsvReader::open(&dir.join(PARETO_CSV)).ok()?;
+    let h = r.header();
+    (h.len() >= 6).then(|| [h[3].clone(), h[4].clone()])
 }
 
 /// `name=value name=value` (a window key of `sweep table`) → pairs; `all` → none.
@@ -133,8 +134,12 @@ pub fn load(dir: &Path, m: &Metrics) -> Result<Option<Fronts>, PlotError> {
             continue;
         };
         let label = match slip_col {
-            Some(c) => pareto.rows[r][6 + c].clone(),
-            None => pareto.rows[r][6..].join("/"),
+            Some(c) => cell_label(&pareto.rows[r][6 + c]),
+            None => pareto.rows[r][6..]
+                .iter()
+                .map(|c| cell_label(c))
+                .collect::<Vec<_>>()
+                .join("/"),
         };
         let p = FrontPoint { f, n, label };
         match pareto.num(r, c_rank)? {
@@ -165,7 +170,7 @@ pub fn load(dir: &Path, m: &Metrics) -> Result<Option<Fronts>, PlotError> {
             };
             let win = &mut windows[w];
             if let (Some(f), Some(n)) = (t.num(r, cf)?, t.num(r, cn)?) {
-                let s = t.rows[r][cs].clone();
+                let s = cell_label(&t.rows[r][cs]);
                 win.chosen = Some(FrontPoint { f, n, label: s });
             }
             if let (Some(s), Some(f), Some(n)) = (t.num(r, css)?, t.num(r, csf)?, t.num(r, csn)?) {

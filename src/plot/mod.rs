@@ -40,6 +40,7 @@ use std::time::Instant;
 use serde::Serialize;
 use serde_json::{json, Value as Json};
 
+use crate::results::{CsvReader, Manifest, MANIFEST, METRICS};
 use data::Metrics;
 use heatmap::{Aggregate, Grid, Heatmap};
 use render::save;
@@ -129,23 +130,8 @@ impl PlotReport {
 
 /// The objectives of a results folder: pareto.csv's, else the manifest's `[objectives] minimise`,
 /// else F and N.
-fn objectives(dir: &Path, manifest: &Json) -> [String; 2] {
-    if let Some(o) = front::objectives_of(dir) {
-        return o;
-    }
-    let m: Vec<String> = manifest["objectives"]["minimise"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|v| v.as_str().map(String::from))
-                .collect()
-        })
-        .unwrap_or_default();
-    if m.len() == 2 {
-        [m[0].clone(), m[1].clone()]
-    } else {
-        ["fuel_index".into(), "nvh_index".into()]
-    }
+fn objectives(dir: &Path, manifest: Option<&Manifest>) -> [String; 2] {
+    front::objectives_of(dir).unwrap_or_else(|| Manifest::objective_pair(manifest))
 }
 
 /// Short, unique file-name parts for the axes (`slip_rpm`; the full path where the last segment
@@ -172,12 +158,10 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
             dir.display()
         )));
     }
-    let manifest: Json = std::fs::read_to_string(dir.join(crate::run::MANIFEST))
-        .ok()
-        .and_then(|s| serde_json::from_str(&s).ok())
-        .unwrap_or(Json::Null);
-    let obj = objectives(dir, &manifest);
-    let metrics_p = dir.join(crate::run::METRICS);
+    let manifest = Manifest::read_if_exists(&dir.join(MANIFEST))
+        .map_err(|e| PlotError(e.to_string()))?;
+    let obj = objectives(dir, manifest.as_ref());
+    let metrics_p = dir.join(METRICS);
     // Columns: the objectives, the asked-for metrics, and level/isolation when the file has them.
     let mut wanted: Vec<String> = obj.to_vec();
     for m in &opts.metrics {
@@ -186,8 +170,8 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
         }
     }
     let iso_cols = isolation::columns();
-    let has_iso = first_line(&metrics_p)
-        .map(|h| iso_cols.iter().all(|c| h.split(',').any(|x| x == c)))
+    let has_iso = CsvReader::open(&metrics_p)
+        .map(|r| iso_cols.iter().all(|c| r.column(c).is_some()))
         .unwrap_or(false);
     if has_iso {
         for c in &iso_cols {
@@ -201,7 +185,7 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
     let out = dir.join(PLOTS_DIR);
     std::fs::create_dir_all(&out)
         .map_err(|e| PlotError(format!("cannot create {}: {e}", out.display())))?;
-    let name = manifest["name"].as_str().unwrap_or("").to_string();
+    let name = manifest.map(|m| m.name).unwrap_or_default();
     let counts = m
         .status_counts
         .iter()
@@ -452,14 +436,6 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
     Ok(report)
 }
 
-fn first_line(p: &Path) -> Option<String> {
-    use std::io::BufRead;
-    let f = std::fs::File::open(p).ok()?;
-    let mut s = String::new();
-    std::io::BufReader::new(f).read_line(&mut s).ok()?;
-    Some(s.trim_end().to_string())
-}
-
 fn rel(dir: &Path, p: &Path) -> String {
     p.strip_prefix(dir).unwrap_or(p).display().to_string()
 }
@@ -565,20 +541,12 @@ pub fn after_run(dir: &Path, format: Format) -> (String, bool) {
     (line, ok)
 }
 
-/// Sets `"plots"` in `dir/manifest.json` (rewritten atomically).
+/// Sets [`Manifest::plots`] in `dir/manifest.json` (rewritten atomically).
 fn record_in_manifest(dir: &Path, record: Json) -> Result<(), PlotError> {
-    let p = dir.join(crate::run::MANIFEST);
-    let text = std::fs::read_to_string(&p)
-        .map_err(|e| PlotError(format!("cannot read {}: {e}", p.display())))?;
-    let mut m: Json = serde_json::from_str(&text)
-        .map_err(|e| PlotError(format!("{}: invalid JSON: {e}", p.display())))?;
-    let Some(obj) = m.as_object_mut() else {
-        return Err(PlotError(format!("{}: not a JSON object", p.display())));
-    };
+    let p = dir.join(MANIFEST);
+    let mut m = Manifest::read(&p).map_err(|e| PlotError(e.to_string()))?;
     let mut record = record;
     record["dir"] = json!(PLOTS_DIR);
-    obj.insert("plots".into(), record);
-    let text = serde_json::to_string_pretty(&m).expect("JSON") + "\n";
-    crate::export::write_atomic(&p, text.as_bytes())
-        .map_err(|e| PlotError(format!("cannot write {}: {e}", p.display())))
+    m.plots = Some(record);
+    m.write(&p).map_err(|e| PlotError(e.to_string()))
 }

@@ -1,0 +1,94 @@
+//! The one way a results file is written: to a temporary sibling first (`.NAME.PID.tmp`), synced,
+//! then renamed into place, so an interrupted run never leaves a half-written file that looks
+//! complete.
+
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// The temporary sibling `path` is written through.
+fn temp_sibling(path: &Path) -> io::Result<(PathBuf, PathBuf)> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf();
+    let name = path
+        .file_name()
+        .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "no file name"))?;
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    Ok((dir, tmp))
+}
+
+/// Writes `path` atomically with whatever `fill` writes into the buffered temporary file; on an
+/// error of `fill` (or of the sync and rename) the temporary file is removed and `path` is left as
+/// it was. The error type is the caller's, built from an [`io::Error`] and the path it concerns.
+pub fn write_atomic_with<E>(
+    path: &Path,
+    fill: impl FnOnce(&mut BufWriter<File>) -> Result<(), E>,
+) -> Result<(), E>
+where
+    E: From<(PathBuf, io::Error)>,
+{
+    let (dir, tmp) = temp_sibling(path).map_err(|e| E::from((path.to_path_buf(), e)))?;
+    fs::create_dir_all(&dir).map_err(|e| E::from((dir.clone(), e)))?;
+    let f = File::create(&tmp).map_err(|e| E::from((tmp.clone(), e)))?;
+    let mut w = BufWriter::new(f);
+    let done = fill(&mut w).and_then(|_| {
+        let f = w
+            .into_inner()
+            .map_err(|e| E::from((tmp.clone(), e.into_error())))?;
+        f.sync_all().map_err(|e| E::from((tmp.clone(), e)))?;
+        fs::rename(&tmp, path).map_err(|e| E::from((path.to_path_buf(), e)))
+    });
+    if done.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    done
+}
+
+/// The error of [`write_atomic`]: the I/O error, whatever path it concerns.
+struct PlainIo(io::Error);
+
+impl From<(PathBuf, io::Error)> for PlainIo {
+    fn from((_, e): (PathBuf, io::Error)) -> Self {
+        Self(e)
+    }
+}
+
+/// Writes `contents` to `path` atomically (temp file in the same directory, fsync, rename).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> io::Result<()> {
+    write_atomic_with(path, |w| w.write_all(contents).map_err(PlainIo)).map_err(|e| e.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_replaces_and_leaves_no_temp_file() {
+        let dir = std::env::temp_dir().join(format!("sweep-atomic-{}", std::process::id()));
+        let p = dir.join("a.csv");
+        write_atomic(&p, b"one\n").unwrap();
+        write_atomic(&p, b"two\n").unwrap();
+        assert_eq!(fs::read_to_string(&p).unwrap(), "two\n");
+        // A failing fill leaves the old file and no temporary sibling.
+        let failed: Result<(), PlainIo> = write_atomic_with(&p, |w| {
+            w.write_all(b"half").map_err(PlainIo)?;
+            Err(PlainIo(io::Error::other("planted")))
+        });
+        assert!(failed.is_err());
+        assert_eq!(fs::read_to_string(&p).unwrap(), "two\n");
+        let leftovers: Vec<_> = fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,66 @@
+//! Errors of reading or writing a results folder. Each names the file, and for a malformed CSV or
+//! manifest the line and the column (by name for CSV cells, by character for JSON).
+
+use std::io;
+use std::path::PathBuf;
+
+/// A results file that cannot be read or written as the contract says.
+#[derive(Debug, thiserror::Error)]
+pub enum ResultsError {
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: io::Error },
+    #[error("{} is empty (no header)", path.display())]
+    Empty { path: PathBuf },
+    #[error("{}:{line}: {found} cells, expected {expected}", path.display())]
+    CellCount {
+        path: PathBuf,
+        line: u64,
+        found: usize,
+        expected: usize,
+    },
+    #[error("{}:{line}: column `{column}`: `{cell}` is not a number", path.display())]
+    NotANumber {
+        path: PathBuf,
+        line: u64,
+        column: String,
+        cell: String,
+    },
+    #[error("{}:{line}: malformed CSV: {reason}", path.display())]
+    MalformedCsv {
+        path: PathBuf,
+        line: u64,
+        reason: String,
+    },
+    #[error("{} has no column `{column}` (columns: {})", path.display(), columns.join(", "))]
+    MissingColumn {
+        path: PathBuf,
+        column: String,
+        columns: Vec<String>,
+    },
+    #[error("{}:{line}:{column}: invalid manifest: {reason}", path.display())]
+    MalformedManifest {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        reason: String,
+    },
+    #[error("{} has results schema version {found}, newer than this sweep's {supported}: read it with a newer sweep", path.display())]
+    NewerSchema {
+        path: PathBuf,
+        found: u32,
+        supported: u32,
+    },
+}
+
+impl From<(PathBuf, io::Error)> for ResultsError {
+    fn from((path, source): (PathBuf, io::Error)) -> Self {
+        Self::Io { path, source }
+    }
+}
+
+impl ResultsError {
+    /// Whether the error is a missing file (as opposed to one that exists and is unreadable).
+    pub fn is_not_found(&self) -> bool {
+        matches!(self, Self::Io { source, .. } if source.kind() == io::ErrorKind::NotFound)
+    }
+}

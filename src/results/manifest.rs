@@ -1,0 +1,382 @@
+//! `manifest.json`: what a results folder is (the grid as given, the plan, the step, the backend,
+//! the status counts, the sessions that ran it), as one serde struct. It is written by `sweep run`
+//! and `sweep run --merge` (and `sweep plot` adds [`Manifest::plots`]) and read by `sweep table`,
+//! the closed loop, `sweep plot`, `--resume` and the merge, always through [`Manifest::read`].
+//!
+//! **Versions.** [`SCHEMA_VERSION`] is written into every manifest. A manifest without the field
+//! was written before the contract existed (version 0): its fields are the same, and its
+//! metrics.csv differs only in writing integral floats without a decimal point (`150` for
+//! `150.0`), which the readers parse alike, so it is read as it is. A version newer than this
+//! build's is refused with [`ResultsError::NewerSchema`].
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::io;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value as Json;
+
+use super::atomic::write_atomic;
+use super::error::ResultsError;
+use crate::integrate::{Backend, BackendInfo};
+use crate::scenario::Scenario;
+
+/// The version of the results contract this build writes (manifest fields, CSV schema, number
+/// format). 1: the first typed contract (floats always with a decimal point).
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Where a results folder is in its life cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FolderState {
+    /// A run is going on (or was killed): the journal holds the finished instances.
+    Running,
+    /// Stopped by Ctrl-C after a batch; `sweep run … --resume` continues it.
+    Interrupted,
+    /// metrics.csv and summary.md are written.
+    Complete,
+}
+
+impl std::fmt::Display for FolderState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Running => "running",
+            Self::Interrupted => "interrupted",
+            Self::Complete => "complete",
+        })
+    }
+}
+
+/// How the step was fixed (the run stage's `StepReport` as stored).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// The integration step, s.
+    pub dt_s: f64,
+    /// "given" or "auto".
+    pub source: String,
+    /// The automatic rule's numbers (`dt_s`, `dt_stability_s`, `dt_accuracy_s`, `lambda_max` in
+    /// 1/s, `examined`), when it ran.
+    pub choice: Option<Json>,
+    /// Instances the rule sampled, and how many of them had no equilibrium.
+    pub sampled: usize,
+    pub sample_infeasible: usize,
+    pub first_infeasible: Option<String>,
+}
+
+/// What ran a batch: `kind` "cpu-f64" or "gpu-f32", and the adapter or thread count.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BackendRecord {
+    pub kind: String,
+    pub description: String,
+}
+
+impl From<&BackendInfo> for BackendRecord {
+    fn from(b: &BackendInfo) -> Self {
+        Self {
+            kind: b.kind.clone(),
+            description: b.description.clone(),
+        }
+    }
+}
+
+/// One factor of the grid: its paths (several for a `[[zip]]` group) and number of values.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AxisRecord {
+    pub paths: Vec<String>,
+    pub values: usize,
+    pub zip: bool,
+}
+
+/// Instances of the plan, of this shard, and finished.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InstanceCounts {
+    pub plan: usize,
+    pub selected: usize,
+    pub finished: usize,
+}
+
+/// An instance that did not complete: its id and status (`{"status": "non_finite", "t_s": …}`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Problem {
+    pub id: String,
+    pub status: Json,
+}
+
+/// What a run will cost, from the step, the scenario's simulated time and the measured CPU
+/// throughput.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    pub instances: usize,
+    pub steps_per_instance: f64,
+    pub instance_steps: f64,
+    pub threads: usize,
+    /// Wall time on the CPU reference with `threads` threads, s.
+    pub cpu_wall_s: f64,
+    /// Peak memory of the run (ids, journal index, one batch in flight), bytes.
+    pub memory_bytes: f64,
+    /// Size of metrics.csv, bytes.
+    pub results_bytes: f64,
+}
+
+/// Time per stage, s.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Timings {
+    pub plan: f64,
+    pub step: f64,
+    pub prepare: f64,
+    pub integrate: f64,
+    pub write: f64,
+    pub finalize: f64,
+}
+
+impl Timings {
+    /// Adds `o` stage by stage.
+    pub fn add(&mut self, o: &Timings) {
+        self.plan += o.plan;
+        self.step += o.step;
+        self.prepare += o.prepare;
+        self.integrate += o.integrate;
+        self.write += o.write;
+        self.finalize += o.finalize;
+    }
+}
+
+/// Which shard folder a merged session came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SessionOrigin {
+    pub dir: String,
+    pub shard: Option<String>,
+}
+
+/// One `sweep run` (or `--resume`) session of the folder.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Session {
+    /// Start, seconds since the Unix epoch.
+    pub started_unix: u64,
+    pub backend: BackendRecord,
+    /// Instances finished in this session.
+    pub ran: usize,
+    pub interrupted: bool,
+    pub timings_s: Timings,
+    /// Set by the merge: the shard folder the session ran in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<SessionOrigin>,
+}
+
+/// The grid's `[objectives]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectivesRecord {
+    /// Metric columns minimised.
+    pub minimise: Vec<String>,
+    /// Swept paths the fronts are taken over (empty: the default decision axes).
+    #[serde(default)]
+    pub decision: Vec<String>,
+    /// Hypervolume reference point, one value per objective.
+    #[serde(default)]
+    pub reference: Option<Vec<f64>>,
+}
+
+impl From<&crate::grid::ObjectivesSpec> for ObjectivesRecord {
+    fn from(o: &crate::grid::ObjectivesSpec) -> Self {
+        Self {
+            minimise: o.minimise.clone(),
+            decision: o.decision.clone(),
+            reference: o.reference.clone(),
+        }
+    }
+}
+
+/// The grid's `[table.smooth]` (slips in rpm, `max_step` in rpm per window).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SmoothRecord {
+    pub lambda: Option<f64>,
+    pub s_min: Option<f64>,
+    pub s_max: Option<f64>,
+    pub max_step: Option<f64>,
+}
+
+/// The grid's `[table]`. The rule is kept as text ("min_subject_to" or "knee") so that `sweep
+/// table` can say which rule it does not know.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableRecord {
+    pub rule: String,
+    #[serde(default)]
+    pub minimise: Option<String>,
+    /// `(metric, limit)`: `metric ≤ limit`, in file order.
+    #[serde(default)]
+    pub subject_to: Vec<(String, f64)>,
+    #[serde(default)]
+    pub smooth: Option<SmoothRecord>,
+}
+
+impl From<&crate::grid::TableSpec> for TableRecord {
+    fn from(t: &crate::grid::TableSpec) -> Self {
+        Self {
+            rule: match t.rule {
+                crate::grid::TableRule::MinSubjectTo => "min_subject_to",
+                crate::grid::TableRule::Knee => "knee",
+            }
+            .into(),
+            minimise: t.minimise.clone(),
+            subject_to: t.subject_to.clone(),
+            smooth: t.smooth.as_ref().map(|s| SmoothRecord {
+                lambda: s.lambda,
+                s_min: s.s_min,
+                s_max: s.s_max,
+                max_step: s.max_step,
+            }),
+        }
+    }
+}
+
+/// The data files of the folder, by role.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FilesRecord {
+    pub metrics: String,
+    pub summary: String,
+}
+
+/// A shard folder a merged folder was made from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MergedFrom {
+    pub dir: String,
+    pub shard: Option<String>,
+    pub backend: BackendRecord,
+}
+
+/// `manifest.json` (see the module docs and docs/results.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// [`SCHEMA_VERSION`] when written; 0 when read from a folder older than the contract.
+    #[serde(default)]
+    pub schema_version: u32,
+    /// `sweep VERSION`.
+    pub tool: String,
+    /// The commit the tool was built from (`-dirty` with local changes), if known.
+    pub git_commit: Option<String>,
+    pub state: FolderState,
+    pub name: String,
+    pub description: Option<String>,
+    /// The grid file as named on the command line, and its text as given.
+    pub grid_file: String,
+    pub grid: String,
+    /// 16 hex digits identifying the plan (all instance ids in order).
+    pub plan_id: String,
+    /// `K/N` of a shard; `None` for a whole plan (and after a merge).
+    pub shard: Option<String>,
+    pub scenario: Scenario,
+    /// A ramp's windows `[lo, hi]`, rpm; `None` for a steady scenario.
+    pub windows_rpm: Option<Vec<[f64; 2]>>,
+    pub step: StepRecord,
+    pub backend_requested: Backend,
+    /// What ran the last batch.
+    pub backend: BackendRecord,
+    pub axes: Vec<AxisRecord>,
+    pub instances: InstanceCounts,
+    /// Finished instances per status label.
+    pub status_counts: BTreeMap<String, usize>,
+    /// The first [`crate::run::MAX_PROBLEMS_LISTED`] instances that did not complete (complete
+    /// folders only).
+    pub problems: Vec<Problem>,
+    /// Whether more did not complete than are listed.
+    pub problems_truncated: bool,
+    pub estimate: Estimate,
+    /// Sum over the sessions.
+    pub timings_s: Timings,
+    pub sessions: Vec<Session>,
+    pub objectives: Option<ObjectivesRecord>,
+    pub table: Option<TableRecord>,
+    /// Every parameter at its default or the grid's `[base]` value, before the axes apply (the
+    /// JSON form of `DrivelineParams`).
+    pub resolved_base: Json,
+    pub files: FilesRecord,
+    /// Set by the merge: the shard folders, in the order given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub merged_from: Option<Vec<MergedFrom>>,
+    /// Set by `sweep plot`: the figures it drew into `plots/` (see docs/results.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plots: Option<Json>,
+}
+
+/// The field read before the rest, to refuse a newer schema with its own message.
+#[derive(Deserialize)]
+struct VersionProbe {
+    #[serde(default)]
+    schema_version: u32,
+}
+
+fn malformed(path: &Path, e: serde_json::Error) -> ResultsError {
+    ResultsError::MalformedManifest {
+        path: path.to_path_buf(),
+        line: e.line(),
+        column: e.column(),
+        reason: e.to_string(),
+    }
+}
+
+impl Manifest {
+    /// Parses a manifest's text; `path` names it in errors.
+    pub fn parse(path: &Path, text: &str) -> Result<Self, ResultsError> {
+        let probe: VersionProbe = serde_json::from_str(text).map_err(|e| malformed(path, e))?;
+        if probe.schema_version > SCHEMA_VERSION {
+            return Err(ResultsError::NewerSchema {
+                path: path.to_path_buf(),
+                found: probe.schema_version,
+                supported: SCHEMA_VERSION,
+            });
+        }
+        serde_json::from_str(text).map_err(|e| malformed(path, e))
+    }
+
+    /// Reads `path`.
+    pub fn read(path: &Path) -> Result<Self, ResultsError> {
+        let text = fs::read_to_string(path).map_err(|e| ResultsError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+        Self::parse(path, &text)
+    }
+
+    /// Reads `path`; `None` when there is no such file.
+    pub fn read_if_exists(path: &Path) -> Result<Option<Self>, ResultsError> {
+        match fs::read_to_string(path) {
+            Ok(t) => Self::parse(path, &t).map(Some),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(ResultsError::Io {
+                path: path.to_path_buf(),
+                source: e,
+            }),
+        }
+    }
+
+    /// Writes the manifest to `path` atomically, as pretty JSON. Its `schema_version` is kept as
+    /// it is (a new manifest has [`SCHEMA_VERSION`]; an older folder's manifest rewritten by
+    /// `sweep plot` keeps saying what its CSV files are).
+    pub fn write(&self, path: &Path) -> Result<(), ResultsError> {
+        let text = serde_json::to_string_pretty(self).expect("a manifest is JSON") + "\n";
+        write_atomic(path, text.as_bytes()).map_err(|e| ResultsError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })
+    }
+
+    /// The objectives `[F, N]`: the grid's `[objectives] minimise` when it names two, else
+    /// `fuel_index`, `nvh_index`.
+    pub fn objective_pair(manifest: Option<&Self>) -> [String; 2] {
+        match manifest.and_then(|m| m.objectives.as_ref()) {
+            Some(o) if o.minimise.len() == 2 => [o.minimise[0].clone(), o.minimise[1].clone()],
+            _ => ["fuel_index".into(), "nvh_index".into()],
+        }
+    }
+
+    /// The number of instances that did not complete.
+    pub fn not_completed(&self) -> usize {
+        self.status_counts
+            .iter()
+            .filter(|(k, _)| *k != "completed")
+            .map(|(_, n)| n)
+            .sum()
+    }
+}

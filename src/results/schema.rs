@@ -1,0 +1,200 @@
+//! The columns of every CSV file in a results folder: name, unit, type and meaning, declared once.
+//! The writers take their headers from here and `docs/results.md` lists the same (a unit test
+//! checks that the two agree).
+//!
+//! metrics.csv is `id`, one column per swept parameter path (in the grid's axis order), then
+//! [`METRICS_FRAME`] after the axes' and [`METRIC_COLUMNS`]; every metric column is a float in
+//! every run, whatever the grid.
+
+/// What a column holds, so that two runs' files concatenate with one dtype per column.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ColumnType {
+    /// A number written by [`super::float_cell`]: always with a decimal point, empty when absent.
+    Float,
+    /// A whole number (counts, indices, ranks), never empty.
+    Integer,
+    /// `true`/`false`, empty when absent.
+    Bool,
+    /// Free text or an identifier.
+    Text,
+}
+
+/// One column of a CSV file of the results folder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Column {
+    pub name: &'static str,
+    /// SI or the unit in the name (`rpm`, `dB`, …); `1` for dimensionless, `-` for non-numbers.
+    pub unit: &'static str,
+    pub kind: ColumnType,
+    pub meaning: &'static str,
+}
+
+const fn col(
+    name: &'static str,
+    unit: &'static str,
+    kind: ColumnType,
+    meaning: &'static str,
+) -> Column {
+    Column {
+        name,
+        unit,
+        kind,
+        meaning,
+    }
+}
+
+use ColumnType::{Bool, Float, Integer, Text};
+
+/// metrics.csv before the swept axes.
+pub const METRICS_ID: Column = col(
+    "id",
+    "-",
+    Text,
+    "the instance id: 16 hex digits of a 64-bit hash of its parameters, scenario and step",
+);
+
+/// metrics.csv between the swept axes and the metrics.
+pub const METRICS_FRAME: [Column; 4] = [
+    col("window", "-", Integer, "index of the measurement window (0 for a steady scenario, 0… for the ramp's engine-speed windows)"),
+    col("window_lo_rpm", "rpm", Float, "lower engine-speed bound of a ramp window; empty for a steady scenario"),
+    col("window_hi_rpm", "rpm", Float, "upper engine-speed bound of a ramp window; empty for a steady scenario"),
+    col("status", "-", Text, "how the instance ended: completed, non_finite, step_limit or infeasible (the metrics of a window that did not close are empty)"),
+];
+
+/// The metric columns of metrics.csv, in the order of [`crate::metrics::METRIC_COLUMNS`]; all
+/// floats (the count `revolutions` too, so that every metric has one dtype).
+pub const METRIC_COLUMNS: [Column; 30] = [
+    col("revolutions", "1", Float, "whole crank revolutions in the window (a count, written as a float)"),
+    col("duration_s", "s", Float, "duration of the window"),
+    col("mean_speed_rpm", "rpm", Float, "mean engine (pump) speed over the window"),
+    col("fuel_index", "1", Float, "F = ∫T_eo ω_p dt / ∫T_ss ω_d dt, engine output energy over side-shaft energy (1 = lossless)"),
+    col("loss_power_w", "W", Float, "mean driveline loss power P_eo − P_ss"),
+    col("converter_loss_w", "W", Float, "mean converter dissipation |Q|·P_L"),
+    col("nvh_index", "1", Float, "N = rms(α_d − ᾱ_d) / rms(α_p − ᾱ_p), differential over engine angular-acceleration fluctuation"),
+    col("nvh_abs", "1", Float, "N_abs = rms(α_d − ᾱ_d) / α_ref, the differential's fluctuation over the reference acceleration"),
+    col("alpha_engine_rms", "rad/s²", Float, "rms of the engine angular acceleration about its mean"),
+    col("alpha_diff_rms", "rad/s²", Float, "rms of the differential angular acceleration about its mean"),
+    col("level_engine_db", "dB re 1 deg/s", Float, "second-order speed fluctuation level at the engine"),
+    col("level_input_db", "dB re 1 deg/s", Float, "second-order speed fluctuation level at the transmission input"),
+    col("level_diff_db", "dB re 1 deg/s", Float, "second-order speed fluctuation level at the differential"),
+    col("level_rim_db", "dB re 1 deg/s", Float, "second-order speed fluctuation level at the wheel rim"),
+    col("isolation_input_db", "dB", Float, "isolation engine → transmission input: level_engine_db − level_input_db"),
+    col("isolation_diff_db", "dB", Float, "isolation engine → differential: level_engine_db − level_diff_db"),
+    col("isolation_rim_db", "dB", Float, "isolation engine → rim: level_engine_db − level_rim_db"),
+    col("slip_mean_rpm", "rpm", Float, "mean converter slip ω_p − ω_t"),
+    col("slip_req_rpm", "rpm", Float, "the slip setpoint of the window"),
+    col("slip_err_mean_rpm", "rpm", Float, "per-revolution mean slip minus setpoint: mean over the window's revolutions"),
+    col("slip_err_rms_rpm", "rpm", Float, "per-revolution mean slip minus setpoint: rms over the window's revolutions"),
+    col("slip_err_max_rpm", "rpm", Float, "per-revolution mean slip minus setpoint: largest magnitude over the window's revolutions"),
+    col("u_mean", "1", Float, "mean lock-up clutch command u ∈ [0, 1]"),
+    col("engine_torque_mean", "N m", Float, "mean engine torque T_m"),
+    col("pump_torque_mean", "N m", Float, "mean torque the pump takes from the engine rotor, −τ̄_p"),
+    col("lockup_torque_mean", "N m", Float, "mean torque through the lock-up clutch"),
+    col("stick_fraction", "1", Float, "fraction of steps with the lock-up clutch stuck"),
+    col("stator_free_fraction", "1", Float, "fraction of steps with the stator freewheeling"),
+    col("stage2_fraction", "1", Float, "fraction of steps with the damper's second stage engaged (|φ| > φ_1)"),
+    col("end_stop_fraction", "1", Float, "fraction of steps with the damper on its hard stop (|φ| > φ_2)"),
+];
+
+/// What a swept-axis column of metrics.csv holds: the parameter at its dotted path, in the unit of
+/// the path's suffix (`_rpm`, `_deg`, …, else SI). Numbers are floats; booleans `true`/`false`;
+/// text as given (commas, quotes and line breaks replaced by `_`); arrays `[a;b;…]` of floats.
+pub const AXIS_MEANING: &str =
+    "a swept parameter at its dotted path, in the unit its name ends with (else SI)";
+
+/// The header of metrics.csv for a grid whose swept paths are `axes`.
+pub fn metrics_header<S: AsRef<str>>(axes: &[S]) -> Vec<String> {
+    let mut h = vec![METRICS_ID.name.to_string()];
+    h.extend(axes.iter().map(|a| a.as_ref().to_string()));
+    h.extend(METRICS_FRAME.iter().map(|c| c.name.to_string()));
+    h.extend(METRIC_COLUMNS.iter().map(|c| c.name.to_string()));
+    h
+}
+
+/// pareto.csv of `sweep table`: one row per front point (ranks 1 and 2) and window. Its 4th and 5th
+/// columns are named after the two objectives (default `fuel_index`, `nvh_index`); the decision
+/// axes follow [`PARETO_IDS`].
+pub const PARETO_LEAD: [Column; 3] = [
+    col("window", "-", Text, "the window: `all`, or `name=value` of the grouping axes and the window index"),
+    col("speed_rpm", "rpm", Float, "engine speed of the window (the swept operating speed or the ramp window's centre); empty if none"),
+    col("rank", "1", Integer, "non-domination rank: 1 the Pareto front, 2 the next"),
+];
+
+/// The objective columns of pareto.csv (their names are the objectives').
+pub const PARETO_OBJECTIVE_MEANING: &str =
+    "the objective's value at the point (the metric of metrics.csv with that name)";
+
+/// pareto.csv after the two objectives.
+pub const PARETO_IDS: Column = col(
+    "ids",
+    "-",
+    Text,
+    "the ids of the metrics.csv rows at this point, `;`-separated (several when rows tie)",
+);
+
+/// slip_table.csv of `sweep table`: one row per window.
+pub const SLIP_TABLE_COLUMNS: [Column; 14] = [
+    col("window", "-", Text, "the window, as in pareto.csv"),
+    col("speed_rpm", "rpm", Float, "engine speed of the window; empty if none"),
+    col("points", "1", Integer, "completed rows (points) of the window"),
+    col("raw_id", "-", Text, "id of the row the rule chose; empty when the window is infeasible"),
+    col("raw_slip_rpm", "rpm", Float, "slip setpoint the rule chose on the front"),
+    col("raw_F", "1", Float, "first objective (F) at the chosen point"),
+    col("raw_N", "1", Float, "second objective (N) at the chosen point"),
+    col("nvh_lower_bound_rpm", "rpm", Float, "least slip meeting the NVH limit on the window's slip line; empty without a limit"),
+    col("smoothed_slip_rpm", "rpm", Float, "slip after the QP smoothing; empty when not smoothed"),
+    col("smoothed_F", "1", Float, "F interpolated at the smoothed slip"),
+    col("smoothed_N", "1", Float, "N interpolated at the smoothed slip"),
+    col("smoothed_meets_limit", "-", Bool, "whether N at the smoothed slip meets the limit; empty without one"),
+    col("active", "-", Text, "constraints active at the smoothed slip (`s_min`, `s_max`, `nvh`, `rate_up`, `rate_down`), `;`-separated"),
+    col("infeasible", "-", Text, "why the rule selected nothing in this window; empty when feasible"),
+];
+
+/// closed_loop.csv of `sweep table --close-loop`: one row per variant and ramp window.
+pub const CLOSED_LOOP_COLUMNS: [Column; 12] = [
+    col("variant", "-", Text, "what ran on the ramp: locked, constant slip, raw table, smoothed table (spaces as `_`)"),
+    col("window_lo_rpm", "rpm", Float, "lower engine-speed bound of the ramp window"),
+    col("window_hi_rpm", "rpm", Float, "upper engine-speed bound of the ramp window"),
+    col("compared", "-", Bool, "whether the window is one the variants are compared over"),
+    col("mean_speed_rpm", "rpm", Float, "as in metrics.csv"),
+    col("fuel_index", "1", Float, "as in metrics.csv"),
+    col("nvh_index", "1", Float, "as in metrics.csv"),
+    col("slip_mean_rpm", "rpm", Float, "as in metrics.csv"),
+    col("slip_req_rpm", "rpm", Float, "as in metrics.csv"),
+    col("slip_err_max_rpm", "rpm", Float, "as in metrics.csv"),
+    col("u_mean", "1", Float, "as in metrics.csv"),
+    col("engine_torque_mean", "N m", Float, "as in metrics.csv"),
+];
+
+/// The names of `columns`.
+pub fn names(columns: &[Column]) -> Vec<&'static str> {
+    columns.iter().map(|c| c.name).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn metric_schema_follows_the_measure_stage() {
+        assert_eq!(names(&METRIC_COLUMNS), crate::metrics::METRIC_COLUMNS.to_vec());
+        assert!(METRIC_COLUMNS.iter().all(|c| c.kind == Float));
+    }
+
+    #[test]
+    fn docs_list_every_column_with_its_unit() {
+        let doc = include_str!("../../docs/results.md");
+        let all = [METRICS_ID]
+            .iter()
+            .chain(&METRICS_FRAME)
+            .chain(&METRIC_COLUMNS)
+            .chain(&PARETO_LEAD)
+            .chain([&PARETO_IDS])
+            .chain(&SLIP_TABLE_COLUMNS)
+            .chain(&CLOSED_LOOP_COLUMNS);
+        for c in all {
+            let row = format!("| `{}` | {} |", c.name, c.unit);
+            assert!(doc.contains(&row), "docs/results.md lacks the row `{row}`");
+        }
+    }
+}

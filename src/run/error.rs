@@ -1,0 +1,55 @@
+//! Errors of the run stage (`sweep run`, `--resume`, the merge).
+
+use std::io;
+use std::path::{Path, PathBuf};
+
+use crate::grid::GridError;
+use crate::integrate::IntegrateError;
+use crate::results::ResultsError;
+
+/// Why a run, a resume or a merge stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: io::Error },
+    #[error("{} already holds results ({what}); pass --resume to continue that run, or choose another --out", path.display())]
+    Exists { path: PathBuf, what: String },
+    #[error("cannot resume {}: {what}", path.display())]
+    Mismatch { path: PathBuf, what: String },
+    #[error("{}:{line}: corrupt journal: {reason}", path.display())]
+    Corrupt {
+        path: PathBuf,
+        line: usize,
+        reason: String,
+    },
+    #[error(transparent)]
+    Integrate(#[from] IntegrateError),
+    #[error("automatic step: none of the {sampled} sampled instances has an equilibrium to start from (first: {reason}); give `step` in seconds in [sweep]")]
+    NoFeasibleSample { sampled: usize, reason: String },
+    #[error("merge: {0}")]
+    Merge(String),
+    #[error("instances {first} and {second} of the plan have the same id {id}: a 64-bit hash collision; change the grid slightly (e.g. one value in its last digit)")]
+    IdCollision {
+        first: usize,
+        second: usize,
+        id: String,
+    },
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    #[error(transparent)]
+    Results(#[from] ResultsError),
+}
+
+impl From<(PathBuf, io::Error)> for RunError {
+    fn from((path, source): (PathBuf, io::Error)) -> Self {
+        Self::Io { path, source }
+    }
+}
+
+/// Maps an I/O error on `path` to [`RunError::Io`].
+pub(crate) fn io_err(path: &Path) -> impl FnOnce(io::Error) -> RunError + '_ {
+    move |source| RunError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}

@@ -1,0 +1,538 @@
+//! The batch loop of `sweep run`: the folder checked (or resumed), instances prepared and
+//! integrated batch by batch into the journal, the manifest kept up to date, and at the end
+//! metrics.csv (plan order), the complete manifest and summary.md.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::{self, File, OpenOptions};
+use std::io::{Read, Seek, SeekFrom};
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde_json::json;
+
+use super::error::io_err;
+use super::journal::{
+    append_durably, journal_head, label_code, plan_id, read_journal, Entry, JournalLine, LABELS,
+};
+use super::rows::{header, id_hex, instance_rows};
+use super::step::{estimate, prepare, resolve_step, StepReport};
+use super::summary::{summary_md, Stats};
+use super::{
+    Estimate, Event, RunError, RunOptions, RunReport, RunState, Shard, Timings, JOURNAL, MANIFEST,
+    METRICS, SUMMARY,
+};
+use crate::error::SetupError;
+use crate::grid::SweepPlan;
+use crate::integrate::{integrate, Backend, BackendInfo};
+use crate::metrics::{InstanceResult, InstanceStatus};
+use crate::results::manifest::{
+    AxisRecord, BackendRecord, FilesRecord, InstanceCounts, ObjectivesRecord, Problem, Session,
+    TableRecord,
+};
+use crate::results::{write_atomic, write_atomic_with, FolderState, Manifest};
+use crate::scenario::{Instance, Scenario};
+
+/// The commit the binary was built from, `-dirty` with local changes; `None` outside a checkout.
+fn git_commit() -> Option<String> {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let out = std::process::Command::new("git")
+        .args(["-C", dir, "rev-parse", "HEAD"])
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        return None;
+    }
+    let mut c = String::from_utf8(out.stdout).ok()?.trim().to_string();
+    let dirty = std::process::Command::new("git")
+        .args(["-C", dir, "status", "--porcelain", "--untracked-files=no"])
+        .output()
+        .map(|o| !o.stdout.is_empty())
+        .unwrap_or(false);
+    if dirty {
+        c.push_str("-dirty");
+    }
+    Some(c)
+}
+
+/// Seconds since the Unix epoch.
+fn now_unix() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0)
+}
+
+/// Counts of each label.
+fn tally<'a>(labels: impl Iterator<Item = &'a str>) -> BTreeMap<String, usize> {
+    let mut c = BTreeMap::new();
+    for l in labels {
+        *c.entry(l.to_string()).or_insert(0) += 1;
+    }
+    c
+}
+
+/// What the manifest of a run says that does not change between its writes.
+struct ManifestParts<'a> {
+    plan: &'a SweepPlan,
+    plan_id: &'a str,
+    shard: Option<Shard>,
+    step: &'a StepReport,
+    backend_requested: Backend,
+    /// Instances of this shard.
+    selected: usize,
+    estimate: &'a Estimate,
+    commit: &'a Option<String>,
+}
+
+/// The manifest of a run in `state`, with `finished` instances of `counts` so far.
+fn manifest(
+    p: &ManifestParts,
+    backend: &BackendInfo,
+    state: FolderState,
+    finished: usize,
+    counts: &BTreeMap<String, usize>,
+    problems: &[Problem],
+    sessions: &[Session],
+) -> Manifest {
+    let mut total = Timings::default();
+    for s in sessions {
+        total.add(&s.timings_s);
+    }
+    let plan = p.plan;
+    let not_completed: usize = counts
+        .iter()
+        .filter(|(k, _)| *k != "completed")
+        .map(|(_, n)| n)
+        .sum();
+    Manifest {
+        schema_version: crate::results::SCHEMA_VERSION,
+        tool: format!("sweep {}", env!("CARGO_PKG_VERSION")),
+        git_commit: p.commit.clone(),
+        state,
+        name: plan.name.clone(),
+        description: plan.description.clone(),
+        grid_file: plan.file.clone(),
+        grid: plan.source.clone(),
+        plan_id: p.plan_id.to_string(),
+        shard: p.shard.map(|s| s.to_string()),
+        scenario: plan.scenario.clone(),
+        windows_rpm: match plan.scenario {
+            Scenario::Ramp(_) => Some(plan.window_bounds()),
+            Scenario::Steady(_) => None,
+        },
+        step: p.step.into(),
+        backend_requested: p.backend_requested,
+        backend: backend.into(),
+        axes: plan
+            .factors
+            .iter()
+            .map(|f| AxisRecord {
+                paths: f.paths.clone(),
+                values: f.rows.len(),
+                zip: f.zip,
+            })
+            .collect(),
+        instances: InstanceCounts {
+            plan: plan.len(),
+            selected: p.selected,
+            finished,
+        },
+        status_counts: counts.clone(),
+        problems: problems.to_vec(),
+        problems_truncated: not_completed > problems.len(),
+        estimate: p.estimate.clone(),
+        timings_s: total,
+        sessions: sessions.to_vec(),
+        objectives: plan.objectives.as_ref().map(ObjectivesRecord::from),
+        table: plan.table.as_ref().map(TableRecord::from),
+        resolved_base: plan.base_tree().clone(),
+        files: FilesRecord {
+            metrics: METRICS.into(),
+            summary: SUMMARY.into(),
+        },
+        merged_from: None,
+        plots: None,
+    }
+}
+
+/// Runs `plan` into `opts.out`, batch by batch; see the module docs for the folder's life cycle.
+pub fn run(
+    plan: &SweepPlan,
+    opts: &RunOptions,
+    on: &mut dyn FnMut(&Event),
+) -> Result<RunReport, RunError> {
+    let t0 = Instant::now();
+    let step = resolve_step(plan, false)?;
+    let mut timings = Timings {
+        step: t0.elapsed().as_secs_f64(),
+        ..Timings::default()
+    };
+    let t = Instant::now();
+    let dt = step.dt_s;
+    let ids = plan.ids(dt);
+    let pid = plan_id(&ids);
+    let selected: Vec<usize> = (0..ids.len())
+        .filter(|&k| opts.shard.is_none_or(|s| s.contains(ids[k])))
+        .collect();
+    let mut position: HashMap<u64, usize> = HashMap::with_capacity(selected.len());
+    for &k in &selected {
+        if let Some(first) = position.insert(ids[k], k) {
+            return Err(RunError::IdCollision {
+                first,
+                second: k,
+                id: id_hex(ids[k]),
+            });
+        }
+    }
+    let hdr = header(plan);
+    let head = journal_head(&pid, opts.shard, &hdr);
+    let bounds = plan.window_bounds();
+    timings.plan = t.elapsed().as_secs_f64();
+
+    // Fail on a missing backend before the folder exists, and resolve `auto` once: every batch then
+    // runs on what the probe found (no silent fallback halfway through a run).
+    // A table-driven setpoint exists only on the CPU reference: `auto` takes the CPU for such a plan
+    // and says why; `gpu` fails at the first batch with the reason.
+    let uses_table = !plan.base.controller.table_speed_rpm.is_empty()
+        || plan
+            .factors
+            .iter()
+            .flat_map(|f| &f.paths)
+            .any(|p| p.starts_with("controller.table_"));
+    if uses_table && opts.backend == Backend::Gpu {
+        return Err(crate::integrate::IntegrateError::Unsupported(
+            "the plan's slip setpoint comes from a look-up table (controller.table_*), which only the \
+             CPU reference implements; use --backend cpu or auto"
+                .into(),
+        )
+        .into());
+    }
+    let auto_note = (uses_table && opts.backend == Backend::Auto).then_some(
+        " (auto: the plan's slip look-up table (controller.table_*) is only on the CPU reference)",
+    );
+    let (_, mut backend_info) = match auto_note {
+        Some(note) => {
+            let (r, mut info) = integrate(&[], dt, Backend::Cpu)?;
+            info.description += note;
+            (r, info)
+        }
+        None => integrate(&[], dt, opts.backend)?,
+    };
+    let backend = match opts.backend {
+        Backend::Auto if backend_info.kind.starts_with("cpu") => Backend::Cpu,
+        Backend::Auto => Backend::Gpu,
+        b => b,
+    };
+    let batch_size = opts.batch_size.max(1);
+    let est = estimate(plan, dt, selected.len(), batch_size);
+    let commit = git_commit();
+    let parts = ManifestParts {
+        plan,
+        plan_id: &pid,
+        shard: opts.shard,
+        step: &step,
+        backend_requested: opts.backend,
+        selected: selected.len(),
+        estimate: &est,
+        commit: &commit,
+    };
+
+    let dir = &opts.out;
+    let manifest_p = dir.join(MANIFEST);
+    let journal_p = dir.join(JOURNAL);
+    let old = Manifest::read_if_exists(&manifest_p)?;
+    let has_journal = journal_p.exists();
+    if (old.is_some() || has_journal || dir.join(METRICS).exists()) && !opts.resume {
+        let what = if old.is_some() {
+            MANIFEST
+        } else if has_journal {
+            JOURNAL
+        } else {
+            METRICS
+        };
+        return Err(RunError::Exists {
+            path: dir.clone(),
+            what: what.into(),
+        });
+    }
+    let mut sessions: Vec<Session> = Vec::new();
+    if let Some(m) = &old {
+        let (their, their_shard) = (m.plan_id.as_str(), m.shard.clone());
+        if their != pid {
+            return Err(RunError::Mismatch {
+                path: dir.clone(),
+                what: format!("it holds plan {their}, this grid gives plan {pid}: the grid, the step or the parameter defaults changed; use another --out"),
+            });
+        }
+        if their_shard != opts.shard.map(|s| s.to_string()) {
+            return Err(RunError::Mismatch {
+                path: dir.clone(),
+                what: format!(
+                    "it was run as shard {}, not {}",
+                    their_shard.as_deref().unwrap_or("none"),
+                    opts.shard.map_or("none".into(), |s| s.to_string())
+                ),
+            });
+        }
+        sessions = m.sessions.clone();
+        if m.state == FolderState::Complete && !has_journal {
+            let counts = m.status_counts.clone();
+            return Ok(RunReport {
+                out: dir.clone(),
+                state: RunState::Complete,
+                plan_instances: plan.len(),
+                selected: selected.len(),
+                done_before: selected.len(),
+                ran: 0,
+                counts,
+                backend: None,
+                step: Some(step),
+                timings,
+            });
+        }
+    }
+    fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let (mut entries, dropped_tail) = if has_journal {
+        let j = read_journal(&journal_p, &head, &position)?;
+        let f = OpenOptions::new()
+            .write(true)
+            .open(&journal_p)
+            .map_err(io_err(&journal_p))?;
+        f.set_len(j.valid_len).map_err(io_err(&journal_p))?;
+        f.sync_all().map_err(io_err(&journal_p))?;
+        if j.valid_len == 0 {
+            let mut f = OpenOptions::new()
+                .append(true)
+                .open(&journal_p)
+                .map_err(io_err(&journal_p))?;
+            append_durably(&mut f, &journal_p, head.as_bytes())?;
+        }
+        (j.entries, j.dropped_tail)
+    } else {
+        let mut f = File::create(&journal_p).map_err(io_err(&journal_p))?;
+        append_durably(&mut f, &journal_p, head.as_bytes())?;
+        (HashMap::new(), false)
+    };
+    let mut journal = OpenOptions::new()
+        .append(true)
+        .open(&journal_p)
+        .map_err(io_err(&journal_p))?;
+    let mut journal_len = journal.seek(SeekFrom::End(0)).map_err(io_err(&journal_p))?;
+
+    let done_before = entries.len();
+    let pending: Vec<usize> = selected
+        .iter()
+        .copied()
+        .filter(|k| !entries.contains_key(&ids[*k]))
+        .collect();
+    let batches = pending.len().div_ceil(batch_size);
+    let session_start = now_unix();
+    let mut counts = tally(entries.values().map(|e| LABELS[e.label as usize]));
+    let running = manifest(
+        &parts,
+        &backend_info,
+        FolderState::Running,
+        entries.len(),
+        &counts,
+        &[],
+        &sessions,
+    );
+    running.write(&manifest_p)?;
+    on(&Event::Started {
+        name: &plan.name,
+        selected: selected.len(),
+        done_before,
+        to_run: pending.len(),
+        batches,
+        batch_size,
+        step: &step,
+        backend: &backend_info,
+        estimate: &est,
+        dropped_tail,
+    });
+
+    let t_loop = Instant::now();
+    let mut ran = 0usize;
+    let mut interrupted = false;
+    for (b, chunk) in pending.chunks(batch_size).enumerate() {
+        if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst)) {
+            interrupted = true;
+            on(&Event::Stopping {
+                done: ran,
+                to_run: pending.len(),
+            });
+            break;
+        }
+        let t = Instant::now();
+        let prepared: Vec<Result<Instance, SetupError>> =
+            chunk.par_iter().map(|&k| prepare(plan, k)).collect();
+        let mut ok = Vec::with_capacity(prepared.len());
+        let mut slots: Vec<Result<usize, SetupError>> = Vec::with_capacity(prepared.len());
+        for r in prepared {
+            match r {
+                Ok(i) => {
+                    slots.push(Ok(ok.len()));
+                    ok.push(i);
+                }
+                Err(e) => slots.push(Err(e)),
+            }
+        }
+        timings.prepare += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let (mut results, info) = integrate(&ok, dt, backend)?;
+        backend_info = info;
+        if let Some(note) = auto_note {
+            backend_info.description += note;
+        }
+        timings.integrate += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let mut buf = String::new();
+        for (&k, slot) in chunk.iter().zip(slots) {
+            let r = match slot {
+                Ok(i) => std::mem::replace(
+                    &mut results[i],
+                    InstanceResult {
+                        status: InstanceStatus::Completed,
+                        windows: vec![],
+                        steps: 0,
+                    },
+                ),
+                Err(reason) => InstanceResult {
+                    status: InstanceStatus::Infeasible {
+                        reason: reason.to_string(),
+                    },
+                    windows: vec![],
+                    steps: 0,
+                },
+            };
+            let line = serde_json::to_string(&json!({
+                "id": id_hex(ids[k]),
+                "label": r.status.label(),
+                "status": r.status,
+                "steps": r.steps,
+                "rows": instance_rows(plan, k, ids[k], &r, &bounds),
+            }))
+            .expect("JSON")
+                + "\n";
+            entries.insert(
+                ids[k],
+                Entry {
+                    offset: journal_len + buf.len() as u64,
+                    len: line.len() as u32,
+                    label: label_code(r.status.label()),
+                },
+            );
+            *counts.entry(r.status.label().to_string()).or_insert(0) += 1;
+            buf.push_str(&line);
+        }
+        append_durably(&mut journal, &journal_p, buf.as_bytes())?;
+        journal_len += buf.len() as u64;
+        timings.write += t.elapsed().as_secs_f64();
+        ran += chunk.len();
+        on(&Event::Batch {
+            batch: b + 1,
+            batches,
+            done: ran,
+            to_run: pending.len(),
+            elapsed_s: t_loop.elapsed().as_secs_f64(),
+            counts: &counts,
+        });
+    }
+    drop(journal);
+
+    let session = |timings: &Timings, interrupted: bool| Session {
+        started_unix: session_start,
+        backend: BackendRecord::from(&backend_info),
+        ran,
+        interrupted,
+        timings_s: *timings,
+        from: None,
+    };
+    if interrupted {
+        sessions.push(session(&timings, true));
+        manifest(
+            &parts,
+            &backend_info,
+            FolderState::Interrupted,
+            entries.len(),
+            &counts,
+            &[],
+            &sessions,
+        )
+        .write(&manifest_p)?;
+        return Ok(RunReport {
+            out: dir.clone(),
+            state: RunState::Interrupted,
+            plan_instances: plan.len(),
+            selected: selected.len(),
+            done_before,
+            ran,
+            counts,
+            backend: Some(backend_info),
+            step: Some(step),
+            timings,
+        });
+    }
+
+    on(&Event::Finalizing);
+    let t = Instant::now();
+    let mut stats = Stats::new(&hdr);
+    let mut src = File::open(&journal_p).map_err(io_err(&journal_p))?;
+    let metrics_p = dir.join(METRICS);
+    write_atomic_with(&metrics_p, |w| {
+        let mut out = csv::Writer::from_writer(w);
+        let csv_err = |e: csv::Error| RunError::Io {
+            path: metrics_p.clone(),
+            source: e.into(),
+        };
+        out.write_record(&hdr).map_err(csv_err)?;
+        let mut line = Vec::new();
+        for &k in &selected {
+            let e = &entries[&ids[k]];
+            src.seek(SeekFrom::Start(e.offset))
+                .map_err(io_err(&journal_p))?;
+            line.resize(e.len as usize, 0);
+            src.read_exact(&mut line).map_err(io_err(&journal_p))?;
+            let v: JournalLine =
+                serde_json::from_slice(&line).map_err(|err| RunError::Corrupt {
+                    path: journal_p.clone(),
+                    line: 0,
+                    reason: err.to_string(),
+                })?;
+            stats.instance(&v.id, &v.label, &v.status);
+            for row in &v.rows {
+                stats.row(row);
+                out.write_record(row).map_err(csv_err)?;
+            }
+        }
+        out.flush().map_err(io_err(&metrics_p))
+    })?;
+    timings.finalize = t.elapsed().as_secs_f64();
+    sessions.push(session(&timings, false));
+    let m = manifest(
+        &parts,
+        &backend_info,
+        FolderState::Complete,
+        entries.len(),
+        &stats.counts,
+        &stats.problems,
+        &sessions,
+    );
+    m.write(&manifest_p)?;
+    let summary = summary_md(&m, &stats);
+    write_atomic(&dir.join(SUMMARY), summary.as_bytes()).map_err(io_err(&dir.join(SUMMARY)))?;
+    fs::remove_file(&journal_p).map_err(io_err(&journal_p))?;
+    Ok(RunReport {
+        out: dir.clone(),
+        state: RunState::Complete,
+        plan_instances: plan.len(),
+        selected: selected.len(),
+        done_before,
+        ran,
+        counts: stats.counts,
+        backend: Some(backend_info),
+        step: Some(step),
+        timings,
+    })
+}

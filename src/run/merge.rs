@@ -1,0 +1,261 @@
+//! `sweep run --merge`: complete shard folders of one plan into one folder equal to an unsharded
+//! run (rows in plan order, status counts, problems and sessions of all shards).
+
+use std::collections::{BinaryHeap, HashMap};
+use std::fs::{self, File};
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use super::error::io_err;
+use super::journal::plan_id;
+use super::rows::{header, id_hex};
+use super::summary::{summary_md, Stats};
+use super::{RunError, RunReport, RunState, Timings, JOURNAL, MANIFEST, METRICS, SUMMARY};
+use super::MAX_PROBLEMS_LISTED;
+use crate::grid::SweepPlan;
+use crate::results::manifest::{InstanceCounts, MergedFrom, SessionOrigin};
+use crate::results::{write_atomic, write_atomic_with, CsvReader, FolderState, Manifest};
+
+/// A shard's instance: its id and its rows of metrics.csv as cells.
+type InstanceRows = (u64, Vec<Vec<String>>);
+
+/// One shard's metrics.csv, read instance by instance (its rows are in plan order).
+struct ShardRows {
+    rows: CsvReader<BufReader<File>>,
+    /// The first row of the next instance, read ahead.
+    pending: Option<Vec<String>>,
+}
+
+impl ShardRows {
+    /// The next instance's id and rows.
+    fn next(&mut self) -> Result<Option<InstanceRows>, RunError> {
+        let first = match self.pending.take() {
+            Some(r) => r,
+            None if self.rows.advance()? => self.rows.row(),
+            None => return Ok(None),
+        };
+        let id_of = |r: &[String]| r.first().and_then(|s| u64::from_str_radix(s, 16).ok());
+        let id = id_of(&first).ok_or_else(|| {
+            RunError::Merge(format!(
+                "{}:{}: a row without an instance id",
+                self.rows.path().display(),
+                self.rows.line()
+            ))
+        })?;
+        let mut rows = vec![first];
+        while self.rows.advance()? {
+            let r = self.rows.row();
+            if id_of(&r) == Some(id) {
+                rows.push(r);
+            } else {
+                self.pending = Some(r);
+                break;
+            }
+        }
+        Ok(Some((id, rows)))
+    }
+}
+
+/// Merges complete shard folders of one plan into `out`; the result equals an unsharded run.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<RunReport, RunError> {
+    let t0 = Instant::now();
+    if dirs.is_empty() {
+        return Err(RunError::Merge("no folders given".into()));
+    }
+    if out.join(MANIFEST).exists() || out.join(JOURNAL).exists() {
+        return Err(RunError::Exists {
+            path: out.to_path_buf(),
+            what: MANIFEST.into(),
+        });
+    }
+    let mut manifests: Vec<Manifest> = Vec::new();
+    for d in dirs {
+        let m = Manifest::read_if_exists(&d.join(MANIFEST))?.ok_or_else(|| {
+            RunError::Merge(format!(
+                "{} has no {MANIFEST}: not a results folder",
+                d.display()
+            ))
+        })?;
+        if m.state != FolderState::Complete {
+            return Err(RunError::Merge(format!(
+                "{} is not complete (state \"{}\"); finish it with `sweep run … --resume` first",
+                d.display(),
+                m.state
+            )));
+        }
+        if let Some(first) = manifests.first() {
+            if m.plan_id != first.plan_id {
+                return Err(RunError::Merge(format!(
+                    "{} holds plan \"{}\", {} holds plan \"{}\": not shards of one grid",
+                    d.display(),
+                    m.plan_id,
+                    dirs[0].display(),
+                    first.plan_id
+                )));
+            }
+        }
+        manifests.push(m);
+    }
+    let m0 = &manifests[0];
+    let pid = m0.plan_id.clone();
+    let plan = SweepPlan::parse(&m0.grid, &m0.grid_file)?;
+    let dt = m0.step.dt_s;
+    let ids = plan.ids(dt);
+    if plan_id(&ids) != pid {
+        return Err(RunError::Merge(format!(
+            "the grid in {} gives plan {} with this version of sweep, not {pid}",
+            dirs[0].display(),
+            plan_id(&ids)
+        )));
+    }
+    let index: HashMap<u64, usize> = ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+    let hdr = header(&plan);
+    let mut readers = Vec::new();
+    for d in dirs {
+        let path = d.join(METRICS);
+        let rows = CsvReader::open(&path)?;
+        if rows.header() != hdr.as_slice() {
+            return Err(RunError::Merge(format!(
+                "{} has other columns than this plan's",
+                path.display()
+            )));
+        }
+        readers.push(ShardRows {
+            rows,
+            pending: None,
+        });
+    }
+    fs::create_dir_all(out).map_err(io_err(out))?;
+    let mut stats = Stats::new(&hdr);
+    let mut seen = 0usize;
+    let metrics_p = out.join(METRICS);
+    write_atomic_with(&metrics_p, |w| {
+        let mut writer = csv::Writer::from_writer(w);
+        let csv_err = |e: csv::Error| RunError::Io {
+            path: metrics_p.clone(),
+            source: e.into(),
+        };
+        writer.write_record(&hdr).map_err(csv_err)?;
+        // k-way merge by plan index.
+        let mut heap = BinaryHeap::new();
+        let mut heads: Vec<Option<InstanceRows>> = Vec::new();
+        let readers_dir = |r: usize| dirs[r].display().to_string();
+        let push = |r: usize, head: &Option<InstanceRows>, heap: &mut BinaryHeap<std::cmp::Reverse<(usize, usize)>>| -> Result<(), RunError> {
+            if let Some((id, _)) = head {
+                let k = *index.get(id).ok_or_else(|| RunError::Merge(format!("{}: instance {} is not part of the plan", readers_dir(r), id_hex(*id))))?;
+                heap.push(std::cmp::Reverse((k, r)));
+            }
+            Ok(())
+        };
+        for (r, rd) in readers.iter_mut().enumerate() {
+            let h = rd.next()?;
+            push(r, &h, &mut heap)?;
+            heads.push(h);
+        }
+        let mut last: Option<(usize, Vec<Vec<String>>)> = None;
+        while let Some(std::cmp::Reverse((k, r))) = heap.pop() {
+            let (_, rows) = heads[r].take().expect("a head for each heap entry");
+            match &last {
+                Some((lk, lrows)) if *lk == k => {
+                    if *lrows != rows {
+                        return Err(RunError::Merge(format!("instance {} appears twice with different rows ({})", id_hex(ids[k]), readers_dir(r))));
+                    }
+                }
+                Some((lk, _)) if *lk > k => return Err(RunError::Merge(format!("{}: rows are not in plan order", readers_dir(r)))),
+                _ => {
+                    stats.instance_row(&rows[0]);
+                    for row in &rows {
+                        stats.row(row);
+                        writer.write_record(row).map_err(csv_err)?;
+                    }
+                    seen += 1;
+                    last = Some((k, rows));
+                }
+            }
+            let h = readers[r].next()?;
+            if let Some((id, _)) = &h {
+                let nk = index.get(id).copied().unwrap_or(usize::MAX);
+                if nk < k {
+                    return Err(RunError::Merge(format!("{}: rows are not in plan order", readers_dir(r))));
+                }
+            }
+            push(r, &h, &mut heap)?;
+            heads[r] = h;
+        }
+        if seen != ids.len() {
+            let shards: Vec<String> = manifests.iter().map(|m| m.shard.clone().unwrap_or_else(|| "all".into())).collect();
+            return Err(RunError::Merge(format!(
+                "{} of {} instances are missing (folders hold shards {}); merge every shard of the plan",
+                ids.len() - seen,
+                ids.len(),
+                shards.join(", ")
+            )));
+        }
+        writer.flush().map_err(io_err(&metrics_p))
+    })
+    .inspect_err(|_| {
+        let _ = fs::remove_dir(out); // only if this merge created it and it is still empty
+    })?;
+    let mut problems: Vec<_> = manifests.iter().flat_map(|m| m.problems.clone()).collect();
+    problems.sort_by_key(|p| {
+        u64::from_str_radix(&p.id, 16)
+            .ok()
+            .and_then(|id| index.get(&id).copied())
+    });
+    problems.truncate(MAX_PROBLEMS_LISTED);
+    stats.problems = problems.clone();
+    let mut sessions = Vec::new();
+    for (d, m) in dirs.iter().zip(&manifests) {
+        for s in &m.sessions {
+            let mut s = s.clone();
+            s.from = Some(SessionOrigin {
+                dir: d.display().to_string(),
+                shard: m.shard.clone(),
+            });
+            sessions.push(s);
+        }
+    }
+    let mut total = Timings::default();
+    for s in &sessions {
+        total.add(&s.timings_s);
+    }
+    total.finalize += t0.elapsed().as_secs_f64();
+    let mut m = m0.clone();
+    m.shard = None;
+    m.instances = InstanceCounts {
+        plan: ids.len(),
+        selected: ids.len(),
+        finished: seen,
+    };
+    m.status_counts = stats.counts.clone();
+    m.problems = problems;
+    m.problems_truncated = m.not_completed() > stats.problems.len();
+    m.sessions = sessions;
+    m.timings_s = total;
+    m.merged_from = Some(
+        dirs.iter()
+            .zip(&manifests)
+            .map(|(d, mm)| MergedFrom {
+                dir: d.display().to_string(),
+                shard: mm.shard.clone(),
+                backend: mm.backend.clone(),
+            })
+            .collect(),
+    );
+    m.write(&out.join(MANIFEST))?;
+    write_atomic(&out.join(SUMMARY), summary_md(&m, &stats).as_bytes())
+        .map_err(io_err(&out.join(SUMMARY)))?;
+    Ok(RunReport {
+        out: out.to_path_buf(),
+        state: RunState::Complete,
+        plan_instances: ids.len(),
+        selected: ids.len(),
+        done_before: seen,
+        ran: 0,
+        counts: stats.counts,
+        backend: None,
+        step: None,
+        timings: total,
+    })
+}

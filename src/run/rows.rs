@@ -1,0 +1,80 @@
+//! An instance's rows of metrics.csv: one per window, cells in the order of
+//! [`crate::results::schema::metrics_header`], numbers by [`float_cell`].
+
+use serde_json::Value as Json;
+
+use crate::grid::SweepPlan;
+use crate::metrics::{InstanceResult, METRIC_COLUMNS};
+use crate::results::float_cell;
+use crate::results::schema::metrics_header;
+
+/// The header of metrics.csv for `plan`.
+pub fn header(plan: &SweepPlan) -> Vec<String> {
+    metrics_header(&plan.axes())
+}
+
+/// A swept value as a CSV cell: numbers as floats ([`float_cell`]), arrays `[a;b]`, text with
+/// commas, quotes and line breaks replaced by `_` (so a cell never needs quoting).
+pub fn axis_cell(v: &Json) -> String {
+    match v {
+        Json::Number(n) => n.as_f64().map(float_cell).unwrap_or_else(|| n.to_string()),
+        Json::String(s) => s.replace([',', '\n', '\r', '"'], "_"),
+        Json::Bool(b) => b.to_string(),
+        Json::Null => String::new(),
+        Json::Array(a) => format!("[{}]", a.iter().map(axis_cell).collect::<Vec<_>>().join(";")),
+        Json::Object(_) => v.to_string().replace(',', ";"),
+    }
+}
+
+/// 16 lowercase hex digits.
+pub fn id_hex(id: u64) -> String {
+    format!("{id:016x}")
+}
+
+/// The rows of instance `k` (id `id`) of `plan` with result `r`, one per window of `bounds` (rpm);
+/// a window the instance did not close has empty metric cells.
+pub fn instance_rows(
+    plan: &SweepPlan,
+    k: usize,
+    id: u64,
+    r: &InstanceResult,
+    bounds: &[[f64; 2]],
+) -> Vec<Vec<String>> {
+    let mut prefix = vec![id_hex(id)];
+    prefix.extend(plan.point(k).into_iter().map(axis_cell));
+    bounds
+        .iter()
+        .enumerate()
+        .map(|(w, b)| {
+            let mut row = prefix.clone();
+            row.extend([
+                w.to_string(),
+                float_cell(b[0]),
+                float_cell(b[1]),
+                r.status.label().to_string(),
+            ]);
+            match r.windows.get(w).and_then(|m| m.as_ref()) {
+                Some(m) => row.extend(m.values().iter().map(|&v| float_cell(v))),
+                None => row.extend(std::iter::repeat_n(String::new(), METRIC_COLUMNS.len())),
+            }
+            row
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn axis_cells_are_floats_or_text() {
+        assert_eq!(axis_cell(&json!(150.0)), "150.0");
+        assert_eq!(axis_cell(&json!(150)), "150.0", "a whole number is still a float");
+        assert_eq!(axis_cell(&json!(0.1)), "0.1");
+        assert_eq!(axis_cell(&json!("thesis")), "thesis");
+        assert_eq!(axis_cell(&json!("a,b")), "a_b");
+        assert_eq!(axis_cell(&json!([1.0, 2.5])), "[1.0;2.5]");
+        assert_eq!(axis_cell(&json!(true)), "true");
+    }
+}

@@ -1,0 +1,147 @@
+//! `summary.md` of a complete folder: what ran, the status counts, the range of the main metrics
+//! over completed rows, the timings and the first problems. `sweep table` appends its section.
+
+use std::collections::BTreeMap;
+
+use serde_json::Value as Json;
+
+use super::step::scenario_text;
+use super::MAX_PROBLEMS_LISTED;
+use crate::results::manifest::Problem;
+use crate::results::{parse_float, Manifest};
+
+/// The metrics whose min and max over completed rows the summary lists.
+const SUMMARY_METRICS: &[&str] = &[
+    "fuel_index",
+    "nvh_index",
+    "loss_power_w",
+    "slip_err_rms_rpm",
+    "stick_fraction",
+    "end_stop_fraction",
+];
+
+/// Status counts, problems and metric ranges, gathered while metrics.csv is written.
+pub(crate) struct Stats {
+    pub(crate) counts: BTreeMap<String, usize>,
+    pub(crate) problems: Vec<Problem>,
+    status_col: usize,
+    cols: Vec<(String, usize)>,
+    /// Per summary metric: min, max and the number of finite values.
+    ranges: Vec<(f64, f64, usize)>,
+}
+
+impl Stats {
+    /// Empty statistics for rows of metrics.csv with `header`.
+    pub(crate) fn new(header: &[String]) -> Self {
+        let cols: Vec<(String, usize)> = SUMMARY_METRICS
+            .iter()
+            .filter_map(|m| {
+                header
+                    .iter()
+                    .position(|h| h == m)
+                    .map(|p| (m.to_string(), p))
+            })
+            .collect();
+        Self {
+            counts: BTreeMap::new(),
+            problems: Vec::new(),
+            status_col: header.iter().position(|h| h == "status").unwrap_or(0),
+            ranges: vec![(f64::INFINITY, f64::NEG_INFINITY, 0); cols.len()],
+            cols,
+        }
+    }
+
+    /// Counts a finished instance (from its journal line), listing it if it did not complete.
+    pub(crate) fn instance(&mut self, id: &str, label: &str, status: &Json) {
+        if label != "completed" && self.problems.len() < MAX_PROBLEMS_LISTED {
+            self.problems.push(Problem {
+                id: id.to_string(),
+                status: status.clone(),
+            });
+        }
+        *self.counts.entry(label.to_string()).or_insert(0) += 1;
+    }
+
+    /// Counts a merged instance from its first row.
+    pub(crate) fn instance_row(&mut self, row: &[String]) {
+        let label = row.get(self.status_col).map_or("?", String::as_str);
+        *self.counts.entry(label.to_string()).or_insert(0) += 1;
+    }
+
+    /// Takes a row's summary metrics into the ranges (completed rows only).
+    pub(crate) fn row(&mut self, cells: &[String]) {
+        if cells.get(self.status_col).map(String::as_str) != Some("completed") {
+            return;
+        }
+        for ((_, c), r) in self.cols.iter().zip(self.ranges.iter_mut()) {
+            if let Some(Ok(Some(x))) = cells.get(*c).map(|s| parse_float(s)) {
+                r.0 = r.0.min(x);
+                r.1 = r.1.max(x);
+                r.2 += 1;
+            }
+        }
+    }
+}
+
+/// The text of summary.md for the folder of manifest `m`.
+pub(crate) fn summary_md(m: &Manifest, stats: &Stats) -> String {
+    let mut s = format!("# Sweep `{}`\n\n", m.name);
+    if let Some(d) = &m.description {
+        s.push_str(&format!("{d}\n\n"));
+    }
+    let inst = &m.instances;
+    s.push_str(&format!(
+        "Grid `{}`{}, plan {}. {} instances{}.\n\n",
+        m.grid_file,
+        m.shard
+            .as_deref()
+            .map(|x| format!(", shard {x}"))
+            .unwrap_or_default(),
+        m.plan_id,
+        inst.selected,
+        if inst.selected != inst.plan {
+            format!(" of {}", inst.plan)
+        } else {
+            String::new()
+        },
+    ));
+    s.push_str(&format!(
+        "- scenario: {}\n- step: {} s ({})\n- backend: {} ({})\n- tool: {}{}\n\n",
+        scenario_text(&m.scenario),
+        // As JSON writes it (e.g. 1e-5 as `1e-5`), as the summary always did.
+        Json::from(m.step.dt_s),
+        m.step.source,
+        m.backend.kind,
+        m.backend.description,
+        m.tool,
+        m.git_commit
+            .as_deref()
+            .map(|c| format!(", commit {c}"))
+            .unwrap_or_default(),
+    ));
+    s.push_str("| status | instances |\n|---|---|\n");
+    for (k, n) in &stats.counts {
+        s.push_str(&format!("| {k} | {n} |\n"));
+    }
+    if stats.ranges.iter().any(|r| r.2 > 0) {
+        s.push_str("\n| metric (completed rows) | min | max |\n|---|---|---|\n");
+        for ((name, _), r) in stats.cols.iter().zip(&stats.ranges) {
+            if r.2 > 0 {
+                s.push_str(&format!("| {name} | {:.6} | {:.6} |\n", r.0, r.1));
+            }
+        }
+    }
+    let t = &m.timings_s;
+    s.push_str(&format!(
+        "\nTimings (s, all sessions): plan {:.3}, step {:.3}, prepare {:.3}, integrate {:.3}, write {:.3}, finalize {:.3}.\n",
+        t.plan, t.step, t.prepare, t.integrate, t.write, t.finalize,
+    ));
+    if !stats.problems.is_empty() {
+        s.push_str("\nInstances that did not complete (first 20; all in manifest.json):\n\n");
+        for p in stats.problems.iter().take(20) {
+            s.push_str(&format!("- `{}`: {}\n", p.id, p.status));
+        }
+    }
+    s.push_str("\nRows: `metrics.csv`, one per instance × window; empty cells are metrics a window did not produce.\n");
+    s
+}
