@@ -8,6 +8,7 @@ use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
 use super::PlotError;
+use crate::results::csv_file::NotAFloat;
 use crate::results::{cell_label, parse_float, CsvReader, CsvTable, ResultsError};
 
 /// A contract error as a plot error (its text names file, line and column).
@@ -248,7 +249,7 @@ impl Metrics {
                     Role::Metric(j) => {
                         row_vals[j] = match parse_float(cell) {
                             Ok(v) => v.unwrap_or(f64::NAN),
-                            Err(()) => return Err(plot_err(csv.float(i).unwrap_err())),
+                            Err(NotAFloat) => return Err(plot_err(csv.float(i).unwrap_err())),
                         }
                     }
                 }
@@ -372,7 +373,7 @@ impl Csv {
 
     /// The number in row `r`, column `c`; `None` for an empty cell.
     pub fn num(&self, r: usize, c: usize) -> Result<Option<f64>, PlotError> {
-        parse_float(&self.rows[r][c]).map_err(|()| {
+        parse_float(&self.rows[r][c]).map_err(|NotAFloat| {
             PlotError(format!(
                 "{}:{}: column `{}`: `{}` is not a number",
                 self.path.display(),

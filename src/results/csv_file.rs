@@ -37,17 +37,18 @@ pub fn opt_float_cell(x: Option<f64>) -> String {
     x.map(float_cell).unwrap_or_default()
 }
 
-/// A cell as a float: `Ok(None)` for an empty cell, `Ok(Some(NaN))` for the `NaN`/`inf` spellings
-/// older tools wrote, `Err(())` for anything else that is not a number.
-pub fn parse_float(cell: &str) -> Result<Option<f64>, ()> {
+/// A cell that is neither empty nor a number (the caller names file, line and column).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NotAFloat;
+
+/// A cell as a float: `Ok(None)` for an empty cell, `Ok(Some(NaN))` (or ±∞) for the `NaN`/`inf`
+/// spellings other tools write, [`NotAFloat`] for anything else.
+pub fn parse_float(cell: &str) -> Result<Option<f64>, NotAFloat> {
     let c = cell.trim();
     if c.is_empty() {
         return Ok(None);
     }
-    match c.parse::<f64>() {
-        Ok(x) => Ok(Some(x)),
-        Err(_) => Err(()),
-    }
+    c.parse::<f64>().map(Some).map_err(|_| NotAFloat)
 }
 
 fn csv_error(path: &Path, e: csv::Error) -> ResultsError {
@@ -243,7 +244,7 @@ impl<R: Read> CsvReader<R> {
     /// column.
     pub fn float(&self, c: usize) -> Result<Option<f64>, ResultsError> {
         let cell = self.cell(c);
-        parse_float(cell).map_err(|()| ResultsError::NotANumber {
+        parse_float(cell).map_err(|NotAFloat| ResultsError::NotANumber {
             path: self.path.clone(),
             line: self.line,
             column: self.header.get(c).cloned().unwrap_or_default(),
@@ -294,7 +295,7 @@ impl CsvTable {
     /// The number in row `r`, column `c`; `None` for an empty cell.
     pub fn float(&self, r: usize, c: usize) -> Result<Option<f64>, ResultsError> {
         let cell = &self.rows[r][c];
-        parse_float(cell).map_err(|()| ResultsError::NotANumber {
+        parse_float(cell).map_err(|NotAFloat| ResultsError::NotANumber {
             path: self.path.clone(),
             line: self.lines[r],
             column: self.header[c].clone(),

@@ -68,6 +68,7 @@ pub const INSTANCE_BYTES: f64 = 16.0 * 1024.0;
 
 /// Most non-completed instances listed in the manifest (all are counted).
 pub const MAX_PROBLEMS_LISTED: usize = 1000;
+
 /// `--shard K/N`: the instances whose id is `K − 1` modulo `N`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub struct Shard {
@@ -77,6 +78,7 @@ pub struct Shard {
 }
 
 impl Shard {
+    /// Whether instance `id` belongs to this shard.
     pub fn contains(&self, id: u64) -> bool {
         id % self.count == self.index - 1
     }
@@ -88,12 +90,15 @@ impl std::fmt::Display for Shard {
     }
 }
 
+/// A `--shard` value that is not `K/N` with 1 ≤ K ≤ N.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{0}` is not a shard: expected K/N with 1 ≤ K ≤ N (e.g. 2/8, or $SLURM_ARRAY_TASK_ID/$N)")]
+pub struct ShardError(pub String);
+
 impl std::str::FromStr for Shard {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || {
-            format!("`{s}` is not a shard: expected K/N with 1 ≤ K ≤ N (e.g. 2/8, or $SLURM_ARRAY_TASK_ID/$N)")
-        };
+    type Err = ShardError;
+    fn from_str(s: &str) -> Result<Self, ShardError> {
+        let bad = || ShardError(s.to_string());
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
         let (index, count): (u64, u64) = (
             k.trim().parse().map_err(|_| bad())?,
