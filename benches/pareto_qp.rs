@@ -1,5 +1,5 @@
 //! The decision stage on synthetic metric rows: Pareto fronts per window, the table rule and the
-//! QP smoothing of the slip column, as `sweep table` does it after a sweep (src/table.rs).
+//! QP smoothing of the slip column, as `sweep table` does it after a sweep (src/decide/table/).
 //!
 //! Rows: 10^6 random `(F, N)` points (10^5 in quick mode) split into windows, each point a
 //! candidate with a slip on the grid 0, 1, …, 50 rpm and other decision axes drawn at random:

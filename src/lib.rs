@@ -22,7 +22,7 @@
 //! 5. **Run** ([`run`]): batches, a durable journal, resume and shards → a results folder
 //!    (`manifest.json`, `metrics.csv`, `summary.md`) written and read through the typed results
 //!    contract ([`results`]; docs/results.md).
-//! 6. **Decide** ([`pareto`], [`smooth`]): exact Pareto fronts per window, table rules, and a
+//! 6. **Decide** ([`decide`]: [`pareto`], [`smooth`]): exact Pareto fronts per window, table rules, and a
 //!    clarabel QP that smooths the slip table under bounds, rate limits and the NVH bound;
 //!    [`table`] reads them off a results folder.
 //! 7. **Close the loop** ([`closed_loop`]): the table re-simulated at its smoothed slips, and put
@@ -35,7 +35,7 @@
 #![forbid(unsafe_code)]
 
 pub mod bench;
-pub mod closed_loop;
+pub mod decide;
 pub mod error;
 pub mod export;
 pub mod flops;
@@ -44,13 +44,13 @@ pub mod integrate;
 pub mod jig;
 pub mod metrics;
 pub mod model;
-pub mod pareto;
 pub mod plot;
 pub mod real;
 pub mod results;
 pub mod run;
 pub mod scenario;
-pub mod smooth;
-pub mod table;
 pub mod trace;
 pub mod units;
+
+// The decision stage's modules at the crate root too, as before they had a folder.
+pub use decide::{closed_loop, pareto, smooth, table};

@@ -259,7 +259,10 @@ fn heatmap_cell_colours_match_their_values_through_the_colour_map() {
     let scale = Scale::of(f.iter().copied()).unwrap();
     let layout = Layout::new(heatmap::SIZE, speeds.len(), slips.len());
     for (r, v) in rows.iter().zip(&f) {
-        let ix = speeds.iter().position(|x| *x == cell_label(&r[cs])).unwrap();
+        let ix = speeds
+            .iter()
+            .position(|x| *x == cell_label(&r[cs]))
+            .unwrap();
         let iy = slips.iter().position(|x| *x == cell_label(&r[cp])).unwrap();
         let (px, py) = layout.cell_center(ix, iy);
         let want = VIRIDIS.rgb(scale.t(*v));
@@ -278,7 +281,7 @@ fn heatmap_cell_colours_match_their_values_through_the_colour_map() {
 
 #[test]
 fn non_finite_instances_are_drawn_as_failed_cells_and_counted() {
-    // As run.rs writes them: status non_finite (or infeasible), empty metric cells.
+    // As the run stage writes them: status non_finite (or infeasible), empty metric cells.
     let dir = copy_of("non-finite");
     let (h, mut rows) = csv(&dir.join("metrics.csv"));
     let (cs, cp, cst) = (
@@ -559,7 +562,7 @@ fn plot_errors_name_the_file_and_plot_failures_never_fail_a_run() {
 // ---------------------------------------------------------------------------------------------
 
 /// A metrics.csv of `n³` rows (speed × slip × φ1, `n` values each) generated on the fly; every
-/// 997th instance is non-finite (empty cells), as run.rs writes it.
+/// 997th instance is non-finite (empty cells), as the run stage writes it.
 struct Synthetic {
     n: usize,
     row: usize,

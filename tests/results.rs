@@ -47,7 +47,12 @@ fn two_shipped_runs() -> &'static [PathBuf; 2] {
 
 /// What a column's cells say its type is, over every row of a file.
 fn inferred(t: &CsvTable, c: usize) -> &'static str {
-    let cells: Vec<&str> = t.rows.iter().map(|r| r[c].as_str()).filter(|c| !c.is_empty()).collect();
+    let cells: Vec<&str> = t
+        .rows
+        .iter()
+        .map(|r| r[c].as_str())
+        .filter(|c| !c.is_empty())
+        .collect();
     if cells.is_empty() {
         "empty"
     } else if cells.iter().all(|c| c.parse::<i64>().is_ok()) {
@@ -70,7 +75,11 @@ fn metric_columns_are_floats_with_one_column_set_in_two_shipped_grids() {
         let s = t.col("window").unwrap();
         t.header[s..].to_vec()
     };
-    assert_eq!(tail(&tables[0]), tail(&tables[1]), "the same frame and metric columns");
+    assert_eq!(
+        tail(&tables[0]),
+        tail(&tables[1]),
+        "the same frame and metric columns"
+    );
     assert_eq!(
         tables[0].header[..3],
         tables[1].header[..3],
@@ -95,7 +104,11 @@ fn metric_columns_are_floats_with_one_column_set_in_two_shipped_grids() {
                         continue;
                     }
                     let x: f64 = cell.parse().unwrap_or_else(|_| {
-                        panic!("{}:{}: {name} `{cell}` is not a float", d.display(), t.lines[r])
+                        panic!(
+                            "{}:{}: {name} `{cell}` is not a float",
+                            d.display(),
+                            t.lines[r]
+                        )
                     });
                     assert_eq!(
                         &float_cell(x),
@@ -110,7 +123,13 @@ fn metric_columns_are_floats_with_one_column_set_in_two_shipped_grids() {
         }
         for m in &METRIC_COLUMNS {
             let k = these.iter().find(|(n, _)| n == m.name).unwrap().1;
-            assert_eq!(k, "float", "{}: metric {} reads as {k}", d.display(), m.name);
+            assert_eq!(
+                k,
+                "float",
+                "{}: metric {} reads as {k}",
+                d.display(),
+                m.name
+            );
         }
         types.push(these);
     }
@@ -127,7 +146,10 @@ fn as_legacy(dir: &Path, name: &str) -> PathBuf {
     let t = CsvTable::read(&d.join("metrics.csv")).unwrap();
     let mut text = t.header.join(",") + "\n";
     for r in &t.rows {
-        let cells: Vec<&str> = r.iter().map(|c| c.strip_suffix(".0").unwrap_or(c)).collect();
+        let cells: Vec<&str> = r
+            .iter()
+            .map(|c| c.strip_suffix(".0").unwrap_or(c))
+            .collect();
         text.push_str(&cells.join(","));
         text.push('\n');
     }
@@ -146,7 +168,9 @@ fn a_folder_without_schema_version_is_read_as_version_0_with_the_same_table() {
     let m = Manifest::read(&old.join("manifest.json")).unwrap();
     assert_eq!(m.schema_version, 0);
     assert_eq!(
-        Manifest::read(&new.join("manifest.json")).unwrap().schema_version,
+        Manifest::read(&new.join("manifest.json"))
+            .unwrap()
+            .schema_version,
         SCHEMA_VERSION
     );
     for d in [&new, &old] {
@@ -193,9 +217,17 @@ fn a_newer_schema_or_a_malformed_manifest_is_refused_with_file_and_position() {
         );
     }
     // A field of the wrong type: the error names the file, the line and the column.
-    fs::write(&p, good.replacen("\"plan_id\": \"", "\"plan_id\": 7, \"x\": \"", 1)).unwrap();
+    fs::write(
+        &p,
+        good.replacen("\"plan_id\": \"", "\"plan_id\": 7, \"x\": \"", 1),
+    )
+    .unwrap();
     let e = Manifest::read(&p).unwrap_err().to_string();
-    let line = good.lines().position(|l| l.contains("\"plan_id\"")).unwrap() + 1;
+    let line = good
+        .lines()
+        .position(|l| l.contains("\"plan_id\""))
+        .unwrap()
+        + 1;
     assert!(
         e.contains(&format!("manifest.json:{line}:")) && e.contains("invalid manifest"),
         "{e}"

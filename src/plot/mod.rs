@@ -158,8 +158,8 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
             dir.display()
         )));
     }
-    let manifest = Manifest::read_if_exists(&dir.join(MANIFEST))
-        .map_err(|e| PlotError(e.to_string()))?;
+    let manifest =
+        Manifest::read_if_exists(&dir.join(MANIFEST)).map_err(|e| PlotError(e.to_string()))?;
     let obj = objectives(dir, manifest.as_ref());
     let metrics_p = dir.join(METRICS);
     // Columns: the objectives, the asked-for metrics, and level/isolation when the file has them.

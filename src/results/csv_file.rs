@@ -94,7 +94,8 @@ impl<R: Read> Read for LineCounter<R> {
         let n = self.inner.read(buf)?;
         for (i, &b) in buf[..n].iter().enumerate() {
             if b == b'\n' {
-                self.breaks.push_back((self.offset + i as u64, self.last_cr));
+                self.breaks
+                    .push_back((self.offset + i as u64, self.last_cr));
             }
             self.last_cr = b == b'\r';
         }
@@ -320,7 +321,10 @@ pub fn write_records<W: Write, S: AsRef<str>>(
 }
 
 /// A header and rows as CSV text.
-pub fn csv_text<S: AsRef<str>>(header: &[S], rows: impl IntoIterator<Item = Vec<String>>) -> String {
+pub fn csv_text<S: AsRef<str>>(
+    header: &[S],
+    rows: impl IntoIterator<Item = Vec<String>>,
+) -> String {
     let mut buf = Vec::new();
     write_records(&mut buf, header, rows).expect("writing to memory");
     String::from_utf8(buf).expect("cells are UTF-8")
@@ -355,7 +359,14 @@ mod tests {
         assert_eq!(float_cell(f64::NAN), "");
         assert_eq!(float_cell(f64::INFINITY), "");
         assert_eq!(opt_float_cell(None), "");
-        for x in [1.0 / 3.0, 1e-300, 6.02214076e23, -2.5e-7, 1100.0, f64::MIN_POSITIVE] {
+        for x in [
+            1.0 / 3.0,
+            1e-300,
+            6.02214076e23,
+            -2.5e-7,
+            1100.0,
+            f64::MIN_POSITIVE,
+        ] {
             let c = float_cell(x);
             assert!(c.contains('.'), "{c}");
             assert_eq!(c.parse::<f64>().unwrap().to_bits(), x.to_bits(), "{c}");
@@ -380,7 +391,11 @@ mod tests {
         while let Ok(true) = r3.advance() {
             lines.push(r3.line());
         }
-        assert_eq!(lines, [2, 5, 6, 8], "a quoted line break counts for the next row");
+        assert_eq!(
+            lines,
+            [2, 5, 6, 8],
+            "a quoted line break counts for the next row"
+        );
         let mut r = CsvReader::from_reader(p, text.as_bytes()).unwrap();
         assert_eq!(r.header(), ["a", "b"]);
         assert!(r.advance().unwrap());
@@ -391,7 +406,10 @@ mod tests {
         assert_eq!(e, "m.csv:4: column `b`: `x` is not a number");
         let e = r.advance().unwrap_err().to_string();
         assert_eq!(e, "m.csv:5: 1 cells, expected 2");
-        let e = CsvReader::from_reader(p, "".as_bytes()).err().unwrap().to_string();
+        let e = CsvReader::from_reader(p, "".as_bytes())
+            .err()
+            .unwrap()
+            .to_string();
         assert_eq!(e, "m.csv is empty (no header)");
     }
 

@@ -152,10 +152,30 @@ pub const SLIP_TABLE_COLUMNS: [Column; 14] = [
 
 /// closed_loop.csv of `sweep table --close-loop`: one row per variant and ramp window.
 pub const CLOSED_LOOP_COLUMNS: [Column; 12] = [
-    col("variant", "-", Text, "what ran on the ramp: locked, constant slip, raw table, smoothed table (spaces as `_`)"),
-    col("window_lo_rpm", "rpm", Float, "lower engine-speed bound of the ramp window"),
-    col("window_hi_rpm", "rpm", Float, "upper engine-speed bound of the ramp window"),
-    col("compared", "-", Bool, "whether the window is one the variants are compared over"),
+    col(
+        "variant",
+        "-",
+        Text,
+        "what ran on the ramp: locked, constant slip, raw table, smoothed table (spaces as `_`)",
+    ),
+    col(
+        "window_lo_rpm",
+        "rpm",
+        Float,
+        "lower engine-speed bound of the ramp window",
+    ),
+    col(
+        "window_hi_rpm",
+        "rpm",
+        Float,
+        "upper engine-speed bound of the ramp window",
+    ),
+    col(
+        "compared",
+        "-",
+        Bool,
+        "whether the window is one the variants are compared over",
+    ),
     col("mean_speed_rpm", "rpm", Float, "as in metrics.csv"),
     col("fuel_index", "1", Float, "as in metrics.csv"),
     col("nvh_index", "1", Float, "as in metrics.csv"),
@@ -177,7 +197,10 @@ mod tests {
 
     #[test]
     fn metric_schema_follows_the_measure_stage() {
-        assert_eq!(names(&METRIC_COLUMNS), crate::metrics::METRIC_COLUMNS.to_vec());
+        assert_eq!(
+            names(&METRIC_COLUMNS),
+            crate::metrics::METRIC_COLUMNS.to_vec()
+        );
         assert!(METRIC_COLUMNS.iter().all(|c| c.kind == Float));
     }
 

@@ -21,7 +21,10 @@ pub fn axis_cell(v: &Json) -> String {
         Json::String(s) => s.replace([',', '\n', '\r', '"'], "_"),
         Json::Bool(b) => b.to_string(),
         Json::Null => String::new(),
-        Json::Array(a) => format!("[{}]", a.iter().map(axis_cell).collect::<Vec<_>>().join(";")),
+        Json::Array(a) => format!(
+            "[{}]",
+            a.iter().map(axis_cell).collect::<Vec<_>>().join(";")
+        ),
         Json::Object(_) => v.to_string().replace(',', ";"),
     }
 }
@@ -70,7 +73,11 @@ mod tests {
     #[test]
     fn axis_cells_are_floats_or_text() {
         assert_eq!(axis_cell(&json!(150.0)), "150.0");
-        assert_eq!(axis_cell(&json!(150)), "150.0", "a whole number is still a float");
+        assert_eq!(
+            axis_cell(&json!(150)),
+            "150.0",
+            "a whole number is still a float"
+        );
         assert_eq!(axis_cell(&json!(0.1)), "0.1");
         assert_eq!(axis_cell(&json!("thesis")), "thesis");
         assert_eq!(axis_cell(&json!("a,b")), "a_b");

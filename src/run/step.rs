@@ -4,9 +4,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::{
-    RunError, Shard, CPU_STEPS_PER_S_PER_THREAD, INSTANCE_BYTES, STEP_SAMPLE,
-};
+use super::{RunError, Shard, CPU_STEPS_PER_S_PER_THREAD, INSTANCE_BYTES, STEP_SAMPLE};
 use crate::error::SetupError;
 use crate::grid::{human_bytes, SweepPlan};
 use crate::integrate::step_size::{choose_step, StepChoice};

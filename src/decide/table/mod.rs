@@ -24,31 +24,31 @@
 //! [`TableReport::exit_code`]: 0 every window feasible (and the smoothing, if asked, solved);
 //! 2 the table was written but some window is infeasible or the QP has no solution.
 
+mod output;
+mod read;
+
 use std::cmp::Ordering;
 use std::collections::BTreeMap;
-use std::fs;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use serde_json::json;
 
-use crate::closed_loop::{close_the_loop, ClosedLoopReport, LoopOptions};
-use crate::results::manifest::{SmoothRecord, TableRecord};
-use crate::results::schema;
-use crate::results::{
-    cell_label, float_cell, opt_float_cell, write_atomic, write_csv, CsvReader, Manifest,
-    ResultsError, MANIFEST, METRICS, SUMMARY,
-};
-use crate::pareto::{
+use super::closed_loop::{close_the_loop, ClosedLoopReport, LoopOptions};
+use super::pareto::{
     hypervolume, knee, min_f_subject_to_n, min_n_subject_to_f, non_dominated_sort, FrontEntry,
     Infeasible, Point,
 };
-use crate::smooth::{
+use super::smooth::{
     interpolate_lower_bound, smooth_table, ActiveConstraints, SmoothSettings, SmoothStatus,
 };
+use crate::results::manifest::SmoothRecord;
+use crate::results::{float_cell, opt_float_cell, ResultsError};
+use output::write_outputs;
+use read::{manifest_rule, parse_num, read_study, Study};
 
-/// The slip axis of the table.
-pub const SLIP: &str = "controller.slip_rpm";
+pub use super::window::{HvStep, WindowRow, SLIP};
+pub use output::{markdown, text};
+
 /// Default decision axes (those swept).
 pub const DEFAULT_DECISION: [&str; 3] = [SLIP, "damper.phi1_deg", "damper.phi2_deg"];
 /// Files written into the results folder (declared by the results contract).
@@ -97,53 +97,6 @@ pub struct TableOptions {
     /// Re-simulate the smoothed table and run the closed-loop ramp ([`crate::closed_loop`]); `None`
     /// skips that stage.
     pub closed_loop: Option<LoopOptions>,
-}
-
-/// One window's row of the table.
-#[derive(Clone, Debug, Serialize)]
-pub struct WindowRow {
-    pub key: String,
-    /// The window's values of the grouping axes (path → cell), without the ramp's `window` index.
-    pub group: Vec<(String, String)>,
-    pub speed_rpm: Option<f64>,
-    /// Usable rows in the window.
-    pub points: usize,
-    pub front_sizes: Vec<usize>,
-    pub raw_id: Option<String>,
-    pub raw_slip_rpm: Option<f64>,
-    pub raw_f: Option<f64>,
-    pub raw_n: Option<f64>,
-    /// Decision values of the chosen instance (path → cell).
-    pub decision: BTreeMap<String, String>,
-    pub infeasible: Option<String>,
-    pub nvh_lower_bound_rpm: Option<f64>,
-    pub smoothed_slip_rpm: Option<f64>,
-    pub smoothed_f: Option<f64>,
-    pub smoothed_n: Option<f64>,
-    /// Whether the interpolated N at the smoothed slip meets the NVH limit (when one is in force).
-    pub smoothed_meets_limit: Option<bool>,
-    pub active: Option<ActiveConstraints>,
-    /// Hypervolume reference point `(F_ref, N_ref)`: the window's worst F and worst N (its nadir).
-    pub hv_reference: [f64; 2],
-    /// Hypervolume on coarser slip grids, finest first.
-    pub hv_convergence: Vec<HvStep>,
-}
-
-/// The window's hypervolume when only every `stride`-th swept slip is simulated (issue 5: how a
-/// dense sweep converges on the whole front; a stride leaving 3 slips is about what the thesis's
-/// genetic algorithm, population 8 × 15 generations, left per front).
-#[derive(Clone, Debug, Serialize)]
-pub struct HvStep {
-    pub stride: usize,
-    /// Slip spacing of the coarse grid, rpm, when the swept slips are evenly spaced.
-    pub slip_step_rpm: Option<f64>,
-    /// Distinct slips kept.
-    pub slips: usize,
-    /// Points on the coarse grid's front.
-    pub front_points: usize,
-    pub hypervolume: f64,
-    /// Hypervolume relative to the finest grid's.
-    pub ratio: f64,
 }
 
 /// Strides of [`HvStep`].
@@ -267,21 +220,6 @@ impl TableReport {
     }
 }
 
-struct Row {
-    id: String,
-    /// Cells of the swept axes, in header order.
-    axes: Vec<String>,
-    window: String,
-    lo: Option<f64>,
-    hi: Option<f64>,
-    f: f64,
-    n: f64,
-}
-
-fn parse_num(s: &str) -> Option<f64> {
-    s.trim().parse::<f64>().ok()
-}
-
 fn cmp_cell(a: &str, b: &str) -> Ordering {
     match (parse_num(a), parse_num(b)) {
         (Some(x), Some(y)) => x.total_cmp(&y),
@@ -342,42 +280,6 @@ fn csv_safe(s: &str) -> String {
     s.replace([',', '\n', '\r', '"'], " ")
 }
 
-/// The rule of the manifest's `[table]`, if it has one.
-fn manifest_rule(
-    t: Option<&TableRecord>,
-    objectives: &[String; 2],
-) -> Result<Option<Rule>, TableError> {
-    let Some(t) = t else {
-        return Ok(None);
-    };
-    match t.rule.as_str() {
-        "knee" => Ok(Some(Rule::Knee)),
-        "min_subject_to" => {
-            let minimise = t.minimise.clone().unwrap_or_else(|| objectives[0].clone());
-            let [(metric, limit)] = t.subject_to.as_slice() else {
-                return err(format!(
-                    "the grid's [table] has {} subject_to constraints; sweep table supports exactly one (use --nvh-max, --fuel-max or --knee)",
-                    t.subject_to.len()
-                ));
-            };
-            let limit = *limit;
-            if minimise == objectives[0] && *metric == objectives[1] {
-                Ok(Some(Rule::NvhMax(limit)))
-            } else if minimise == objectives[1] && *metric == objectives[0] {
-                Ok(Some(Rule::FuelMax(limit)))
-            } else {
-                err(format!(
-                    "unknown table rule in the grid: minimise {minimise} subject to {metric} (supported: minimise one of {}, {} subject to the other)",
-                    objectives[0], objectives[1]
-                ))
-            }
-        }
-        other => err(format!(
-            "unknown table rule {other:?} in the manifest (expected \"min_subject_to\" or \"knee\")"
-        )),
-    }
-}
-
 /// Reads `dir`, computes fronts, the table and (if asked) the smoothed table, and writes
 /// `pareto.csv`, `slip_table.csv`, `slip_table.json` and the `## Slip table` section of
 /// `summary.md`.
@@ -387,93 +289,15 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     if !dir.is_dir() {
         return err(format!("results folder {} does not exist", dir.display()));
     }
-    let metrics_p = dir.join(METRICS);
-    let mut csv = CsvReader::open(&metrics_p).map_err(|e| match e {
-        ResultsError::Io { source, .. } => TableError(format!(
-            "cannot read {} ({source}); is {} a complete results folder of `sweep run`?",
-            metrics_p.display(),
-            dir.display()
-        )),
-        e => TableError(e.to_string()),
-    })?;
-    let manifest = Manifest::read_if_exists(&dir.join(MANIFEST)).map_err(table_err)?;
-
-    // Header.
-    let header: Vec<String> = csv.header().to_vec();
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let (Some(c_window), Some(c_status)) = (col("window"), col("status")) else {
-        return err(format!(
-            "{} has no `window`/`status` columns: not a metrics.csv of `sweep run`",
-            metrics_p.display()
-        ));
-    };
-    let axes: Vec<String> = header[1..c_window].to_vec();
-    let (c_lo, c_hi) = (col("window_lo_rpm"), col("window_hi_rpm"));
-
-    let objectives = Manifest::objective_pair(manifest.as_ref());
-    let (Some(c_f), Some(c_n)) = (col(&objectives[0]), col(&objectives[1])) else {
-        return err(format!(
-            "{} has no `{}`/`{}` columns",
-            metrics_p.display(),
-            objectives[0],
-            objectives[1]
-        ));
-    };
-    let decision_given: &[String] = manifest
-        .as_ref()
-        .and_then(|m| m.objectives.as_ref())
-        .map_or(&[], |o| o.decision.as_slice());
-    let decision: Vec<String> = match decision_given {
-        a if !a.is_empty() => a.iter().filter(|p| axes.contains(p)).cloned().collect(),
-        _ => DEFAULT_DECISION
-            .iter()
-            .filter(|p| axes.iter().any(|a| a == *p))
-            .map(|p| p.to_string())
-            .collect(),
-    };
-    let slip_ix = axes.iter().position(|a| a == SLIP);
-    if slip_ix.is_none() || !decision.iter().any(|d| d == SLIP) {
-        return err(format!(
-            "{SLIP} is not a swept decision axis of this run (axes: {}); the slip table needs it",
-            axes.join(", ")
-        ));
-    }
-    let slip_ix = slip_ix.unwrap();
-    let grouping: Vec<usize> = (0..axes.len())
-        .filter(|&i| !decision.contains(&axes[i]))
-        .collect();
-
-    // Rows. Axis cells are kept as labels (`1100.0` → `1100`): the window keys read as the grid
-    // spells the values, in folders of every schema version.
-    let mut rows = Vec::new();
-    while csv.advance().map_err(table_err)? {
-        if csv.cell(c_status) != "completed" {
-            continue;
-        }
-        let (Some(f), Some(n)) = (parse_num(csv.cell(c_f)), parse_num(csv.cell(c_n))) else {
-            continue;
-        };
-        if !(f.is_finite() && n.is_finite()) || parse_num(csv.cell(1 + slip_ix)).is_none() {
-            continue;
-        }
-        rows.push(Row {
-            id: csv.cell(0).to_string(),
-            axes: (1..c_window).map(|i| cell_label(csv.cell(i))).collect(),
-            window: csv.cell(c_window).to_string(),
-            lo: c_lo.and_then(|i| parse_num(csv.cell(i))),
-            hi: c_hi.and_then(|i| parse_num(csv.cell(i))),
-            f,
-            n,
-        });
-    }
-    if rows.is_empty() {
-        return err(format!(
-            "{} has no completed rows with finite {} and {}",
-            metrics_p.display(),
-            objectives[0],
-            objectives[1]
-        ));
-    }
+    let Study {
+        manifest,
+        axes,
+        objectives,
+        decision,
+        slip_ix,
+        grouping,
+        rows,
+    } = read_study(dir)?;
 
     // Windows.
     let by_window = rows.iter().any(|r| r.window != rows[0].window);
@@ -507,7 +331,10 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     // Rule.
     let (rule, rule_source) = match opts.rule {
         Some(r) => (r, "command line"),
-        None => match manifest_rule(manifest.as_ref().and_then(|m| m.table.as_ref()), &objectives)? {
+        None => match manifest_rule(
+            manifest.as_ref().and_then(|m| m.table.as_ref()),
+            &objectives,
+        )? {
             Some(r) => (r, "grid [table]"),
             None => (Rule::Knee, "default"),
         },
@@ -762,7 +589,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     };
     let t_loop = std::time::Instant::now();
     if let Some(o) = &opts.closed_loop {
-        match close_the_loop(&report, manifest.as_ref(), o) {
+        match close_the_loop(&report.windows, manifest.as_ref(), o) {
             Ok(c) => {
                 report.closed_loop = Some(c);
                 report.files.push(CLOSED_LOOP_CSV.into());
@@ -779,292 +606,6 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     )?;
     report.timings.write_s = t_write.elapsed().as_secs_f64();
     Ok(report)
-}
-
-fn io(p: &Path) -> impl FnOnce(std::io::Error) -> TableError + '_ {
-    move |e| TableError(format!("cannot write {}: {e}", p.display()))
-}
-
-fn write_outputs(
-    r: &TableReport,
-    pareto_rows: &[Vec<String>],
-    decision: &[&str],
-) -> Result<(), TableError> {
-    let dir = &r.dir;
-    let mut h: Vec<&str> = schema::names(&schema::PARETO_LEAD);
-    h.extend([r.objectives[0].as_str(), &r.objectives[1], schema::PARETO_IDS.name]);
-    h.extend(decision.iter().copied());
-    let p = dir.join(PARETO_CSV);
-    write_csv(&p, &h, pareto_rows.iter().cloned()).map_err(table_err)?;
-
-    let th = schema::names(&schema::SLIP_TABLE_COLUMNS);
-    let rows = r.windows.iter().map(|w| {
-        vec![
-            csv_safe(&w.key),
-            fmt_opt(w.speed_rpm),
-            w.points.to_string(),
-            w.raw_id.clone().unwrap_or_default(),
-            fmt_opt(w.raw_slip_rpm),
-            fmt_opt(w.raw_f),
-            fmt_opt(w.raw_n),
-            fmt_opt(w.nvh_lower_bound_rpm),
-            fmt_opt(w.smoothed_slip_rpm),
-            fmt_opt(w.smoothed_f),
-            fmt_opt(w.smoothed_n),
-            w.smoothed_meets_limit
-                .map(|b| b.to_string())
-                .unwrap_or_default(),
-            w.active.as_ref().map(active_text).unwrap_or_default(),
-            csv_safe(w.infeasible.as_deref().unwrap_or("")),
-        ]
-    });
-    let p = dir.join(TABLE_CSV);
-    write_csv(&p, &th, rows).map_err(table_err)?;
-
-    let j = json!({
-        "tool": format!("sweep {}", env!("CARGO_PKG_VERSION")),
-        "rule": r.rule.to_string(),
-        "rule_spec": r.rule,
-        "rule_source": r.rule_source,
-        "objectives": r.objectives,
-        "decision": r.decision,
-        "grouping": r.grouping,
-        "smoothing": r.smoothing,
-        "smoothing_note": r.smoothing_note,
-        "windows": r.windows,
-        "closed_loop": r.closed_loop,
-        "closed_loop_note": r.closed_loop_note,
-    });
-    if let Some(c) = &r.closed_loop {
-        let (h, rows) = crate::closed_loop::csv_rows(c);
-        let p = dir.join(CLOSED_LOOP_CSV);
-        write_csv(&p, &h, rows).map_err(table_err)?;
-    }
-    let p = dir.join(TABLE_JSON);
-    let text = serde_json::to_string_pretty(&j).expect("serialisable") + "\n";
-    write_atomic(&p, text.as_bytes()).map_err(io(&p))?;
-
-    let p = dir.join(SUMMARY);
-    let old = fs::read_to_string(&p).unwrap_or_default();
-    let base = match old.find("\n## Slip table") {
-        Some(i) => &old[..i],
-        None => old.trim_end(),
-    };
-    let mut s = base.trim_end().to_string();
-    s.push_str("\n\n");
-    s.push_str(&markdown(r));
-    write_atomic(&p, s.as_bytes()).map_err(io(&p))?;
-    Ok(())
-}
-
-pub(crate) fn f4(x: Option<f64>) -> String {
-    x.map(|v| format!("{v:.4}")).unwrap_or_else(|| "–".into())
-}
-
-fn f1(x: Option<f64>) -> String {
-    x.map(|v| format!("{v:.1}")).unwrap_or_else(|| "–".into())
-}
-
-/// The `## Slip table` section of summary.md.
-pub fn markdown(r: &TableReport) -> String {
-    let mut s = format!(
-        "## Slip table\n\nRule: {} ({}); objectives F = `{}`, N = `{}`; decision axes: {}.\n",
-        r.rule,
-        r.rule_source,
-        r.objectives[0],
-        r.objectives[1],
-        r.decision.join(", ")
-    );
-    if let Some(sm) = &r.smoothing {
-        s.push_str(&format!(
-            "Smoothing: λ = {}, s ∈ [{}, {}] rpm, Δs_max = {}; status {:?}, {} iterations, objective {}{}.\n",
-            sm.settings.lambda,
-            sm.settings.s_min,
-            sm.settings.s_max,
-            sm.settings.max_step.map_or("none".into(), |v| format!("{v} rpm")),
-            sm.status,
-            sm.iterations,
-            sm.objective.map_or("–".into(), |v| format!("{v:.6}")),
-            if sm.skipped.is_empty() {
-                String::new()
-            } else {
-                format!("; infeasible windows left out: {}", sm.skipped.join(", "))
-            }
-        ));
-    }
-    if let Some(n) = &r.smoothing_note {
-        s.push_str(&format!("Smoothing {n}.\n"));
-    }
-    s.push_str("\n| window | raw slip (rpm) | F | N | smoothed slip (rpm) | F interp. | N interp. | active | infeasible |\n|---|---|---|---|---|---|---|---|---|\n");
-    for w in &r.windows {
-        s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            w.key,
-            f1(w.raw_slip_rpm),
-            f4(w.raw_f),
-            f4(w.raw_n),
-            f1(w.smoothed_slip_rpm),
-            f4(w.smoothed_f),
-            f4(w.smoothed_n),
-            w.active.as_ref().map(active_text).unwrap_or_default(),
-            w.infeasible.as_deref().unwrap_or(""),
-        ));
-    }
-    s.push_str(&hv_markdown(r));
-    if let Some(c) = &r.closed_loop {
-        s.push_str(&crate::closed_loop::markdown(c));
-    }
-    if let Some(n) = &r.closed_loop_note {
-        s.push_str(&format!("\nClosed loop not run: {n}.\n"));
-    }
-    let t = &r.timings;
-    s.push_str(&format!(
-        "\nStages (s): read {:.3}, fronts {:.3}, smoothing {:.3}, closed loop {:.3}.\n",
-        t.read_s, t.fronts_s, t.smooth_s, t.closed_loop_s
-    ));
-    s.push_str(&format!(
-        "\nFiles: `{PARETO_CSV}` (ranks 1–2 per window), `{TABLE_CSV}`, `{TABLE_JSON}` (`sweep table`).\n"
-    ));
-    s
-}
-
-/// The `### Hypervolume convergence` part of the summary: per window, the hypervolume of the front
-/// on coarser slip grids relative to the full grid's.
-fn hv_markdown(r: &TableReport) -> String {
-    let strides: Vec<usize> = HV_STRIDES
-        .iter()
-        .copied()
-        .filter(|&k| {
-            r.windows
-                .iter()
-                .any(|w| w.hv_convergence.iter().any(|h| h.stride == k))
-        })
-        .collect();
-    if strides.len() < 2 {
-        return String::new();
-    }
-    let mut s = String::from(
-        "\n### Hypervolume convergence\n\nHypervolume of each window's front against the window's nadir \
-         (worst F, worst N), when only every k-th swept slip is simulated, relative to the full grid \
-         (in brackets: slips kept / points on the front).\n\n| window | HV (full grid) |",
-    );
-    for k in &strides[1..] {
-        s.push_str(&format!(" stride {k} |"));
-    }
-    s.push_str(&format!(
-        "\n|---|---|{}\n",
-        "---|".repeat(strides.len() - 1)
-    ));
-    for w in &r.windows {
-        let Some(full) = w.hv_convergence.first() else {
-            continue;
-        };
-        s.push_str(&format!(
-            "| {} | {:.4e} ({}/{}) |",
-            w.key, full.hypervolume, full.slips, full.front_points
-        ));
-        for k in &strides[1..] {
-            match w.hv_convergence.iter().find(|h| h.stride == *k) {
-                Some(h) => s.push_str(&format!(
-                    " {:.4} ({}/{}) |",
-                    h.ratio, h.slips, h.front_points
-                )),
-                None => s.push_str(" – |"),
-            }
-        }
-        s.push('\n');
-    }
-    s
-}
-
-/// A short plain-text table for stdout.
-pub fn text(r: &TableReport) -> String {
-    let mut s = format!("rule: {} ({})\n", r.rule, r.rule_source);
-    if let Some(sm) = &r.smoothing {
-        s.push_str(&format!(
-            "smoothing: lambda {}, [{}, {}] rpm, max step {}: {:?}, {} iterations, objective {}\n",
-            sm.settings.lambda,
-            sm.settings.s_min,
-            sm.settings.s_max,
-            sm.settings
-                .max_step
-                .map_or("none".into(), |v| v.to_string()),
-            sm.status,
-            sm.iterations,
-            sm.objective.map_or("–".into(), |v| format!("{v:.6}"))
-        ));
-    }
-    if let Some(n) = &r.smoothing_note {
-        s.push_str(&format!("smoothing {n}\n"));
-    }
-    s.push_str(&format!(
-        "{:<28} {:>6} {:>9} {:>9} {:>8} {:>9} {:>9}  {}\n",
-        "window", "slip", "F", "N", "smooth", "F~", "N~", "active / infeasible"
-    ));
-    for w in &r.windows {
-        let note = match (&w.infeasible, &w.active) {
-            (Some(why), _) => format!("INFEASIBLE: {why}"),
-            (None, Some(a)) => active_text(a),
-            _ => String::new(),
-        };
-        s.push_str(&format!(
-            "{:<28} {:>6} {:>9} {:>9} {:>8} {:>9} {:>9}  {}\n",
-            w.key,
-            f1(w.raw_slip_rpm),
-            f4(w.raw_f),
-            f4(w.raw_n),
-            f1(w.smoothed_slip_rpm),
-            f4(w.smoothed_f),
-            f4(w.smoothed_n),
-            note
-        ));
-    }
-    if let Some(c) = &r.closed_loop {
-        for x in &c.resimulated {
-            s.push_str(&format!(
-                "re-simulated {:<28} slip {:>5.1}: F {} (interp. {}), N {} (interp. {}){}\n",
-                x.key,
-                x.slip_rpm,
-                f4(x.f_sim),
-                f4(x.f_interp),
-                f4(x.n_sim),
-                f4(x.n_interp),
-                x.error
-                    .as_deref()
-                    .map(|e| format!("  {e}"))
-                    .unwrap_or_default()
-            ));
-        }
-        s.push_str(&format!(
-            "closed-loop ramp, means over {} windows in {:.0}-{:.0} rpm:\n",
-            c.compared_windows.len(),
-            c.span_rpm[0],
-            c.span_rpm[1]
-        ));
-        for v in &c.variants {
-            s.push_str(&format!(
-                "  {:<15} F {}  N {}  {}\n",
-                v.name,
-                f4(v.f_mean),
-                f4(v.n_mean),
-                v.error.as_deref().unwrap_or(&v.status)
-            ));
-        }
-    }
-    if let Some(n) = &r.closed_loop_note {
-        s.push_str(&format!("closed loop not run: {n}\n"));
-    }
-    let t = &r.timings;
-    s.push_str(&format!(
-        "stages (s): read {:.3}, fronts {:.3}, smoothing {:.3}, closed loop {:.3}, write {:.3}\n",
-        t.read_s, t.fronts_s, t.smooth_s, t.closed_loop_s, t.write_s
-    ));
-    s.push_str(&format!(
-        "wrote {}/{{{}}}\n",
-        r.dir.display(),
-        r.files.join(",")
-    ));
-    s
 }
 
 #[cfg(test)]

@@ -16,12 +16,12 @@
 use serde::Serialize;
 use serde_json::Value as Json;
 
+use super::window::{f4, WindowRow, SLIP};
 use crate::integrate::cpu::run_all;
 use crate::metrics::WindowMetrics;
 use crate::model::params::{DrivelineParams, LoadSpec};
 use crate::results::{float_cell, schema, Manifest};
 use crate::scenario::{Instance, RampSettings, Scenario};
-use crate::table::{f4, TableReport, SLIP};
 
 /// Settings of the closed-loop ramp.
 #[derive(Clone, Debug, Serialize)]
@@ -117,11 +117,10 @@ fn study_base(manifest: Option<&Manifest>) -> Result<(DrivelineParams, f64), Loo
 
 /// The table as `(speeds, slips)`, in rpm, from the windows that have a speed and a value.
 fn table_points(
-    report: &TableReport,
-    pick: impl Fn(&crate::table::WindowRow) -> Option<f64>,
+    windows: &[WindowRow],
+    pick: impl Fn(&WindowRow) -> Option<f64>,
 ) -> (Vec<f64>, Vec<f64>) {
-    let mut pts: Vec<(f64, f64)> = report
-        .windows
+    let mut pts: Vec<(f64, f64)> = windows
         .iter()
         .filter_map(|w| Some((w.speed_rpm?, pick(w)?)))
         .collect();
@@ -130,17 +129,22 @@ fn table_points(
     pts.into_iter().unzip()
 }
 
-/// Re-simulates every smoothed window of a steady study and runs the closed-loop ramp.
+/// A ramp variant to run: name, description, constant slip setpoint (rpm), and the look-up table
+/// `(speeds, slips)` in rpm, if the setpoint comes from one.
+type VariantSpec = (String, String, f64, Option<(Vec<f64>, Vec<f64>)>);
+
+/// Re-simulates every smoothed window (of the table's `windows`) of a steady study and runs the
+/// closed-loop ramp.
 pub fn close_the_loop(
-    report: &TableReport,
+    windows: &[WindowRow],
     manifest: Option<&Manifest>,
     opts: &LoopOptions,
 ) -> Result<ClosedLoopReport, LoopError> {
     let (base, study_dt) = study_base(manifest)?;
     let dt = opts.step_s.unwrap_or(study_dt);
     let scenario: Option<Scenario> = manifest.map(|m| m.scenario.clone());
-    let (raw_n, raw_s) = table_points(report, |w| w.raw_slip_rpm);
-    let (sm_n, sm_s) = table_points(report, |w| w.smoothed_slip_rpm);
+    let (raw_n, raw_s) = table_points(windows, |w| w.raw_slip_rpm);
+    let (sm_n, sm_s) = table_points(windows, |w| w.smoothed_slip_rpm);
     if raw_n.is_empty() {
         return Err(LoopError(
             "no window has both an engine speed and a chosen slip: nothing to close the loop with"
@@ -151,7 +155,7 @@ pub fn close_the_loop(
     // Re-simulation (steady studies only: a ramp study's windows are not operating points).
     let mut resim_setup: Vec<(usize, Result<Instance, String>)> = Vec::new();
     if let Some(sc @ Scenario::Steady(_)) = &scenario {
-        for (k, w) in report.windows.iter().enumerate() {
+        for (k, w) in windows.iter().enumerate() {
             let Some(s) = w.smoothed_slip_rpm else {
                 continue;
             };
@@ -179,7 +183,7 @@ pub fn close_the_loop(
     let windows_rpm = opts.ramp.windows_rpm();
     let half = 0.5 * opts.ramp.window_rpm;
     let span_rpm = [raw_n[0] - half, raw_n[raw_n.len() - 1] + half];
-    let mut specs: Vec<(String, String, f64, Option<(Vec<f64>, Vec<f64>)>)> = vec![
+    let mut specs: Vec<VariantSpec> = vec![
         (
             "locked".into(),
             "s_req = 0 (clutch fully applied)".into(),
@@ -242,7 +246,7 @@ pub fn close_the_loop(
     let resimulated = resim_setup
         .into_iter()
         .map(|(k, setup)| {
-            let w = &report.windows[k];
+            let w = &windows[k];
             let mut r = Resimulated {
                 key: w.key.clone(),
                 slip_rpm: w.smoothed_slip_rpm.unwrap_or(f64::NAN),
