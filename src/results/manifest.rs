@@ -1,6 +1,6 @@
 //! `manifest.json`: what a results folder is (the grid as given, the plan, the step, the backend,
 //! the status counts, the sessions that ran it), as one serde struct. It is written by `sweep run`
-//! and `sweep run --merge` (and `sweep plot` adds [`Manifest::plots`]) and read by `sweep table`,
+//! and `sweep merge` (and `sweep plot` adds [`Manifest::plots`]) and read by `sweep table`,
 //! the closed loop, `sweep plot`, `--resume` and the merge, always through [`Manifest::read`].
 //!
 //! **Versions.** [`SCHEMA_VERSION`] is written into every manifest. A manifest without the field

@@ -212,3 +212,36 @@ pub fn plan_id(ids: &[u64]) -> String {
 }
 
 // ---------------------------------------------------------------------------------------------
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A journal of the sweep before the results contract (format 1) is refused on `--resume`
+    /// with the reason, not mistaken for another plan.
+    #[test]
+    fn an_older_journal_format_is_refused_by_name() {
+        let dir = std::env::temp_dir().join(format!("sweep-journal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("journal.jsonl");
+        let columns = vec!["id".to_string(), "status".to_string()];
+        let head = journal_head("00000000000000aa", None, &columns);
+        let old_head = head.replacen("\"journal\":2", "\"journal\":1", 1);
+        assert_ne!(old_head, head, "{head}");
+        std::fs::write(&p, format!("{old_head}{{\"id\":\"0000000000000001\",\"label\":\"completed\",\"rows\":[\"1,completed\"]}}\n")).unwrap();
+        let selected = HashMap::from([(1u64, 0usize)]);
+        let e = read_journal(&p, &head, &selected)
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(
+            e.contains("its journal has format 1 and this sweep writes format 2"),
+            "{e}"
+        );
+        // The current format reads back.
+        std::fs::write(&p, format!("{head}{{\"id\":\"0000000000000001\",\"label\":\"completed\",\"rows\":[[\"1\",\"completed\"]]}}\n")).unwrap();
+        let j = read_journal(&p, &head, &selected).unwrap();
+        assert_eq!((j.entries.len(), j.dropped_tail), (1, false));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

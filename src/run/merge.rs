@@ -1,4 +1,4 @@
-//! `sweep run --merge`: complete shard folders of one plan into one folder equal to an unsharded
+//! `sweep merge`: complete shard folders of one plan into one folder equal to an unsharded
 //! run (rows in plan order, status counts, problems and sessions of all shards).
 
 use std::collections::{BinaryHeap, HashMap};
