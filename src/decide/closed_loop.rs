@@ -93,10 +93,18 @@ pub struct ClosedLoopReport {
     pub smoothed_between: Option<[bool; 2]>,
 }
 
-/// Error of the closing stage (no usable table, bad manifest).
+/// Why the closing stage cannot run.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct LoopError(pub String);
+pub enum LoopError {
+    #[error("manifest.json: missing (the closed loop needs the study's parameters)")]
+    NoManifest,
+    #[error("manifest.json: `resolved_base` unreadable: {0}")]
+    BadBase(serde_json::Error),
+    #[error(
+        "no window has both an engine speed and a chosen slip: nothing to close the loop with"
+    )]
+    NoTable,
+}
 
 fn cell_value(cell: &str) -> Json {
     match cell.parse::<f64>() {
@@ -107,11 +115,9 @@ fn cell_value(cell: &str) -> Json {
 
 /// Parameters and step of the study, from its manifest.
 fn study_base(manifest: Option<&Manifest>) -> Result<(DrivelineParams, f64), LoopError> {
-    let m = manifest.ok_or_else(|| {
-        LoopError("manifest.json: missing (the closed loop needs the study's parameters)".into())
-    })?;
-    let base: DrivelineParams = serde_json::from_value(m.resolved_base.clone())
-        .map_err(|e| LoopError(format!("manifest.json: `resolved_base` unreadable: {e}")))?;
+    let m = manifest.ok_or(LoopError::NoManifest)?;
+    let base: DrivelineParams =
+        serde_json::from_value(m.resolved_base.clone()).map_err(LoopError::BadBase)?;
     Ok((base, m.step.dt_s))
 }
 
@@ -146,10 +152,7 @@ pub fn close_the_loop(
     let (raw_n, raw_s) = table_points(windows, |w| w.raw_slip_rpm);
     let (sm_n, sm_s) = table_points(windows, |w| w.smoothed_slip_rpm);
     if raw_n.is_empty() {
-        return Err(LoopError(
-            "no window has both an engine speed and a chosen slip: nothing to close the loop with"
-                .into(),
-        ));
+        return Err(LoopError::NoTable);
     }
 
     // Re-simulation (steady studies only: a ramp study's windows are not operating points).

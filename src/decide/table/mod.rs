@@ -39,7 +39,8 @@ use super::pareto::{
     Infeasible, Point,
 };
 use super::smooth::{
-    interpolate_lower_bound, smooth_table, ActiveConstraints, SmoothSettings, SmoothStatus,
+    interpolate_lower_bound, smooth_table, ActiveConstraints, SmoothError, SmoothSettings,
+    SmoothStatus,
 };
 use crate::results::manifest::SmoothRecord;
 use crate::results::{float_cell, opt_float_cell, ResultsError};
@@ -54,13 +55,32 @@ pub const DEFAULT_DECISION: [&str; 3] = [SLIP, "damper.phi1_deg", "damper.phi2_d
 /// Files written into the results folder (declared by the results contract).
 pub use crate::results::{CLOSED_LOOP_CSV, PARETO_CSV, TABLE_CSV, TABLE_JSON};
 
-/// A setup error of `sweep table` (missing folder, no usable rows, unsupported rule, …).
+/// Why `sweep table` could not make a table.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct TableError(pub String);
+pub enum TableError {
+    /// A results file that cannot be read or written as the contract says (names file, line,
+    /// column).
+    #[error(transparent)]
+    Results(#[from] ResultsError),
+    /// The folder cannot give a table: missing, no usable rows, no slip axis, an unsupported rule.
+    #[error("{0}")]
+    Study(String),
+    /// The NVH bound or the QP of a window could not be set up.
+    #[error("{context}: {source}")]
+    Smooth {
+        /// `window KEY` or `smoothing`.
+        context: String,
+        source: SmoothError,
+    },
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
 
 fn err<T>(s: impl Into<String>) -> Result<T, TableError> {
-    Err(TableError(s.into()))
+    Err(TableError::Study(s.into()))
 }
 
 /// A table rule.
@@ -257,7 +277,7 @@ fn number_cell(label: &str) -> String {
 
 /// A contract error as a table error (its text names file, line and column).
 fn table_err(e: ResultsError) -> TableError {
-    TableError(e.to_string())
+    TableError::Results(e)
 }
 
 fn active_text(a: &ActiveConstraints) -> String {
@@ -480,8 +500,11 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
             line.iter().map(|l| l.2).collect(),
         );
         if let (Some(lim), true) = (nvh_limit, w.infeasible.is_none()) {
-            w.nvh_lower_bound_rpm = interpolate_lower_bound(&xs, &ns, lim)
-                .map_err(|e| TableError(format!("window {}: {e}", w.key)))?;
+            w.nvh_lower_bound_rpm =
+                interpolate_lower_bound(&xs, &ns, lim).map_err(|source| TableError::Smooth {
+                    context: format!("window {}", w.key),
+                    source,
+                })?;
         }
         lines_of.push((xs, fs, ns));
         windows.push(w);
@@ -538,8 +561,12 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
                 .iter()
                 .map(|&k| windows[k].nvh_lower_bound_rpm)
                 .collect();
-            let rep = smooth_table(&targets, &weights, &lower, &settings)
-                .map_err(|e| TableError(format!("smoothing: {e}")))?;
+            let rep = smooth_table(&targets, &weights, &lower, &settings).map_err(|source| {
+                TableError::Smooth {
+                    context: "smoothing".into(),
+                    source,
+                }
+            })?;
             if rep.solved {
                 for (j, &k) in feasible.iter().enumerate() {
                     let s = rep.slips[j];

@@ -15,7 +15,10 @@ use super::{
 use crate::decide::window::f4;
 
 fn io(p: &Path) -> impl FnOnce(std::io::Error) -> TableError + '_ {
-    move |e| TableError(format!("cannot write {}: {e}", p.display()))
+    move |source| TableError::Write {
+        path: p.to_path_buf(),
+        source,
+    }
 }
 
 pub(super) fn write_outputs(

@@ -44,12 +44,12 @@ pub(super) fn parse_num(s: &str) -> Option<f64> {
 pub(super) fn read_study(dir: &std::path::Path) -> Result<Study, TableError> {
     let metrics_p = dir.join(METRICS);
     let mut csv = CsvReader::open(&metrics_p).map_err(|e| match e {
-        ResultsError::Io { source, .. } => TableError(format!(
+        ResultsError::Io { source, .. } => TableError::Study(format!(
             "cannot read {} ({source}); is {} a complete results folder of `sweep run`?",
             metrics_p.display(),
             dir.display()
         )),
-        e => TableError(e.to_string()),
+        e => TableError::Results(e),
     })?;
     let manifest = Manifest::read_if_exists(&dir.join(MANIFEST)).map_err(table_err)?;
 
