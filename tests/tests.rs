@@ -8,4 +8,5 @@ mod gpu_vs_cpu;
 mod integrity;
 mod physics;
 mod plot;
+mod results;
 mod table;

@@ -24,41 +24,63 @@
 //! [`TableReport::exit_code`]: 0 every window feasible (and the smoothing, if asked, solved);
 //! 2 the table was written but some window is infeasible or the QP has no solution.
 
+mod output;
+mod read;
+
 use std::cmp::Ordering;
 use std::collections::BTreeMap;
-use std::fs;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use serde_json::{json, Value as Json};
 
-use crate::closed_loop::{close_the_loop, ClosedLoopReport, LoopOptions};
-use crate::export::{csv, write_atomic};
-use crate::pareto::{
+use super::closed_loop::{close_the_loop, ClosedLoopReport, LoopOptions};
+use super::pareto::{
     hypervolume, knee, min_f_subject_to_n, min_n_subject_to_f, non_dominated_sort, FrontEntry,
     Infeasible, Point,
 };
-use crate::smooth::{
-    interpolate_lower_bound, smooth_table, ActiveConstraints, SmoothSettings, SmoothStatus,
+use super::smooth::{
+    interpolate_lower_bound, smooth_table, ActiveConstraints, SmoothError, SmoothSettings,
+    SmoothStatus,
 };
+use crate::results::manifest::SmoothRecord;
+use crate::results::{float_cell, opt_float_cell, ResultsError};
+use output::write_outputs;
+use read::{manifest_rule, parse_num, read_study, Study};
 
-/// The slip axis of the table.
-pub const SLIP: &str = "controller.slip_rpm";
+pub use super::window::{HvStep, WindowRow, SLIP};
+pub use output::{markdown, text};
+
 /// Default decision axes (those swept).
 pub const DEFAULT_DECISION: [&str; 3] = [SLIP, "damper.phi1_deg", "damper.phi2_deg"];
-/// Files written into the results folder.
-pub const PARETO_CSV: &str = "pareto.csv";
-pub const TABLE_CSV: &str = "slip_table.csv";
-pub const TABLE_JSON: &str = "slip_table.json";
-pub const CLOSED_LOOP_CSV: &str = "closed_loop.csv";
+/// Files written into the results folder (declared by the results contract).
+pub use crate::results::{CLOSED_LOOP_CSV, PARETO_CSV, TABLE_CSV, TABLE_JSON};
 
-/// A setup error of `sweep table` (missing folder, no usable rows, unsupported rule, …).
+/// Why `sweep table` could not make a table.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct TableError(pub String);
+pub enum TableError {
+    /// A results file that cannot be read or written as the contract says (names file, line,
+    /// column).
+    #[error(transparent)]
+    Results(#[from] ResultsError),
+    /// The folder cannot give a table: missing, no usable rows, no slip axis, an unsupported rule.
+    #[error("{0}")]
+    Study(String),
+    /// The NVH bound or the QP of a window could not be set up.
+    #[error("{context}: {source}")]
+    Smooth {
+        /// `window KEY` or `smoothing`.
+        context: String,
+        source: SmoothError,
+    },
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
 
 fn err<T>(s: impl Into<String>) -> Result<T, TableError> {
-    Err(TableError(s.into()))
+    Err(TableError::Study(s.into()))
 }
 
 /// A table rule.
@@ -95,53 +117,6 @@ pub struct TableOptions {
     /// Re-simulate the smoothed table and run the closed-loop ramp ([`crate::closed_loop`]); `None`
     /// skips that stage.
     pub closed_loop: Option<LoopOptions>,
-}
-
-/// One window's row of the table.
-#[derive(Clone, Debug, Serialize)]
-pub struct WindowRow {
-    pub key: String,
-    /// The window's values of the grouping axes (path → cell), without the ramp's `window` index.
-    pub group: Vec<(String, String)>,
-    pub speed_rpm: Option<f64>,
-    /// Usable rows in the window.
-    pub points: usize,
-    pub front_sizes: Vec<usize>,
-    pub raw_id: Option<String>,
-    pub raw_slip_rpm: Option<f64>,
-    pub raw_f: Option<f64>,
-    pub raw_n: Option<f64>,
-    /// Decision values of the chosen instance (path → cell).
-    pub decision: BTreeMap<String, String>,
-    pub infeasible: Option<String>,
-    pub nvh_lower_bound_rpm: Option<f64>,
-    pub smoothed_slip_rpm: Option<f64>,
-    pub smoothed_f: Option<f64>,
-    pub smoothed_n: Option<f64>,
-    /// Whether the interpolated N at the smoothed slip meets the NVH limit (when one is in force).
-    pub smoothed_meets_limit: Option<bool>,
-    pub active: Option<ActiveConstraints>,
-    /// Hypervolume reference point `(F_ref, N_ref)`: the window's worst F and worst N (its nadir).
-    pub hv_reference: [f64; 2],
-    /// Hypervolume on coarser slip grids, finest first.
-    pub hv_convergence: Vec<HvStep>,
-}
-
-/// The window's hypervolume when only every `stride`-th swept slip is simulated (issue 5: how a
-/// dense sweep converges on the whole front; a stride leaving 3 slips is about what the thesis's
-/// genetic algorithm, population 8 × 15 generations, left per front).
-#[derive(Clone, Debug, Serialize)]
-pub struct HvStep {
-    pub stride: usize,
-    /// Slip spacing of the coarse grid, rpm, when the swept slips are evenly spaced.
-    pub slip_step_rpm: Option<f64>,
-    /// Distinct slips kept.
-    pub slips: usize,
-    /// Points on the coarse grid's front.
-    pub front_points: usize,
-    pub hypervolume: f64,
-    /// Hypervolume relative to the finest grid's.
-    pub ratio: f64,
 }
 
 /// Strides of [`HvStep`].
@@ -265,21 +240,6 @@ impl TableReport {
     }
 }
 
-struct Row {
-    id: String,
-    /// Cells of the swept axes, in header order.
-    axes: Vec<String>,
-    window: String,
-    lo: Option<f64>,
-    hi: Option<f64>,
-    f: f64,
-    n: f64,
-}
-
-fn parse_num(s: &str) -> Option<f64> {
-    s.trim().parse::<f64>().ok()
-}
-
 fn cmp_cell(a: &str, b: &str) -> Ordering {
     match (parse_num(a), parse_num(b)) {
         (Some(x), Some(y)) => x.total_cmp(&y),
@@ -304,7 +264,20 @@ fn interp(xs: &[f64], ys: &[f64], x: f64) -> Option<f64> {
 }
 
 fn fmt_opt(x: Option<f64>) -> String {
-    x.map(|v| format!("{v}")).unwrap_or_default()
+    opt_float_cell(x)
+}
+
+/// An axis label back as a CSV cell: a number as a float ([`float_cell`]), text as it is.
+fn number_cell(label: &str) -> String {
+    match parse_num(label) {
+        Some(x) => float_cell(x),
+        None => label.to_string(),
+    }
+}
+
+/// A contract error as a table error (its text names file, line and column).
+fn table_err(e: ResultsError) -> TableError {
+    TableError::Results(e)
 }
 
 fn active_text(a: &ActiveConstraints) -> String {
@@ -327,44 +300,6 @@ fn csv_safe(s: &str) -> String {
     s.replace([',', '\n', '\r', '"'], " ")
 }
 
-/// The rule in the manifest's `[table]` (as serialised by [`crate::grid::TableSpec`]).
-fn manifest_rule(t: &Json, objectives: &[String; 2]) -> Result<Option<Rule>, TableError> {
-    if t.is_null() {
-        return Ok(None);
-    }
-    match t["rule"].as_str() {
-        Some("knee") => Ok(Some(Rule::Knee)),
-        Some("min_subject_to") => {
-            let minimise = t["minimise"].as_str().unwrap_or(&objectives[0]).to_string();
-            let st = t["subject_to"].as_array().cloned().unwrap_or_default();
-            if st.len() != 1 {
-                return err(format!(
-                    "the grid's [table] has {} subject_to constraints; sweep table supports exactly one (use --nvh-max, --fuel-max or --knee)",
-                    st.len()
-                ));
-            }
-            let metric = st[0][0].as_str().unwrap_or("");
-            let Some(limit) = st[0][1].as_f64() else {
-                return err("the grid's [table] subject_to limit is not a number");
-            };
-            if minimise == objectives[0] && metric == objectives[1] {
-                Ok(Some(Rule::NvhMax(limit)))
-            } else if minimise == objectives[1] && metric == objectives[0] {
-                Ok(Some(Rule::FuelMax(limit)))
-            } else {
-                err(format!(
-                    "unknown table rule in the grid: minimise {minimise} subject to {metric} (supported: minimise one of {}, {} subject to the other)",
-                    objectives[0], objectives[1]
-                ))
-            }
-        }
-        other => err(format!(
-            "unknown table rule {:?} in the manifest (expected \"min_subject_to\" or \"knee\")",
-            other.unwrap_or("(missing)")
-        )),
-    }
-}
-
 /// Reads `dir`, computes fronts, the table and (if asked) the smoothed table, and writes
 /// `pareto.csv`, `slip_table.csv`, `slip_table.json` and the `## Slip table` section of
 /// `summary.md`.
@@ -374,130 +309,15 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     if !dir.is_dir() {
         return err(format!("results folder {} does not exist", dir.display()));
     }
-    let metrics_p = dir.join(crate::run::METRICS);
-    let text = fs::read_to_string(&metrics_p).map_err(|e| {
-        TableError(format!(
-            "cannot read {} ({e}); is {} a complete results folder of `sweep run`?",
-            metrics_p.display(),
-            dir.display()
-        ))
-    })?;
-    let manifest: Json = match fs::read_to_string(dir.join(crate::run::MANIFEST)) {
-        Ok(s) => serde_json::from_str(&s).map_err(|e| {
-            TableError(format!(
-                "{}: invalid JSON: {e}",
-                dir.join(crate::run::MANIFEST).display()
-            ))
-        })?,
-        Err(_) => Json::Null,
-    };
-
-    // Header.
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| TableError(format!("{} is empty", metrics_p.display())))?
-        .split(',')
-        .collect();
-    let col = |name: &str| header.iter().position(|h| *h == name);
-    let (Some(c_window), Some(c_status)) = (col("window"), col("status")) else {
-        return err(format!(
-            "{} has no `window`/`status` columns: not a metrics.csv of `sweep run`",
-            metrics_p.display()
-        ));
-    };
-    let axes: Vec<String> = header[1..c_window].iter().map(|s| s.to_string()).collect();
-    let (c_lo, c_hi) = (col("window_lo_rpm"), col("window_hi_rpm"));
-
-    let obj = &manifest["objectives"];
-    let minimise: Vec<String> = obj["minimise"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|v| v.as_str().map(String::from))
-                .collect()
-        })
-        .unwrap_or_default();
-    let objectives: [String; 2] = if minimise.len() == 2 {
-        [minimise[0].clone(), minimise[1].clone()]
-    } else {
-        ["fuel_index".into(), "nvh_index".into()]
-    };
-    let (Some(c_f), Some(c_n)) = (col(&objectives[0]), col(&objectives[1])) else {
-        return err(format!(
-            "{} has no `{}`/`{}` columns",
-            metrics_p.display(),
-            objectives[0],
-            objectives[1]
-        ));
-    };
-    let decision: Vec<String> = match obj["decision"].as_array() {
-        Some(a) if !a.is_empty() => a
-            .iter()
-            .filter_map(|v| v.as_str().map(String::from))
-            .filter(|p| axes.contains(p))
-            .collect(),
-        _ => DEFAULT_DECISION
-            .iter()
-            .filter(|p| axes.iter().any(|a| a == *p))
-            .map(|p| p.to_string())
-            .collect(),
-    };
-    let slip_ix = axes.iter().position(|a| a == SLIP);
-    if slip_ix.is_none() || !decision.iter().any(|d| d == SLIP) {
-        return err(format!(
-            "{SLIP} is not a swept decision axis of this run (axes: {}); the slip table needs it",
-            axes.join(", ")
-        ));
-    }
-    let slip_ix = slip_ix.unwrap();
-    let grouping: Vec<usize> = (0..axes.len())
-        .filter(|&i| !decision.contains(&axes[i]))
-        .collect();
-
-    // Rows.
-    let mut rows = Vec::new();
-    for (ln, line) in lines.enumerate() {
-        if line.is_empty() {
-            continue;
-        }
-        let c: Vec<&str> = line.split(',').collect();
-        if c.len() != header.len() {
-            return err(format!(
-                "{}:{}: {} cells, expected {}",
-                metrics_p.display(),
-                ln + 2,
-                c.len(),
-                header.len()
-            ));
-        }
-        if c[c_status] != "completed" {
-            continue;
-        }
-        let (Some(f), Some(n)) = (parse_num(c[c_f]), parse_num(c[c_n])) else {
-            continue;
-        };
-        if !(f.is_finite() && n.is_finite()) || parse_num(c[1 + slip_ix]).is_none() {
-            continue;
-        }
-        rows.push(Row {
-            id: c[0].to_string(),
-            axes: c[1..c_window].iter().map(|s| s.to_string()).collect(),
-            window: c[c_window].to_string(),
-            lo: c_lo.and_then(|i| parse_num(c[i])),
-            hi: c_hi.and_then(|i| parse_num(c[i])),
-            f,
-            n,
-        });
-    }
-    if rows.is_empty() {
-        return err(format!(
-            "{} has no completed rows with finite {} and {}",
-            metrics_p.display(),
-            objectives[0],
-            objectives[1]
-        ));
-    }
+    let Study {
+        manifest,
+        axes,
+        objectives,
+        decision,
+        slip_ix,
+        grouping,
+        rows,
+    } = read_study(dir)?;
 
     // Windows.
     let by_window = rows.iter().any(|r| r.window != rows[0].window);
@@ -531,7 +351,10 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     // Rule.
     let (rule, rule_source) = match opts.rule {
         Some(r) => (r, "command line"),
-        None => match manifest_rule(&manifest["table"], &objectives)? {
+        None => match manifest_rule(
+            manifest.as_ref().and_then(|m| m.table.as_ref()),
+            &objectives,
+        )? {
             Some(r) => (r, "grid [table]"),
             None => (Rule::Knee, "default"),
         },
@@ -597,8 +420,8 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
                     csv_safe(&key),
                     fmt_opt(speed_rpm),
                     (r + 1).to_string(),
-                    format!("{}", e.f),
-                    format!("{}", e.n),
+                    float_cell(e.f),
+                    float_cell(e.n),
                     e.ids
                         .iter()
                         .map(|&i| rows[i as usize].id.clone())
@@ -608,7 +431,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
                 row.extend(
                     dec_ix
                         .iter()
-                        .map(|&d| rows[e.ids[0] as usize].axes[d].clone()),
+                        .map(|&d| number_cell(&rows[e.ids[0] as usize].axes[d])),
                 );
                 pareto_rows.push(row);
             }
@@ -677,8 +500,11 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
             line.iter().map(|l| l.2).collect(),
         );
         if let (Some(lim), true) = (nvh_limit, w.infeasible.is_none()) {
-            w.nvh_lower_bound_rpm = interpolate_lower_bound(&xs, &ns, lim)
-                .map_err(|e| TableError(format!("window {}: {e}", w.key)))?;
+            w.nvh_lower_bound_rpm =
+                interpolate_lower_bound(&xs, &ns, lim).map_err(|source| TableError::Smooth {
+                    context: format!("window {}", w.key),
+                    source,
+                })?;
         }
         lines_of.push((xs, fs, ns));
         windows.push(w);
@@ -687,8 +513,11 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     timings.fronts_s = t_fronts.elapsed().as_secs_f64();
     // Smoothing.
     let t_smooth = std::time::Instant::now();
-    let grid_smooth = &manifest["table"]["smooth"];
-    let want_smooth = opts.lambda.is_some() || grid_smooth.is_object();
+    let grid_smooth = manifest
+        .as_ref()
+        .and_then(|m| m.table.as_ref())
+        .and_then(|t| t.smooth.as_ref());
+    let want_smooth = opts.lambda.is_some() || grid_smooth.is_some();
     let mut smoothing = None;
     let mut smoothing_note = None;
     if want_smooth {
@@ -705,13 +534,13 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
             .collect();
         let lo = all_slips.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = all_slips.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let gs = |k: &str| grid_smooth[k].as_f64();
+        let gs = |pick: fn(&SmoothRecord) -> Option<f64>| grid_smooth.and_then(pick);
         let mut settings = SmoothSettings::new(
-            opts.s_min.or(gs("s_min")).unwrap_or(lo),
-            opts.s_max.or(gs("s_max")).unwrap_or(hi),
+            opts.s_min.or(gs(|g| g.s_min)).unwrap_or(lo),
+            opts.s_max.or(gs(|g| g.s_max)).unwrap_or(hi),
         )
-        .with_lambda(opts.lambda.or(gs("lambda")).unwrap_or(1.0))
-        .with_max_step(opts.max_step.or(gs("max_step")));
+        .with_lambda(opts.lambda.or(gs(|g| g.lambda)).unwrap_or(1.0))
+        .with_max_step(opts.max_step.or(gs(|g| g.max_step)));
         settings.active_tol = 1e-6;
         let feasible: Vec<usize> = (0..windows.len())
             .filter(|&k| windows[k].raw_slip_rpm.is_some())
@@ -732,8 +561,12 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
                 .iter()
                 .map(|&k| windows[k].nvh_lower_bound_rpm)
                 .collect();
-            let rep = smooth_table(&targets, &weights, &lower, &settings)
-                .map_err(|e| TableError(format!("smoothing: {e}")))?;
+            let rep = smooth_table(&targets, &weights, &lower, &settings).map_err(|source| {
+                TableError::Smooth {
+                    context: "smoothing".into(),
+                    source,
+                }
+            })?;
             if rep.solved {
                 for (j, &k) in feasible.iter().enumerate() {
                     let s = rep.slips[j];
@@ -783,7 +616,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     };
     let t_loop = std::time::Instant::now();
     if let Some(o) = &opts.closed_loop {
-        match close_the_loop(&report, &manifest, o) {
+        match close_the_loop(&report.windows, manifest.as_ref(), o) {
             Ok(c) => {
                 report.closed_loop = Some(c);
                 report.files.push(CLOSED_LOOP_CSV.into());
@@ -800,313 +633,6 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     )?;
     report.timings.write_s = t_write.elapsed().as_secs_f64();
     Ok(report)
-}
-
-fn io(p: &Path) -> impl FnOnce(std::io::Error) -> TableError + '_ {
-    move |e| TableError(format!("cannot write {}: {e}", p.display()))
-}
-
-fn write_outputs(
-    r: &TableReport,
-    pareto_rows: &[Vec<String>],
-    decision: &[&str],
-) -> Result<(), TableError> {
-    let dir = &r.dir;
-    let mut h = vec![
-        "window",
-        "speed_rpm",
-        "rank",
-        &r.objectives[0],
-        &r.objectives[1],
-        "ids",
-    ];
-    h.extend(decision.iter().copied());
-    let p = dir.join(PARETO_CSV);
-    write_atomic(&p, csv(&h, pareto_rows.iter().cloned()).as_bytes()).map_err(io(&p))?;
-
-    let th = [
-        "window",
-        "speed_rpm",
-        "points",
-        "raw_id",
-        "raw_slip_rpm",
-        "raw_F",
-        "raw_N",
-        "nvh_lower_bound_rpm",
-        "smoothed_slip_rpm",
-        "smoothed_F",
-        "smoothed_N",
-        "smoothed_meets_limit",
-        "active",
-        "infeasible",
-    ];
-    let rows = r.windows.iter().map(|w| {
-        vec![
-            csv_safe(&w.key),
-            fmt_opt(w.speed_rpm),
-            w.points.to_string(),
-            w.raw_id.clone().unwrap_or_default(),
-            fmt_opt(w.raw_slip_rpm),
-            fmt_opt(w.raw_f),
-            fmt_opt(w.raw_n),
-            fmt_opt(w.nvh_lower_bound_rpm),
-            fmt_opt(w.smoothed_slip_rpm),
-            fmt_opt(w.smoothed_f),
-            fmt_opt(w.smoothed_n),
-            w.smoothed_meets_limit
-                .map(|b| b.to_string())
-                .unwrap_or_default(),
-            w.active.as_ref().map(active_text).unwrap_or_default(),
-            csv_safe(w.infeasible.as_deref().unwrap_or("")),
-        ]
-    });
-    let p = dir.join(TABLE_CSV);
-    write_atomic(&p, csv(&th, rows).as_bytes()).map_err(io(&p))?;
-
-    let j = json!({
-        "tool": format!("sweep {}", env!("CARGO_PKG_VERSION")),
-        "rule": r.rule.to_string(),
-        "rule_spec": r.rule,
-        "rule_source": r.rule_source,
-        "objectives": r.objectives,
-        "decision": r.decision,
-        "grouping": r.grouping,
-        "smoothing": r.smoothing,
-        "smoothing_note": r.smoothing_note,
-        "windows": r.windows,
-        "closed_loop": r.closed_loop,
-        "closed_loop_note": r.closed_loop_note,
-    });
-    if let Some(c) = &r.closed_loop {
-        let (h, rows) = crate::closed_loop::csv_rows(c);
-        let p = dir.join(CLOSED_LOOP_CSV);
-        write_atomic(&p, csv(&h, rows).as_bytes()).map_err(io(&p))?;
-    }
-    let p = dir.join(TABLE_JSON);
-    let text = serde_json::to_string_pretty(&j).expect("serialisable") + "\n";
-    write_atomic(&p, text.as_bytes()).map_err(io(&p))?;
-
-    let p = dir.join(crate::run::SUMMARY);
-    let old = fs::read_to_string(&p).unwrap_or_default();
-    let base = match old.find("\n## Slip table") {
-        Some(i) => &old[..i],
-        None => old.trim_end(),
-    };
-    let mut s = base.trim_end().to_string();
-    s.push_str("\n\n");
-    s.push_str(&markdown(r));
-    write_atomic(&p, s.as_bytes()).map_err(io(&p))?;
-    Ok(())
-}
-
-pub(crate) fn f4(x: Option<f64>) -> String {
-    x.map(|v| format!("{v:.4}")).unwrap_or_else(|| "–".into())
-}
-
-fn f1(x: Option<f64>) -> String {
-    x.map(|v| format!("{v:.1}")).unwrap_or_else(|| "–".into())
-}
-
-/// The `## Slip table` section of summary.md.
-pub fn markdown(r: &TableReport) -> String {
-    let mut s = format!(
-        "## Slip table\n\nRule: {} ({}); objectives F = `{}`, N = `{}`; decision axes: {}.\n",
-        r.rule,
-        r.rule_source,
-        r.objectives[0],
-        r.objectives[1],
-        r.decision.join(", ")
-    );
-    if let Some(sm) = &r.smoothing {
-        s.push_str(&format!(
-            "Smoothing: λ = {}, s ∈ [{}, {}] rpm, Δs_max = {}; status {:?}, {} iterations, objective {}{}.\n",
-            sm.settings.lambda,
-            sm.settings.s_min,
-            sm.settings.s_max,
-            sm.settings.max_step.map_or("none".into(), |v| format!("{v} rpm")),
-            sm.status,
-            sm.iterations,
-            sm.objective.map_or("–".into(), |v| format!("{v:.6}")),
-            if sm.skipped.is_empty() {
-                String::new()
-            } else {
-                format!("; infeasible windows left out: {}", sm.skipped.join(", "))
-            }
-        ));
-    }
-    if let Some(n) = &r.smoothing_note {
-        s.push_str(&format!("Smoothing {n}.\n"));
-    }
-    s.push_str("\n| window | raw slip (rpm) | F | N | smoothed slip (rpm) | F interp. | N interp. | active | infeasible |\n|---|---|---|---|---|---|---|---|---|\n");
-    for w in &r.windows {
-        s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            w.key,
-            f1(w.raw_slip_rpm),
-            f4(w.raw_f),
-            f4(w.raw_n),
-            f1(w.smoothed_slip_rpm),
-            f4(w.smoothed_f),
-            f4(w.smoothed_n),
-            w.active.as_ref().map(active_text).unwrap_or_default(),
-            w.infeasible.as_deref().unwrap_or(""),
-        ));
-    }
-    s.push_str(&hv_markdown(r));
-    if let Some(c) = &r.closed_loop {
-        s.push_str(&crate::closed_loop::markdown(c));
-    }
-    if let Some(n) = &r.closed_loop_note {
-        s.push_str(&format!("\nClosed loop not run: {n}.\n"));
-    }
-    let t = &r.timings;
-    s.push_str(&format!(
-        "\nStages (s): read {:.3}, fronts {:.3}, smoothing {:.3}, closed loop {:.3}.\n",
-        t.read_s, t.fronts_s, t.smooth_s, t.closed_loop_s
-    ));
-    s.push_str(&format!(
-        "\nFiles: `{PARETO_CSV}` (ranks 1–2 per window), `{TABLE_CSV}`, `{TABLE_JSON}` (`sweep table`).\n"
-    ));
-    s
-}
-
-/// The `### Hypervolume convergence` part of the summary: per window, the hypervolume of the front
-/// on coarser slip grids relative to the full grid's.
-fn hv_markdown(r: &TableReport) -> String {
-    let strides: Vec<usize> = HV_STRIDES
-        .iter()
-        .copied()
-        .filter(|&k| {
-            r.windows
-                .iter()
-                .any(|w| w.hv_convergence.iter().any(|h| h.stride == k))
-        })
-        .collect();
-    if strides.len() < 2 {
-        return String::new();
-    }
-    let mut s = String::from(
-        "\n### Hypervolume convergence\n\nHypervolume of each window's front against the window's nadir \
-         (worst F, worst N), when only every k-th swept slip is simulated, relative to the full grid \
-         (in brackets: slips kept / points on the front).\n\n| window | HV (full grid) |",
-    );
-    for k in &strides[1..] {
-        s.push_str(&format!(" stride {k} |"));
-    }
-    s.push_str(&format!(
-        "\n|---|---|{}\n",
-        "---|".repeat(strides.len() - 1)
-    ));
-    for w in &r.windows {
-        let Some(full) = w.hv_convergence.first() else {
-            continue;
-        };
-        s.push_str(&format!(
-            "| {} | {:.4e} ({}/{}) |",
-            w.key, full.hypervolume, full.slips, full.front_points
-        ));
-        for k in &strides[1..] {
-            match w.hv_convergence.iter().find(|h| h.stride == *k) {
-                Some(h) => s.push_str(&format!(
-                    " {:.4} ({}/{}) |",
-                    h.ratio, h.slips, h.front_points
-                )),
-                None => s.push_str(" – |"),
-            }
-        }
-        s.push('\n');
-    }
-    s
-}
-
-/// A short plain-text table for stdout.
-pub fn text(r: &TableReport) -> String {
-    let mut s = format!("rule: {} ({})\n", r.rule, r.rule_source);
-    if let Some(sm) = &r.smoothing {
-        s.push_str(&format!(
-            "smoothing: lambda {}, [{}, {}] rpm, max step {}: {:?}, {} iterations, objective {}\n",
-            sm.settings.lambda,
-            sm.settings.s_min,
-            sm.settings.s_max,
-            sm.settings
-                .max_step
-                .map_or("none".into(), |v| v.to_string()),
-            sm.status,
-            sm.iterations,
-            sm.objective.map_or("–".into(), |v| format!("{v:.6}"))
-        ));
-    }
-    if let Some(n) = &r.smoothing_note {
-        s.push_str(&format!("smoothing {n}\n"));
-    }
-    s.push_str(&format!(
-        "{:<28} {:>6} {:>9} {:>9} {:>8} {:>9} {:>9}  {}\n",
-        "window", "slip", "F", "N", "smooth", "F~", "N~", "active / infeasible"
-    ));
-    for w in &r.windows {
-        let note = match (&w.infeasible, &w.active) {
-            (Some(why), _) => format!("INFEASIBLE: {why}"),
-            (None, Some(a)) => active_text(a),
-            _ => String::new(),
-        };
-        s.push_str(&format!(
-            "{:<28} {:>6} {:>9} {:>9} {:>8} {:>9} {:>9}  {}\n",
-            w.key,
-            f1(w.raw_slip_rpm),
-            f4(w.raw_f),
-            f4(w.raw_n),
-            f1(w.smoothed_slip_rpm),
-            f4(w.smoothed_f),
-            f4(w.smoothed_n),
-            note
-        ));
-    }
-    if let Some(c) = &r.closed_loop {
-        for x in &c.resimulated {
-            s.push_str(&format!(
-                "re-simulated {:<28} slip {:>5.1}: F {} (interp. {}), N {} (interp. {}){}\n",
-                x.key,
-                x.slip_rpm,
-                f4(x.f_sim),
-                f4(x.f_interp),
-                f4(x.n_sim),
-                f4(x.n_interp),
-                x.error
-                    .as_deref()
-                    .map(|e| format!("  {e}"))
-                    .unwrap_or_default()
-            ));
-        }
-        s.push_str(&format!(
-            "closed-loop ramp, means over {} windows in {:.0}-{:.0} rpm:\n",
-            c.compared_windows.len(),
-            c.span_rpm[0],
-            c.span_rpm[1]
-        ));
-        for v in &c.variants {
-            s.push_str(&format!(
-                "  {:<15} F {}  N {}  {}\n",
-                v.name,
-                f4(v.f_mean),
-                f4(v.n_mean),
-                v.error.as_deref().unwrap_or(&v.status)
-            ));
-        }
-    }
-    if let Some(n) = &r.closed_loop_note {
-        s.push_str(&format!("closed loop not run: {n}\n"));
-    }
-    let t = &r.timings;
-    s.push_str(&format!(
-        "stages (s): read {:.3}, fronts {:.3}, smoothing {:.3}, closed loop {:.3}, write {:.3}\n",
-        t.read_s, t.fronts_s, t.smooth_s, t.closed_loop_s, t.write_s
-    ));
-    s.push_str(&format!(
-        "wrote {}/{{{}}}\n",
-        r.dir.display(),
-        r.files.join(",")
-    ));
-    s
 }
 
 #[cfg(test)]

@@ -16,11 +16,12 @@
 use serde::Serialize;
 use serde_json::Value as Json;
 
+use super::window::{f4, WindowRow, SLIP};
 use crate::integrate::cpu::run_all;
 use crate::metrics::WindowMetrics;
 use crate::model::params::{DrivelineParams, LoadSpec};
+use crate::results::{float_cell, schema, Manifest};
 use crate::scenario::{Instance, RampSettings, Scenario};
-use crate::table::{f4, TableReport, SLIP};
 
 /// Settings of the closed-loop ramp.
 #[derive(Clone, Debug, Serialize)]
@@ -92,10 +93,18 @@ pub struct ClosedLoopReport {
     pub smoothed_between: Option<[bool; 2]>,
 }
 
-/// Error of the closing stage (no usable table, bad manifest).
+/// Why the closing stage cannot run.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct LoopError(pub String);
+pub enum LoopError {
+    #[error("manifest.json: missing (the closed loop needs the study's parameters)")]
+    NoManifest,
+    #[error("manifest.json: `resolved_base` unreadable: {0}")]
+    BadBase(serde_json::Error),
+    #[error(
+        "no window has both an engine speed and a chosen slip: nothing to close the loop with"
+    )]
+    NoTable,
+}
 
 fn cell_value(cell: &str) -> Json {
     match cell.parse::<f64>() {
@@ -105,22 +114,19 @@ fn cell_value(cell: &str) -> Json {
 }
 
 /// Parameters and step of the study, from its manifest.
-fn study_base(manifest: &Json) -> Result<(DrivelineParams, f64), LoopError> {
-    let base: DrivelineParams = serde_json::from_value(manifest["resolved_base"].clone())
-        .map_err(|e| LoopError(format!("manifest.json: `resolved_base` unreadable: {e}")))?;
-    let dt = manifest["step"]["dt_s"]
-        .as_f64()
-        .ok_or_else(|| LoopError("manifest.json: no `step.dt_s`".into()))?;
-    Ok((base, dt))
+fn study_base(manifest: Option<&Manifest>) -> Result<(DrivelineParams, f64), LoopError> {
+    let m = manifest.ok_or(LoopError::NoManifest)?;
+    let base: DrivelineParams =
+        serde_json::from_value(m.resolved_base.clone()).map_err(LoopError::BadBase)?;
+    Ok((base, m.step.dt_s))
 }
 
 /// The table as `(speeds, slips)`, in rpm, from the windows that have a speed and a value.
 fn table_points(
-    report: &TableReport,
-    pick: impl Fn(&crate::table::WindowRow) -> Option<f64>,
+    windows: &[WindowRow],
+    pick: impl Fn(&WindowRow) -> Option<f64>,
 ) -> (Vec<f64>, Vec<f64>) {
-    let mut pts: Vec<(f64, f64)> = report
-        .windows
+    let mut pts: Vec<(f64, f64)> = windows
         .iter()
         .filter_map(|w| Some((w.speed_rpm?, pick(w)?)))
         .collect();
@@ -129,28 +135,30 @@ fn table_points(
     pts.into_iter().unzip()
 }
 
-/// Re-simulates every smoothed window of a steady study and runs the closed-loop ramp.
+/// A ramp variant to run: name, description, constant slip setpoint (rpm), and the look-up table
+/// `(speeds, slips)` in rpm, if the setpoint comes from one.
+type VariantSpec = (String, String, f64, Option<(Vec<f64>, Vec<f64>)>);
+
+/// Re-simulates every smoothed window (of the table's `windows`) of a steady study and runs the
+/// closed-loop ramp.
 pub fn close_the_loop(
-    report: &TableReport,
-    manifest: &Json,
+    windows: &[WindowRow],
+    manifest: Option<&Manifest>,
     opts: &LoopOptions,
 ) -> Result<ClosedLoopReport, LoopError> {
     let (base, study_dt) = study_base(manifest)?;
     let dt = opts.step_s.unwrap_or(study_dt);
-    let scenario: Option<Scenario> = serde_json::from_value(manifest["scenario"].clone()).ok();
-    let (raw_n, raw_s) = table_points(report, |w| w.raw_slip_rpm);
-    let (sm_n, sm_s) = table_points(report, |w| w.smoothed_slip_rpm);
+    let scenario: Option<Scenario> = manifest.map(|m| m.scenario.clone());
+    let (raw_n, raw_s) = table_points(windows, |w| w.raw_slip_rpm);
+    let (sm_n, sm_s) = table_points(windows, |w| w.smoothed_slip_rpm);
     if raw_n.is_empty() {
-        return Err(LoopError(
-            "no window has both an engine speed and a chosen slip: nothing to close the loop with"
-                .into(),
-        ));
+        return Err(LoopError::NoTable);
     }
 
     // Re-simulation (steady studies only: a ramp study's windows are not operating points).
     let mut resim_setup: Vec<(usize, Result<Instance, String>)> = Vec::new();
     if let Some(sc @ Scenario::Steady(_)) = &scenario {
-        for (k, w) in report.windows.iter().enumerate() {
+        for (k, w) in windows.iter().enumerate() {
             let Some(s) = w.smoothed_slip_rpm else {
                 continue;
             };
@@ -178,7 +186,7 @@ pub fn close_the_loop(
     let windows_rpm = opts.ramp.windows_rpm();
     let half = 0.5 * opts.ramp.window_rpm;
     let span_rpm = [raw_n[0] - half, raw_n[raw_n.len() - 1] + half];
-    let mut specs: Vec<(String, String, f64, Option<(Vec<f64>, Vec<f64>)>)> = vec![
+    let mut specs: Vec<VariantSpec> = vec![
         (
             "locked".into(),
             "s_req = 0 (clutch fully applied)".into(),
@@ -241,7 +249,7 @@ pub fn close_the_loop(
     let resimulated = resim_setup
         .into_iter()
         .map(|(k, setup)| {
-            let w = &report.windows[k];
+            let w = &windows[k];
             let mut r = Resimulated {
                 key: w.key.clone(),
                 slip_rpm: w.smoothed_slip_rpm.unwrap_or(f64::NAN),
@@ -358,37 +366,24 @@ pub fn close_the_loop(
 
 /// Rows of `closed_loop.csv`: one per variant × ramp window that the run reached.
 pub fn csv_rows(r: &ClosedLoopReport) -> (Vec<&'static str>, Vec<Vec<String>>) {
-    let header = vec![
-        "variant",
-        "window_lo_rpm",
-        "window_hi_rpm",
-        "compared",
-        "mean_speed_rpm",
-        "fuel_index",
-        "nvh_index",
-        "slip_mean_rpm",
-        "slip_req_rpm",
-        "slip_err_max_rpm",
-        "u_mean",
-        "engine_torque_mean",
-    ];
+    let header = schema::names(&schema::CLOSED_LOOP_COLUMNS);
     let mut rows = Vec::new();
     for v in &r.variants {
         for (k, m) in v.windows.iter().enumerate() {
             let Some(m) = m else { continue };
             rows.push(vec![
                 v.name.replace(' ', "_"),
-                r.windows_rpm[k][0].to_string(),
-                r.windows_rpm[k][1].to_string(),
+                float_cell(r.windows_rpm[k][0]),
+                float_cell(r.windows_rpm[k][1]),
                 r.compared_windows.contains(&k).to_string(),
-                format!("{}", m.mean_speed_rpm),
-                format!("{}", m.fuel_index),
-                format!("{}", m.nvh_index),
-                format!("{}", m.slip_mean_rpm),
-                format!("{}", m.slip_req_rpm),
-                format!("{}", m.slip_err_max_rpm),
-                format!("{}", m.u_mean),
-                format!("{}", m.engine_torque_mean),
+                float_cell(m.mean_speed_rpm),
+                float_cell(m.fuel_index),
+                float_cell(m.nvh_index),
+                float_cell(m.slip_mean_rpm),
+                float_cell(m.slip_req_rpm),
+                float_cell(m.slip_err_max_rpm),
+                float_cell(m.u_mean),
+                float_cell(m.engine_torque_mean),
             ]);
         }
     }
