@@ -123,12 +123,12 @@ impl GpuContext {
     ) -> Result<&(wgpu::ComputePipeline, wgpu::BindGroupLayout), IntegrateError> {
         let key = (layout.connections, layout.windows, self.variant);
         if !self.pipelines.contains_key(&key) {
-            let src = layout.shader_source_variant(self.variant);
+            let src = super::shader::module_source(layout, self.variant);
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
             let module = self
                 .device
                 .create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("driveline.wgsl"),
+                    label: Some("driveline"),
                     source: wgpu::ShaderSource::Wgsl(src.into()),
                 });
             let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {

@@ -1,4 +1,4 @@
-//! The device path: the driveline in WGSL (`shaders/driveline.wgsl`), one invocation per instance,
+//! The device path: the driveline in WGSL (`shaders/*.wgsl`, assembled by `shader.rs`), one invocation per instance,
 //! all instances of a batch stepping in lockstep with the same dt.
 //!
 //! State stays on the device between dispatches; each dispatch runs a bounded number of loop
@@ -11,37 +11,21 @@
 //! chunk's end), so the host dispatches until none is running.
 //! Only the accumulators come back at the end: memory is O(instances × windows), never O(steps).
 
+pub mod codegen;
 pub mod context;
+pub mod contract;
 pub mod layout;
+pub mod probe;
+pub mod shader;
 
-use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
 use crate::integrate::IntegrateError;
 use crate::metrics::{InstanceResult, InstanceStatus};
 use crate::scenario::Instance;
 pub use context::{AdapterChoice, GpuContext};
+pub use contract::{DeviceStatus, GpuJob};
 use layout::{pack_params, DeviceLayout, CONTROL_STRIDE, WORKGROUP_SIZE};
-
-/// The dispatch uniform (`struct Job` in the shader).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuJob {
-    pub n_instances: u32,
-    /// Loop iterations each running invocation goes through in one dispatch.
-    pub iterations: u32,
-    pub dt: f32,
-    /// 1.0 (see the shader's `Job::one`).
-    pub one: f32,
-    /// Iterations per chunk (`chunk_iterations`).
-    pub chunk: u32,
-    pub pad: [u32; 3],
-}
-
-/// Status codes written by the shader (`STATUS_*`).
-const STATUS_COMPLETED: u32 = 1;
-const STATUS_NON_FINITE: u32 = 2;
-const STATUS_STEP_LIMIT: u32 = 3;
 
 /// Per-stage wall times of a GPU run, s.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
@@ -58,7 +42,7 @@ pub struct GpuTimings {
 /// Loop iterations per dispatch (`GpuJob::iterations`): at most 8192, and on software adapters few
 /// enough that the shader's loops stay below Mesa's limit of 65,535 iterations (with a margin).
 /// An iteration advances one step, or re-evaluates a step start whose modes switched, or idles
-/// while a revolution waits for its window (see `shaders/driveline.wgsl`).
+/// while a revolution waits for its window (see `shaders/step.wgsl`).
 pub fn iterations_per_dispatch(ctx: &GpuContext, layout: &DeviceLayout, chunk: u32) -> u32 {
     let mut iterations = ctx.iterations_override.map_or(8192, |i| i.max(1) as usize);
     if ctx.is_software() {
@@ -161,7 +145,7 @@ impl From<IntegrateError> for BatchError {
     }
 }
 
-fn read_buffer(ctx: &GpuContext, buf: &wgpu::Buffer) -> Result<Vec<u8>, IntegrateError> {
+pub(crate) fn read_buffer(ctx: &GpuContext, buf: &wgpu::Buffer) -> Result<Vec<u8>, IntegrateError> {
     let slice = buf.slice(..);
     let (tx, rx) = std::sync::mpsc::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -252,7 +236,9 @@ fn run_batch(
         dt: dt_s as f32,
         one: 1.0,
         chunk,
-        pad: [0; 3],
+        pad0: 0,
+        pad1: 0,
+        pad2: 0,
     };
     let job_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("job"),
@@ -370,13 +356,14 @@ fn run_batch(
     for (k, inst) in instances.iter().enumerate() {
         let c = &control[k * CONTROL_STRIDE..(k + 1) * CONTROL_STRIDE];
         let t = c[0] as f64 * dt_s;
-        let status = match c[1] {
-            STATUS_COMPLETED => InstanceStatus::Completed,
-            STATUS_NON_FINITE => InstanceStatus::NonFinite { t_s: t },
-            STATUS_STEP_LIMIT => InstanceStatus::StepLimit { t_s: t },
-            other => {
+        let status = match DeviceStatus::from_code(c[1]) {
+            Some(DeviceStatus::Completed) => InstanceStatus::Completed,
+            Some(DeviceStatus::NonFinite) => InstanceStatus::NonFinite { t_s: t },
+            Some(DeviceStatus::StepLimit) => InstanceStatus::StepLimit { t_s: t },
+            Some(DeviceStatus::Running) | None => {
                 return Err(BatchError::Fatal(IntegrateError::Device(format!(
-                    "instance {k} ended with status {other}"
+                    "instance {k} ended with status {}",
+                    c[1]
                 ))))
             }
         };

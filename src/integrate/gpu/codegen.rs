@@ -1,0 +1,290 @@
+//! The WGSL the host generates: every device function that is not plain WGSL in `shaders/`, each
+//! for a stated reason. Appended to the module after the WGSL files (`shader.rs`).
+//!
+//! Two facts of the software adapters (Mesa's lavapipe/llvmpipe) the device path is written for
+//! drive most of it:
+//! - **Constant indices keep private arrays in registers.** A private array indexed by a loop
+//!   variable or any run-time value is spilled to scratch memory and read by per-lane gathers
+//!   (8 invocations share one SIMD register); indexed by constants it stays in registers.
+//! - **Mesa stops a shader after 65,535 loop iterations per invocation, counted across all its
+//!   loops.** The step loop takes thousands of iterations per dispatch; a loop inside an iteration
+//!   (over the states, the integrands, the window slots) would multiply the count.
+//!
+//! Hence, generated (per device layout: connection count, window count, parameter offsets):
+//! - [`parameter_access`] — `prm`, `P(k)` and `load_params`: the parameter block copied once per
+//!   dispatch into a private array with P_STRIDE constant-index loads (a loop would be dynamic
+//!   indexing and P_STRIDE loop iterations); in the `StorageParams` variant (the ablation of
+//!   `sweep bench --ablation`) `P(k)` reads the storage buffer instead.
+//! - [`state_copies`] — `load_y`/`store_y`, `ys_from_y`, `k*_from_dy`, `ys_from_k*`, `load_carry`/
+//!   `store_carry`, `rk4_combine`, `all_finite`: loops over the N_STATES states unrolled (constant
+//!   indices, no loop iterations). `rk4_combine` is the compensated update of `tableau::rk4_finish`.
+//! - [`metric_copies`] — `clear_weighted`, `add_weighted_to_rev`, `clear_rev`, `rev_to_closed`,
+//!   `load_slot`/`store_slot`, `add_closed_to_slot` (Kahan adds), `load_rev`/`store_rev`: loops
+//!   over the N_IG integrands, the MODE_COUNTS counts and the window slots unrolled, likewise.
+//! - [`mode_counts`] — `record_mode_counts`: one line per occupancy count of
+//!   `crate::metrics::MODE_COUNT_SLOTS`, the single list the Rust `ModeCounts` is declared from
+//!   (a new count is one line there, not a WGSL edit).
+//! - [`wot_torque`] — the full-load curve (`Engine::wot`) over WOT_POINTS points as a branch-free
+//!   select chain with constant parameter offsets: plain WGSL would be a loop with early returns,
+//!   dynamic indexing of `prm`, WOT_POINTS loop iterations per call, and on a software adapter
+//!   every branch of an if-chain executes anyway.
+//! - [`block_coeff`] — the converter block coefficient of the current modes: a select between the
+//!   four factored blocks (`Plant::blocks`, index 2·stick + stator_free) at constant offsets, where
+//!   `P(P_BLOCKS + 7·mode + c)` would index `prm` dynamically.
+//! - [`chain_rhs`] — the chain (`Plant::rhs`, MODEL 2.6) with its N_CONN connections unrolled:
+//!   each connection reads and writes the state indices of its rotors and twist, which depend on
+//!   the layout; a loop would index `ys`/`dy` dynamically.
+//!
+//! The arithmetic of each generated function is the Rust model's, term for term.
+
+use crate::integrate::gpu::layout::{DeviceLayout, ShaderVariant};
+use crate::metrics::{ig, MODE_COUNTS, MODE_COUNT_SLOTS};
+use crate::model::engine::WOT_POINTS;
+use crate::model::plant::Layout;
+
+/// Every generated function for `layout`, in the given shader variant.
+pub fn generated_functions(layout: &DeviceLayout, variant: ShaderVariant) -> String {
+    [
+        parameter_access(layout, variant),
+        state_copies(layout),
+        metric_copies(layout),
+        mode_counts(),
+        wot_torque(layout),
+        block_coeff(layout),
+        chain_rhs(layout),
+    ]
+    .concat()
+}
+
+/// `n` lines from `f`, joined by newlines.
+fn lines(n: usize, f: impl Fn(usize) -> String) -> String {
+    (0..n).map(f).collect::<Vec<_>>().join("\n")
+}
+
+/// `fn name(args) {` + body + `}`.
+fn function(signature: &str, body: &str) -> String {
+    format!("fn {signature} {{\n{body}\n}}\n")
+}
+
+/// The parameter read `P(k)` and `load_params(base)` of the variant.
+pub fn parameter_access(layout: &DeviceLayout, variant: ShaderVariant) -> String {
+    match variant {
+        ShaderVariant::PrivateParams => format!(
+            "// The instance's parameters, copied once per dispatch (load_params): constant-index reads after that.\n\
+             var<private> prm: array<f32, P_STRIDE>;\n\
+             fn P(k: u32) -> f32 {{\n    return prm[k];\n}}\n{}",
+            function(
+                "load_params(base: u32)",
+                &lines(layout.param_stride, |k| format!("    prm[{k}] = params[base + {k}u];"))
+            )
+        ),
+        ShaderVariant::StorageParams => String::from(
+            "// Every parameter read is a storage-buffer load (ShaderVariant::StorageParams).\n\
+             var<private> prm_base: u32;\n\
+             fn P(k: u32) -> f32 {\n    return params[prm_base + k];\n}\n\
+             fn load_params(base: u32) {\n    prm_base = base;\n}\n",
+        ),
+    }
+}
+
+/// Copies and updates of the state arrays `y`, `ys`, `k1..k3`, `dy`, `carry`.
+pub fn state_copies(layout: &DeviceLayout) -> String {
+    let n = layout.states();
+    let mut g = String::new();
+    g += &function("load_y(sb: u32)", &lines(n, |i| format!("    y[{i}] = state[sb + {i}u];")));
+    g += &function("store_y(sb: u32)", &lines(n, |i| format!("    state[sb + {i}u] = y[{i}];")));
+    g += &function("ys_from_y()", &lines(n, |i| format!("    ys[{i}] = y[{i}];")));
+    for k in ["k1", "k2", "k3"] {
+        g += &function(&format!("{k}_from_dy()"), &lines(n, |i| format!("    {k}[{i}] = dy[{i}];")));
+        g += &function(
+            &format!("ys_from_{k}(h: f32)"),
+            &lines(n, |i| format!("    ys[{i}] = y[{i}] + h * {k}[{i}];")),
+        );
+    }
+    g += &function("load_carry(sb: u32)", &lines(n, |i| format!("    carry[{i}] = state[sb + {i}u];")));
+    g += &function("store_carry(sb: u32)", &lines(n, |i| format!("    state[sb + {i}u] = carry[{i}];")));
+    // y += dt/6 (k1 + 2 k2 + 2 k3 + k4), compensated (tableau::rk4_finish). `job.one` is 1.0 known
+    // only at run time: it keeps the shader compiler from simplifying (y + inc) − y to inc, which
+    // the SPIR-V → NIR path is otherwise allowed to do (its float ops are not marked exact).
+    g += &function(
+        "rk4_combine(sixth: f32)",
+        &lines(n, |i| format!(
+            "    {{ let inc = sixth * (k1[{i}] + 2.0 * (k2[{i}] + k3[{i}]) + dy[{i}]) - carry[{i}]; let nx = y[{i}] + inc; carry[{i}] = (nx * job.one - y[{i}]) - inc; y[{i}] = nx; }}"
+        )),
+    );
+    // NaN fails every comparison and ±inf fails the bound |y_i| ≤ 3e38.
+    g += &format!(
+        "fn all_finite() -> bool {{\n    return {};\n}}\n",
+        (0..n).map(|i| format!("abs(y[{i}]) <= 3.0e38")).collect::<Vec<_>>().join(" && ")
+    );
+    g
+}
+
+/// Copies and sums of the metric arrays `weighted`, `rev`, `rev_counts`, `closed`, `wsum`.
+pub fn metric_copies(layout: &DeviceLayout) -> String {
+    let mut g = String::new();
+    g += &function("clear_weighted()", &lines(ig::COUNT, |k| format!("    weighted[{k}] = 0.0;")));
+    g += &function(
+        "add_weighted_to_rev(dt: f32)",
+        &lines(ig::COUNT, |k| format!("    rev[{k}] += dt * weighted[{k}];")),
+    );
+    g += &function(
+        "clear_rev()",
+        &format!(
+            "{}\n{}",
+            lines(ig::COUNT, |k| format!("    rev[{k}] = 0.0;")),
+            lines(MODE_COUNTS, |c| format!("    rev_counts[{c}] = 0.0;"))
+        ),
+    );
+    g += &function(
+        "rev_to_closed()",
+        &format!(
+            "{}\n{}",
+            lines(ig::COUNT, |k| format!("    closed[{k}] = rev[{k}];")),
+            lines(MODE_COUNTS, |c| format!("    closed_counts[{c}] = rev_counts[{c}];"))
+        ),
+    );
+    let ws = layout.window_stride();
+    g += &function("load_slot(wb: u32)", &lines(ws, |j| format!("    wsum[{j}] = state[wb + {j}u];")));
+    g += &function("store_slot(wb: u32)", &lines(ws, |j| format!("    state[wb + {j}u] = wsum[{j}];")));
+    // WindowSums::add_revolution, sums and counts: a Kahan add per integrand (Kahan::add), with
+    // `job.one` keeping (t − s) − y from being simplified to 0 (see rk4_combine).
+    g += &function(
+        "add_closed_to_slot()",
+        &format!(
+            "    let one = job.one;\n{}\n{}",
+            lines(ig::COUNT, |k| format!(
+                "    {{ let yv = closed[{k}] - wsum[{c}]; let tv = wsum[{s}] + yv; wsum[{c}] = (tv * one - wsum[{s}]) - yv; wsum[{s}] = tv; }}",
+                s = 2 * k,
+                c = 2 * k + 1
+            )),
+            lines(MODE_COUNTS, |c| format!(
+                "    wsum[{}] += closed_counts[{c}];",
+                layout.w_counts() + c
+            ))
+        ),
+    );
+    let (r, rc) = (layout.s_rev(), layout.s_rev_counts());
+    for (name, load) in [("load_rev", true), ("store_rev", false)] {
+        let copy = |dst: &str, k: usize, off: usize| {
+            if load {
+                format!("    {dst}[{k}] = state[sb + {off}u];")
+            } else {
+                format!("    state[sb + {off}u] = {dst}[{k}];")
+            }
+        };
+        g += &function(
+            &format!("{name}(sb: u32)"),
+            &format!(
+                "{}\n{}",
+                lines(ig::COUNT, |k| copy("rev", k, r + k)),
+                lines(MODE_COUNTS, |k| copy("rev_counts", k, rc + k))
+            ),
+        );
+    }
+    g
+}
+
+/// `record_mode_counts(m)`: ModeCounts::record at a step start, one line per slot of
+/// `MODE_COUNT_SLOTS` (a count whose condition is `true` adds 1.0 unconditionally).
+pub fn mode_counts() -> String {
+    let body = MODE_COUNT_SLOTS
+        .iter()
+        .enumerate()
+        .map(|(k, (name, condition))| {
+            let add = if *condition == "true" {
+                "1.0".to_string()
+            } else {
+                format!("select(0.0, 1.0, {condition})")
+            };
+            format!("    rev_counts[{k}] += {add}; // {name}")
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    format!(
+        "// The occupancy counts at a step start (ModeCounts::record), from metrics::MODE_COUNT_SLOTS.\n{}",
+        function("record_mode_counts(m: Modes)", &format!("    let phi = abs(y[I_PHI]);\n{body}"))
+    )
+}
+
+/// The full-load curve `wot_torque(w)` (Engine::wot), without branches.
+///
+/// On a software adapter every branch of an if-chain executes, and its early returns cost more than
+/// the arithmetic. The segment of Engine::wot (the first k with w < w_k) is selected from the last
+/// point down, then the same `t_{k−1} + (w − w_{k−1}) s_k` is evaluated once; past the curve s = 0
+/// gives the last torque. Points past wot_len repeat the last one, so w < w_k there implies
+/// w < w_{len−1}: a real segment further down the chain wins, and no test of k against wot_len is
+/// needed.
+pub fn wot_torque(layout: &DeviceLayout) -> String {
+    let (w, t, sl) = (
+        layout.param_offset("WOT_W"),
+        layout.param_offset("WOT_T"),
+        layout.param_offset("WOT_SLOPE"),
+    );
+    let mut wot = format!(
+        "// MODEL 2.1: full-load torque (Engine::wot), linear interpolation held at the ends.\n\
+         fn wot_torque(w: f32) -> f32 {{\n    var t0 = P({}u);\n    var w0 = w;\n    var s = 0.0;\n",
+        t + WOT_POINTS - 1
+    );
+    for k in (1..WOT_POINTS).rev() {
+        wot += &format!(
+            "    {{ let c = w < P({}u); t0 = select(t0, P({}u), c); w0 = select(w0, P({}u), c); s = select(s, P({}u), c); }}\n",
+            w + k,
+            t + k - 1,
+            w + k - 1,
+            sl + k
+        );
+    }
+    wot += &format!("    return select(t0 + (w - w0) * s, P({t}u), w <= P({w}u));\n}}\n");
+    wot
+}
+
+/// `block_coeff(c, stick, free)`: coefficient c of the factored converter block of the current
+/// modes (FactoredBlock: 1/d_0, 1/d_1, 1/d_2, b_0, b_1, b_2, 1/Schur), selected without indexing.
+pub fn block_coeff(layout: &DeviceLayout) -> String {
+    let b = layout.param_offset("BLOCKS");
+    let mut g = String::from(
+        "// The converter block of the current modes (Plant::blocks[2 stick + free], FactoredBlock).\n\
+         fn block_coeff(c: u32, stick: bool, free: bool) -> f32 {\n    switch c {\n",
+    );
+    for c in 0..7 {
+        g += &format!(
+            "        case {c}u: {{ return select(select(P({}u), P({}u), free), select(P({}u), P({}u), free), stick); }}\n",
+            b + c,
+            b + 7 + c,
+            b + 14 + c,
+            b + 21 + c
+        );
+    }
+    g += "        default: { return 0.0; }\n    }\n}\n";
+    g
+}
+
+/// `chain_rhs()` (Plant::rhs, MODEL 2.6): for each connection j, the twist rate
+/// `δ̇_j = ω_j / i_j − ω_{j+1}`, its torque `T_j = connection_torque(δ_j, δ̇_j)` (chain.wgsl) and
+/// the acceleration of its input rotor `ω̇_j = (T_{j−1} − T_j / i_j) / J_j` (rotor 0, the turbine
+/// hub, is loaded with `T_0 / i_0` in the converter block instead).
+pub fn chain_rhs(layout: &DeviceLayout) -> String {
+    let l = Layout {
+        connections: layout.connections,
+    };
+    let conn = layout.param_offset("CONN");
+    let inv_inertia = layout.param_offset("INV_INERTIA");
+    let mut ch = String::from("struct ChainOut { hub_load: f32, t_ss: f32, alpha_d: f32, w_d: f32, }\nfn chain_rhs() -> ChainOut {\n    var o: ChainOut;\n    let diff_rotor = u32(P(P_DIFF_ROTOR));\n    var t_prev = 0.0;\n");
+    for j in 0..layout.connections {
+        let (wi, wo, tw) = (l.rotor_speed(j), l.rotor_speed(j + 1), l.twist(j));
+        let c0 = conn + 4 * j;
+        ch += &format!("    {{\n        let inv_ratio = P({}u);\n        let w_in = ys[{wi}];\n        let rate = w_in * inv_ratio - ys[{wo}];\n        let t_j = connection_torque(ys[{tw}], rate, P({c0}u), P({}u), P({}u));\n        dy[{tw}] = rate;\n", c0 + 2, c0 + 1, c0 + 3);
+        if j == 0 {
+            ch += "        o.hub_load = t_j * inv_ratio;\n";
+        } else {
+            ch += &format!("        let acc = (t_prev - t_j * inv_ratio) * P({}u);\n        dy[{wi}] = acc;\n        if (diff_rotor == {j}u) {{ o.alpha_d = acc * P(P_INV_DIFF_FACTOR); o.w_d = w_in * P(P_INV_DIFF_FACTOR); }}\n", inv_inertia + j);
+        }
+        if j == layout.connections - 1 {
+            ch += "        o.t_ss = t_j;\n";
+        }
+        ch += "        t_prev = t_j;\n    }\n";
+    }
+    ch += "    return o;\n}\n";
+    ch
+}
