@@ -6,4 +6,5 @@ mod cli;
 mod gpu_vs_cpu;
 mod physics;
 mod plot;
+mod probes;
 mod table;

@@ -91,31 +91,54 @@ pub fn parameter_access(layout: &DeviceLayout, variant: ShaderVariant) -> String
 pub fn state_copies(layout: &DeviceLayout) -> String {
     let n = layout.states();
     let mut g = String::new();
-    g += &function("load_y(sb: u32)", &lines(n, |i| format!("    y[{i}] = state[sb + {i}u];")));
-    g += &function("store_y(sb: u32)", &lines(n, |i| format!("    state[sb + {i}u] = y[{i}];")));
-    g += &function("ys_from_y()", &lines(n, |i| format!("    ys[{i}] = y[{i}];")));
+    g += &function(
+        "load_y(sb: u32)",
+        &lines(n, |i| format!("    y[{i}] = state[sb + {i}u];")),
+    );
+    g += &function(
+        "store_y(sb: u32)",
+        &lines(n, |i| format!("    state[sb + {i}u] = y[{i}];")),
+    );
+    g += &function(
+        "ys_from_y()",
+        &lines(n, |i| format!("    ys[{i}] = y[{i}];")),
+    );
     for k in ["k1", "k2", "k3"] {
-        g += &function(&format!("{k}_from_dy()"), &lines(n, |i| format!("    {k}[{i}] = dy[{i}];")));
+        g += &function(
+            &format!("{k}_from_dy()"),
+            &lines(n, |i| format!("    {k}[{i}] = dy[{i}];")),
+        );
         g += &function(
             &format!("ys_from_{k}(h: f32)"),
             &lines(n, |i| format!("    ys[{i}] = y[{i}] + h * {k}[{i}];")),
         );
     }
-    g += &function("load_carry(sb: u32)", &lines(n, |i| format!("    carry[{i}] = state[sb + {i}u];")));
-    g += &function("store_carry(sb: u32)", &lines(n, |i| format!("    state[sb + {i}u] = carry[{i}];")));
+    g += &function(
+        "load_carry(sb: u32)",
+        &lines(n, |i| format!("    carry[{i}] = state[sb + {i}u];")),
+    );
+    g += &function(
+        "store_carry(sb: u32)",
+        &lines(n, |i| format!("    state[sb + {i}u] = carry[{i}];")),
+    );
     // y += dt/6 (k1 + 2 k2 + 2 k3 + k4), compensated (tableau::rk4_finish). `job.one` is 1.0 known
     // only at run time: it keeps the shader compiler from simplifying (y + inc) − y to inc, which
     // the SPIR-V → NIR path is otherwise allowed to do (its float ops are not marked exact).
     g += &function(
         "rk4_combine(sixth: f32)",
-        &lines(n, |i| format!(
+        &lines(n, |i| {
+            format!(
             "    {{ let inc = sixth * (k1[{i}] + 2.0 * (k2[{i}] + k3[{i}]) + dy[{i}]) - carry[{i}]; let nx = y[{i}] + inc; carry[{i}] = (nx * job.one - y[{i}]) - inc; y[{i}] = nx; }}"
-        )),
+        )
+        }),
     );
     // NaN fails every comparison and ±inf fails the bound |y_i| ≤ 3e38.
     g += &format!(
         "fn all_finite() -> bool {{\n    return {};\n}}\n",
-        (0..n).map(|i| format!("abs(y[{i}]) <= 3.0e38")).collect::<Vec<_>>().join(" && ")
+        (0..n)
+            .map(|i| format!("abs(y[{i}]) <= 3.0e38"))
+            .collect::<Vec<_>>()
+            .join(" && ")
     );
     g
 }
@@ -123,10 +146,15 @@ pub fn state_copies(layout: &DeviceLayout) -> String {
 /// Copies and sums of the metric arrays `weighted`, `rev`, `rev_counts`, `closed`, `wsum`.
 pub fn metric_copies(layout: &DeviceLayout) -> String {
     let mut g = String::new();
-    g += &function("clear_weighted()", &lines(ig::COUNT, |k| format!("    weighted[{k}] = 0.0;")));
+    g += &function(
+        "clear_weighted()",
+        &lines(ig::COUNT, |k| format!("    weighted[{k}] = 0.0;")),
+    );
     g += &function(
         "add_weighted_to_rev(dt: f32)",
-        &lines(ig::COUNT, |k| format!("    rev[{k}] += dt * weighted[{k}];")),
+        &lines(ig::COUNT, |k| {
+            format!("    rev[{k}] += dt * weighted[{k}];")
+        }),
     );
     g += &function(
         "clear_rev()",
@@ -141,23 +169,33 @@ pub fn metric_copies(layout: &DeviceLayout) -> String {
         &format!(
             "{}\n{}",
             lines(ig::COUNT, |k| format!("    closed[{k}] = rev[{k}];")),
-            lines(MODE_COUNTS, |c| format!("    closed_counts[{c}] = rev_counts[{c}];"))
+            lines(MODE_COUNTS, |c| format!(
+                "    closed_counts[{c}] = rev_counts[{c}];"
+            ))
         ),
     );
     let ws = layout.window_stride();
-    g += &function("load_slot(wb: u32)", &lines(ws, |j| format!("    wsum[{j}] = state[wb + {j}u];")));
-    g += &function("store_slot(wb: u32)", &lines(ws, |j| format!("    state[wb + {j}u] = wsum[{j}];")));
+    g += &function(
+        "load_slot(wb: u32)",
+        &lines(ws, |j| format!("    wsum[{j}] = state[wb + {j}u];")),
+    );
+    g += &function(
+        "store_slot(wb: u32)",
+        &lines(ws, |j| format!("    state[wb + {j}u] = wsum[{j}];")),
+    );
     // WindowSums::add_revolution, sums and counts: a Kahan add per integrand (Kahan::add), with
     // `job.one` keeping (t − s) − y from being simplified to 0 (see rk4_combine).
     g += &function(
         "add_closed_to_slot()",
         &format!(
             "    let one = job.one;\n{}\n{}",
-            lines(ig::COUNT, |k| format!(
+            lines(ig::COUNT, |k| {
+                format!(
                 "    {{ let yv = closed[{k}] - wsum[{c}]; let tv = wsum[{s}] + yv; wsum[{c}] = (tv * one - wsum[{s}]) - yv; wsum[{s}] = tv; }}",
                 s = 2 * k,
                 c = 2 * k + 1
-            )),
+            )
+            }),
             lines(MODE_COUNTS, |c| format!(
                 "    wsum[{}] += closed_counts[{c}];",
                 layout.w_counts() + c

@@ -141,7 +141,10 @@ mod tests {
         assert!(h.contains("struct Job {\n"));
         assert!(h.contains("    n_instances: u32,\n    //"));
         assert!(h.contains("    dt: f32,\n"));
-        assert_eq!(h.matches(": u32,\n").count() + h.matches(": f32,\n").count(), 8);
+        assert_eq!(
+            h.matches(": u32,\n").count() + h.matches(": f32,\n").count(),
+            8
+        );
         assert_eq!(std::mem::size_of::<GpuJob>(), 32);
         assert!(h.contains("const STATUS_STEP_LIMIT: u32 = 3u;"));
         for (s, _) in DeviceStatus::ALL {

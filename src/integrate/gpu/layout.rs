@@ -70,9 +70,14 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
             width_rpm,
             count,
             ..
-        } => {
-            (1.0, 0.0, 0.0, rpm_to_rad_s(*lo_rpm), rpm_to_rad_s(*width_rpm), *count as f64)
-        }
+        } => (
+            1.0,
+            0.0,
+            0.0,
+            rpm_to_rad_s(*lo_rpm),
+            rpm_to_rad_s(*width_rpm),
+            *count as f64,
+        ),
     };
     let max_steps = inst.schedule.max_steps(dt_s);
     let f = |x: f64| vec![x as f32];
@@ -285,7 +290,11 @@ impl DeviceLayout {
         .iter()
         .map(|&(n, v)| (n.to_string(), v))
         .collect();
-        c.extend(self.params.iter().map(|(name, off, _)| (format!("P_{name}"), *off)));
+        c.extend(
+            self.params
+                .iter()
+                .map(|(name, off, _)| (format!("P_{name}"), *off)),
+        );
         for (name, v) in [
             ("S_Y", 0),
             ("S_CARRY", self.s_carry()),

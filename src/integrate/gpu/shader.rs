@@ -16,13 +16,22 @@ pub const MODEL_FILES: [(&str, &str); 11] = [
     ("real.wgsl", include_str!("../../../shaders/real.wgsl")),
     ("params.wgsl", include_str!("../../../shaders/params.wgsl")),
     ("engine.wgsl", include_str!("../../../shaders/engine.wgsl")),
-    ("converter.wgsl", include_str!("../../../shaders/converter.wgsl")),
+    (
+        "converter.wgsl",
+        include_str!("../../../shaders/converter.wgsl"),
+    ),
     ("clutch.wgsl", include_str!("../../../shaders/clutch.wgsl")),
     ("damper.wgsl", include_str!("../../../shaders/damper.wgsl")),
     ("chain.wgsl", include_str!("../../../shaders/chain.wgsl")),
-    ("control.wgsl", include_str!("../../../shaders/control.wgsl")),
+    (
+        "control.wgsl",
+        include_str!("../../../shaders/control.wgsl"),
+    ),
     ("plant.wgsl", include_str!("../../../shaders/plant.wgsl")),
-    ("metrics.wgsl", include_str!("../../../shaders/metrics.wgsl")),
+    (
+        "metrics.wgsl",
+        include_str!("../../../shaders/metrics.wgsl"),
+    ),
     ("step.wgsl", include_str!("../../../shaders/step.wgsl")),
 ];
 
@@ -107,7 +116,10 @@ mod tests {
             "6.28318",
             "9.5492",
         ] {
-            assert!(!files.contains(forbidden), "a WGSL file retypes {forbidden:?}");
+            assert!(
+                !files.contains(forbidden),
+                "a WGSL file retypes {forbidden:?}"
+            );
         }
     }
 }
