@@ -8,7 +8,8 @@
 //! -----+--------------------
 //!      | 1/6  1/3  1/3  1/6
 //! ```
-//! Mirrored in `shaders/driveline.wgsl` (`RK4_B`, `RK4_C`).
+//! Emitted into the shader header as `RK4_B0..3`, `RK4_C0..3` (`integrate/gpu/contract.rs`) and used
+//! by `shaders/step.wgsl`.
 
 use crate::real::Real;
 
