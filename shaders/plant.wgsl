@@ -2,30 +2,48 @@
 // (driveline_rhs ↔ Plant::rhs) and the mode switches at a step start (stator_lock + engage +
 // mode_switch ↔ Plant::begin_step). Same names, same order of terms as the Rust model.
 
+// Per-instance discrete modes, switched only at step boundaries (Modes, MODEL 2.3, 2.4, 7).
 struct Modes {
+    // Lock-up clutch stuck (plate part of the engine rotor).
     stick: bool,
+    // Slip direction d = ±1 latched at breakaway.
     slip_dir: f32,
+    // Stator freewheeling.
     stator_free: bool,
 }
 
+// Algebraic quantities of one RHS evaluation (Aux), for the mode switches and the metrics.
 struct Aux {
+    // Combustion torque T_e and mean engine torque T_m (governor output), N m.
     t_e: f32,
     t_m: f32,
+    // Clutch command u (0..1).
     u: f32,
+    // Torque through the lock-up clutch (slip: the friction law; stick: the joint torque), N m.
     t_lu: f32,
+    // Damper torque T_d, N m.
     t_d: f32,
+    // Fluid torques on pump, turbine, stator, N m.
     tau_p: f32,
     tau_t: f32,
     tau_s: f32,
+    // Torque of both side shafts T_ss, N m.
     t_ss: f32,
+    // Engine rotor acceleration ω̇_p, rad/s².
     alpha_p: f32,
+    // Governor speed reference ω_ref(t), rad/s.
     w_ref: f32,
+    // Differential acceleration (rad/s²) and speed (rad/s).
     alpha_d: f32,
     w_d: f32,
+    // sin 2θ, cos 2θ (reused by the order analysis).
     sin2: f32,
     cos2: f32,
+    // Reaction a locked stator must supply, ρS_s Q̇ − τ_s, N m (0 when free).
     stator_reaction: f32,
+    // Pressure loss P_L, Pa.
     pressure_loss: f32,
+    // Torus flow rate derivative Q̇, m³/s².
     q_dot: f32,
 }
 

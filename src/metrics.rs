@@ -5,7 +5,7 @@
 //! analysis and the per-revolution slip error are defined over whole revolutions, and a ramp assigns
 //! each revolution to the engine-speed window that contains its mean speed `Θ_rev/T_rev`.
 //! Mirrored in `shaders/metrics.wgsl` (`add_integrands`, `close_revolution`); the occupancy counts
-//! are declared once ([`mode_counts!`]) and generated into the shader.
+//! are declared once (`mode_counts!`) and generated into the shader.
 
 use serde::Serialize;
 
@@ -106,13 +106,13 @@ macro_rules! mode_counts {
             $( $(#[doc = $doc:literal])* $field:ident: $rust:expr => $wgsl:literal, )+
         }
     ) => {
-        /// Step counts in each mode, taken at step starts (one field per line of [`mode_counts!`]).
+        /// Step counts in each mode, taken at step starts (one field per line of `mode_counts!`).
         #[derive(Clone, Copy, Debug, Default, PartialEq)]
         pub struct ModeCounts {
             $( $(#[doc = $doc])* pub $field: u64, )+
         }
 
-        /// The occupancy counts in slot order: name and WGSL condition (see [`mode_counts!`]).
+        /// The occupancy counts in slot order: name and WGSL condition (see `mode_counts!`).
         pub const MODE_COUNT_SLOTS: &[(&str, &str)] = &[ $( (stringify!($field), $wgsl), )+ ];
 
         impl ModeCounts {

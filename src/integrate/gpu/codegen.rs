@@ -326,3 +326,43 @@ pub fn chain_rhs(layout: &DeviceLayout) -> String {
     ch += "    return o;\n}\n";
     ch
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::DrivelineParams;
+    use crate::scenario::{Instance, Scenario, SteadySettings};
+
+    /// The occupancy counts reach the device from their one list: a generated line per slot, and
+    /// the count arrays, window blocks and read-back sized by `MODE_COUNTS`.
+    #[test]
+    fn occupancy_counts_come_from_the_one_list_in_metrics() {
+        let g = mode_counts();
+        for (k, (name, condition)) in MODE_COUNT_SLOTS.iter().enumerate() {
+            assert!(g.contains(&format!("rev_counts[{k}] +=")), "slot {k}");
+            assert!(g.contains(&format!("// {name}")), "{name}");
+            assert!(*condition == "true" || g.contains(condition), "{condition}");
+        }
+        assert_eq!(g.matches("rev_counts[").count(), MODE_COUNTS);
+        let inst = Instance::prepare(
+            &DrivelineParams::default(),
+            &Scenario::Steady(SteadySettings::default()),
+        )
+        .unwrap();
+        let l = DeviceLayout::of(&inst);
+        assert_eq!(l.window_stride(), 2 * ig::COUNT + MODE_COUNTS + 4);
+        let m = metric_copies(&l);
+        assert_eq!(m.matches("closed_counts[").count(), 2 * MODE_COUNTS);
+        // Read back through the slots: every count lands in its field.
+        let mut state = vec![0.0f32; l.state_stride()];
+        for k in 0..MODE_COUNTS {
+            state[l.s_win() + l.w_counts() + k] = (10 + k) as f32;
+        }
+        let counts = l.window_sums(&state)[0].counts;
+        assert_eq!(
+            counts.slots().to_vec(),
+            (10..10 + MODE_COUNTS as u64).collect::<Vec<_>>()
+        );
+        assert_eq!(counts.stick, 11);
+    }
+}
