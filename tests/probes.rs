@@ -725,3 +725,185 @@ fn probe_engine_torque() {
     }
     .check();
 }
+
+/// The generated chain (`codegen::chain_rhs`, MODEL 2.6) against the chain part of `Plant::rhs`:
+/// twist rates `δ̇_j = ω_j/i_j − ω_{j+1}`, rotor accelerations `(T_{j−1} − T_j/i_j)/J_j` and the
+/// side-shaft torque, on the equilibrium state with the chain's twists and speeds perturbed into
+/// contact and out of it (the connections' free play set to 0.1° so the gap is crossed). Each output
+/// is at the end of at most three contractible multiply-adds (rate, torque, acceleration), ½ ulp
+/// each of the magnitudes accumulated along them (computed by the same loop on absolute values):
+/// 2 ulps.
+#[test]
+fn probe_chain_rhs() {
+    let mut p = crate::cases::steady_1250(20.0);
+    for s in &mut p.transmission.stages {
+        s.backlash_deg = 0.2;
+    }
+    p.side_shafts.backlash_deg = 0.2;
+    let inst = prepare(&p);
+    let l = inst.plant.layout;
+    let n_states = l.len();
+    let mut cases = Vec::new();
+    for k in 0..24 {
+        let mut y: Vec<f32> = inst.y0.iter().map(|&v| v as f32).collect();
+        for j in 0..l.connections {
+            let phase = (k * (j + 3)) as f32 * 0.7;
+            y[l.twist(j)] *= 0.2 + 1.6 * (phase.sin() * 0.5 + 0.5);
+            if k % 3 == 0 {
+                y[l.twist(j)] = -y[l.twist(j)];
+            }
+            y[l.rotor_speed(j + 1)] *= 1.0 + 0.01 * phase.cos();
+        }
+        cases.push((0, y));
+    }
+    let layout = DeviceLayout::of(&inst);
+    let inv_inertia = layout.param_offset("INV_INERTIA");
+    let first_twist = l.twist(0);
+    Probe {
+        name: "chain_rhs",
+        instances: vec![inst],
+        body: "for (var i = 0u; i < N_STATES; i++) {
+        ys[i] = x[1u + i];
+    }
+    let o = chain_rhs();
+    for (var i = 0u; i < N_STATES; i++) {
+        r[i] = dy[i];
+    }
+    r[N_STATES] = o.t_ss;",
+        arguments: n_states,
+        outputs: n_states + 1,
+        cases,
+        host: |p, y| {
+            let l = p.layout;
+            let modes = sweep::model::plant::Modes {
+                stick: false,
+                slip_dir: 1.0,
+                stator_free: false,
+            };
+            let mut dy = vec![0.0f32; l.len()];
+            let aux = p.rhs(0.0, y, &modes, &mut dy);
+            // Magnitudes: the same loop on absolute values.
+            let ch = &p.chain;
+            let mut scale = vec![0.0f32; l.len() + 1];
+            let mut t_prev = 0.0f32;
+            for (j, c) in ch.connections.iter().enumerate() {
+                let (w_in, w_out) = (y[l.rotor_speed(j)], y[l.rotor_speed(j + 1)]);
+                let rate = (w_in * c.inv_ratio).abs() + w_out.abs();
+                let excess = (y[l.twist(j)].abs() - c.half_backlash).max(0.0);
+                let t_j = if excess > 0.0 {
+                    c.stiffness * excess + c.damping * rate
+                } else {
+                    0.0
+                };
+                scale[l.twist(j)] = rate;
+                if j > 0 {
+                    scale[l.rotor_speed(j)] = (t_prev + t_j * c.inv_ratio) * ch.inv_inertia[j];
+                }
+                scale[l.len()] = t_j;
+                t_prev = t_j;
+            }
+            // The chain's outputs: each twist rate and the accelerations of rotors 1..n−1 (rotor 0 is
+            // the turbine hub, solved with the converter block; rotor n the rim). chain_rhs writes no
+            // other entry of dy, which WGSL initialises to 0.
+            let chain = |i: usize| {
+                (0..l.connections).any(|j| i == l.twist(j) || (j > 0 && i == l.rotor_speed(j)))
+            };
+            (0..l.len())
+                .map(|i| {
+                    if chain(i) {
+                        expect(dy[i], scale[i])
+                    } else {
+                        Expected {
+                            value: 0.0,
+                            scale: 1.0,
+                        }
+                    }
+                })
+                .chain(std::iter::once(expect(aux.t_ss, scale[l.len()])))
+                .collect()
+        },
+        tolerance_ulps: 2.0,
+        mutations: vec![
+            // Rotor 1 loaded with the wrong sign by the connection it drives.
+            (
+                format!(
+                    "let acc = (t_prev - t_j * inv_ratio) * P({}u);",
+                    inv_inertia + 1
+                ),
+                format!(
+                    "let acc = (t_prev + t_j * inv_ratio) * P({}u);",
+                    inv_inertia + 1
+                ),
+            ),
+            // The first twist integrating the negated rate.
+            m(
+                &format!("dy[{first_twist}] = rate;"),
+                &format!("dy[{first_twist}] = -rate;"),
+            ),
+        ],
+    }
+    .check();
+}
+
+/// The generated block selector (`codegen::block_coeff`): for each mode (clutch stuck or slipping,
+/// stator free or locked) the seven coefficients of `Plant::blocks[2 stick + free]` (1/d_0, 1/d_1,
+/// 1/d_2, b_0, b_1, b_2, 1/Schur). Pure selection, no arithmetic: the same numbers, 0 ulps.
+#[test]
+fn probe_block_coeff() {
+    let inst = prepare(&crate::cases::steady_1250(20.0));
+    let layout = DeviceLayout::of(&inst);
+    let b = layout.param_offset("BLOCKS");
+    let cases = [(0.0f32, 0.0f32), (0.0, 1.0), (1.0, 0.0), (1.0, 1.0)]
+        .iter()
+        .map(|&(stick, free)| (0, vec![stick, free]))
+        .collect();
+    Probe {
+        name: "block_coeff",
+        instances: vec![inst],
+        body: "for (var c = 0u; c < 7u; c++) {
+        r[c] = block_coeff(c, x[1] > 0.5, x[2] > 0.5);
+    }",
+        arguments: 2,
+        outputs: 7,
+        cases,
+        host: |p, x| {
+            let block = &p.blocks[2 * usize::from(x[0] > 0.5) + usize::from(x[1] > 0.5)];
+            let exact = |v: f32| Expected {
+                value: v,
+                scale: v.abs(),
+            };
+            [
+                block.inv_d[0],
+                block.inv_d[1],
+                block.inv_d[2],
+                block.b[0],
+                block.b[1],
+                block.b[2],
+                block.inv_schur,
+            ]
+            .into_iter()
+            .map(exact)
+            .collect()
+        },
+        tolerance_ulps: 0.0,
+        mutations: vec![
+            // The stator modes swapped in the slipping clutch's 1/Schur.
+            (
+                format!("case 6u: {{ return select(select(P({}u), P({}u), free)", b + 6, b + 13),
+                format!("case 6u: {{ return select(select(P({}u), P({}u), free)", b + 13, b + 6),
+            ),
+            // The clutch modes swapped in 1/d_0 (the plate joins the pump row when stuck).
+            (
+                format!(
+                    "case 0u: {{ return select(select(P({}u), P({}u), free), select(P({}u), P({}u), free), stick)",
+                    b, b + 7, b + 14, b + 21
+                ),
+                format!(
+                    "case 0u: {{ return select(select(P({}u), P({}u), free), select(P({}u), P({}u), free), stick)",
+                    b + 14, b + 21, b, b + 7
+                ),
+            ),
+        ],
+    }
+    .check();
+}
