@@ -2,7 +2,7 @@
 //! layout (`layout.rs`), declared once here in Rust and emitted into the shader's generated header
 //! ([`contract_header`]), never retyped in WGSL:
 //!
-//! - the dispatch uniform ([`GpuJob`], WGSL `struct Job`), fields declared once by [`device_uniform!`];
+//! - the dispatch uniform ([`GpuJob`], WGSL `struct Job`), fields declared once by `device_uniform!`;
 //! - the status codes an invocation leaves in its control block ([`DeviceStatus`], WGSL `STATUS_*`);
 //! - the occupancy-count slots (`crate::metrics::MODE_COUNT_SLOTS`, WGSL `MODE_COUNTS`);
 //! - the RK4 tableau (`crate::integrate::tableau`, WGSL `RK4_B*`, `RK4_C*`);
