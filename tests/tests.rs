@@ -8,5 +8,6 @@ mod gpu_vs_cpu;
 mod integrity;
 mod physics;
 mod plot;
+mod probes;
 mod results;
 mod table;
