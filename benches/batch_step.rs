@@ -2,7 +2,7 @@
 //! (`sweep::integrate::cpu::run_all`, rayon over instances) and the device path
 //! (`sweep::integrate::gpu::run`, f32 WGSL, `AdapterChoice::PreferHardware`).
 //!
-//! The workload is `sweep::bench::workload(n, steps, 1e-4)`: the default driveline in the
+//! The workload is `sweep::tools::bench::workload(n, steps, 1e-4)`: the default driveline in the
 //! `steady` scenario with accumulators on, slips 0–60 rpm so that locked and slipping instances
 //! mix, settling for `steps` steps and then measuring one crank revolution. Every iteration runs
 //! the whole batch to completion from the equilibrium start.
@@ -17,11 +17,11 @@ mod common;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use sweep::bench::workload;
 use sweep::integrate::cpu;
 use sweep::integrate::gpu::{self, AdapterChoice, GpuContext};
 use sweep::metrics::InstanceResult;
 use sweep::real::Real;
+use sweep::tools::bench::workload;
 
 use common::DT;
 

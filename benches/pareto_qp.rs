@@ -17,8 +17,8 @@ mod common;
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use sweep::pareto::{min_f_subject_to_n, non_dominated_sort, Point};
-use sweep::smooth::{interpolate_lower_bound, smooth_table, SmoothReport, SmoothSettings};
+use sweep::decide::pareto::{min_f_subject_to_n, non_dominated_sort, Point};
+use sweep::decide::smooth::{interpolate_lower_bound, smooth_table, SmoothReport, SmoothSettings};
 
 /// Slip grid of the synthetic rows, rpm: 0, 1, …, 50.
 const SLIPS: usize = 51;

@@ -1,6 +1,6 @@
-// Lock-up clutch (src/model/clutch.rs, MODEL 2.4).
+// Lock-up clutch (src/model/clutch.rs, docs/model.md §2.4).
 
-// MODEL 2.4: slip-mode friction d u T_max tanh(2 max(d s, 2dV)/dV), or the bare tanh law
+// docs/model.md §2.4: slip-mode friction d u T_max tanh(2 max(d s, 2dV)/dV), or the bare tanh law
 // (LockupClutch::slip_torque).
 // One tanh for both laws (the bare law is the direction 1 on the raw slip; 1 · u is exact).
 fn lockup_slip_torque(u: f32, slip: f32, dir: f32) -> f32 {

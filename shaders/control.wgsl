@@ -1,6 +1,6 @@
-// Slip controller and governor (src/model/control.rs, MODEL 3 and 4).
+// Slip controller and governor (src/model/control.rs, docs/model.md §3 and 4).
 
-// MODEL 4: governor, T_m = clamp(x_g + K_gP (ω_ref − ω̄_g), 0, T_wot), ẋ_g = K_gI e (Governor::torque).
+// docs/model.md §4: governor, T_m = clamp(x_g + K_gP (ω_ref − ω̄_g), 0, T_wot), ẋ_g = K_gI e (Governor::torque).
 // Returns (T_m, ẋ_g).
 fn governor_torque(x_g: f32, w_filt: f32, w_ref: f32, t_wot: f32) -> vec2<f32> {
     let e = w_ref - w_filt;
@@ -10,7 +10,7 @@ fn governor_torque(x_g: f32, w_filt: f32, w_ref: f32, t_wot: f32) -> vec2<f32> {
     return vec2<f32>(t_m, select(P(P_G_KI) * e, 0.0, wound));
 }
 
-// MODEL 3: ECCC command (Eccc::command). Laws: 0 rpm error, 1 normalised error, 2 fixed, 3 locked.
+// docs/model.md §3: ECCC command (Eccc::command). Laws: 0 rpm error, 1 normalised error, 2 fixed, 3 locked.
 // Returns (u, ẋ_I). Written with selects, not early returns (every branch executes on a software
 // adapter anyway); a law's unused operands (e.g. e / 0 for law 1 at a 0 rpm setpoint) are never chosen.
 fn eccc_command(w_p_filt: f32, w_t_filt: f32, x_i: f32, t_m: f32) -> vec2<f32> {

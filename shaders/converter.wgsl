@@ -1,4 +1,4 @@
-// Hrovat–Tobler dynamic torque converter (src/model/converter.rs, MODEL 2.2). The coupled block's
+// Hrovat–Tobler dynamic torque converter (src/model/converter.rs, docs/model.md §2.2). The coupled block's
 // factored coefficients (FactoredBlock) are selected by the generated block_coeff
 // (src/integrate/gpu/codegen.rs) and solved in driveline_rhs (plant.wgsl).
 
@@ -14,7 +14,7 @@ struct ConverterFlow {
     pressure_loss: f32,
 }
 
-// MODEL 2.2 (Converter::flow), v = Q/A:
+// docs/model.md §2.2 (Converter::flow), v = Q/A:
 //   forward flow (Q ≥ 0): c_p = R_p ω_p + v tan α_p, c_t = R_t ω_t + v tan α_t, c_s = R_s ω_s + v tan α_s;
 //   reverse flow (Q < 0): c_p = R_p ω_t + v tan α_ti, c_t = R_t ω_s + v tan α_si, c_s = R_s ω_p + v tan α_pi;
 //   τ_p = −ρQ(R_p c_p − R_s c_s), τ_t = −ρQ(R_t c_t − R_p c_p), τ_s = −ρQ(R_s c_s − R_t c_t);

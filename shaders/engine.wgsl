@@ -1,7 +1,7 @@
-// Engine (src/model/engine.rs, MODEL 2.1). The full-load curve wot_torque(w) is generated (an
+// Engine (src/model/engine.rs, docs/model.md §2.1). The full-load curve wot_torque(w) is generated (an
 // unrolled Engine::wot, src/integrate/gpu/codegen.rs).
 
-// MODEL 2.1: T_e = T_m + (T_m + T_f) Σ a_k sin(kθ − ψ_k) − J_osc ω_p² sin 2θ (Engine::torque).
+// docs/model.md §2.1: T_e = T_m + (T_m + T_f) Σ a_k sin(kθ − ψ_k) − J_osc ω_p² sin 2θ (Engine::torque).
 // Returns (T_e, sin 2θ, cos 2θ).
 fn engine_torque(theta: f32, w_p: f32, t_m: f32) -> vec3<f32> {
     let s2 = sin(2.0 * theta);

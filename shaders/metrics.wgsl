@@ -1,4 +1,4 @@
-// On-line measurements (src/metrics.rs, MODEL 5): the integrands at every RK4 stage, summed per
+// On-line measurements (src/metrics.rs, docs/model.md §5): the integrands at every RK4 stage, summed per
 // revolution in private memory, closed into their window with compensated sums. The per-step
 // copies and sums over the integrands, the occupancy counts (record_mode_counts, from the one list
 // in src/metrics.rs) and the Kahan adds are generated (src/integrate/gpu/codegen.rs).
@@ -17,7 +17,7 @@ var<private> wsum: array<f32, S_WIN_STRIDE>;
 var<private> closed: array<f32, N_IG>;
 var<private> closed_counts: array<f32, MODE_COUNTS>;
 
-// MODEL 5: the integrands at one stage, weighted by b (stage_integrands in src/metrics.rs).
+// docs/model.md §5: the integrands at one stage, weighted by b (stage_integrands in src/metrics.rs).
 fn add_integrands(b: f32, a: Aux) {
     let w_p = ys[I_W_P];
     let t_eo = a.t_e - P(P_J_E) * a.alpha_p;

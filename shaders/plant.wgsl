@@ -1,8 +1,8 @@
-// The assembled driveline (src/model/plant.rs, MODEL 1): the right-hand side for fixed modes
+// The assembled driveline (src/model/plant.rs, docs/model.md §1): the right-hand side for fixed modes
 // (driveline_rhs ↔ Plant::rhs) and the mode switches at a step start (stator_lock + engage +
 // mode_switch ↔ Plant::begin_step). Same names, same order of terms as the Rust model.
 
-// Per-instance discrete modes, switched only at step boundaries (Modes, MODEL 2.3, 2.4, 7).
+// Per-instance discrete modes, switched only at step boundaries (Modes, docs/model.md §2.3, 2.4, 7).
 struct Modes {
     // Lock-up clutch stuck (plate part of the engine rotor).
     stick: bool,
@@ -61,7 +61,7 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     let w_s = select(0.0, ys[I_W_S], m.stator_free);
     let q = ys[I_Q];
 
-    // Governor (MODEL 4).
+    // Governor (docs/model.md §4).
     let lag1 = ys[I_GOV1];
     let lag2 = ys[I_GOV2];
     let w_ref = P(P_W0) + P(P_RATE) * min(t, P(P_T_RAMP));
@@ -71,10 +71,10 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     dy[I_GOV2] = (lag1 - lag2) * P(P_G_INV_TAU);
     dy[I_XG] = gov.y;
 
-    // Engine (MODEL 2.1).
+    // Engine (docs/model.md §2.1).
     let eng = engine_torque(ys[I_THETA], w_p, t_m);
 
-    // Slip controller (MODEL 3).
+    // Slip controller (docs/model.md §3).
     let w_pf = ys[I_WPF];
     let w_tf = ys[I_WTF];
     let cmd = eccc_command(w_pf, w_tf, ys[I_XI], t_m);
@@ -83,7 +83,7 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     dy[I_WTF] = (w_t - w_tf) * P(P_INV_TAU_F);
     dy[I_XI] = cmd.y;
 
-    // Damper (MODEL 2.5) and lock-up clutch (MODEL 2.4).
+    // Damper (docs/model.md §2.5) and lock-up clutch (docs/model.md §2.4).
     let phi_dot = w_c - w_t;
     let t_d = damper_torque(ys[I_PHI], phi_dot);
     var t_slip = 0.0;
@@ -91,7 +91,7 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
         t_slip = lockup_slip_torque(u, w_p - w_c, m.slip_dir);
     }
 
-    // Converter fluid (MODEL 2.2, Converter::flow).
+    // Converter fluid (docs/model.md §2.2, Converter::flow).
     let flow = converter_flow(w_p, w_t, w_s, q);
     let tau_p = flow.tau_p;
     let tau_t = flow.tau_t;
@@ -99,7 +99,7 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     let flow_rhs = flow.flow_rhs;
     let pressure_loss = flow.pressure_loss;
 
-    // Chain (MODEL 2.6, 2.7).
+    // Chain (docs/model.md §2.6, 2.7).
     let chain = chain_rhs();
     let hub_load = chain.hub_load;
     let t_ss = chain.t_ss;
@@ -119,7 +119,7 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
         dy[I_V] = (t_tyre * P(P_INV_RW) - road_force(veh_v)) * P(P_INV_MASS);
     }
 
-    // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (MODEL 2.1–2.3, FactoredBlock::solve).
+    // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (docs/model.md §2.1–2.3, FactoredBlock::solve).
     let pump_ext = select(eng.x - t_slip, eng.x - t_d, m.stick);
     let inv_d0 = block_coeff(0u, m.stick, m.stator_free);
     let inv_d1 = block_coeff(1u, m.stick, m.stator_free);

@@ -1,9 +1,9 @@
 //! # sweep — parameter sweeps of an automatic-transmission driveline
 //!
-//! The problem: for a car driveline with a lock-up torque converter (MODEL.md section 1), find per
+//! The problem: for a car driveline with a lock-up torque converter (docs/model.md §1), find per
 //! engine-speed window the slip setpoint `s_k` that trades the fuel index
 //! `F = ∫T_eo ω_p dt / ∫T_ss ω_d dt` against the NVH index `N = rms(α_d − ᾱ_d)/rms(α_p − ᾱ_p)`
-//! (MODEL 5), by simulating every candidate rather than searching with a genetic algorithm.
+//! (docs/model.md §5), by simulating every candidate rather than searching with a genetic algorithm.
 //!
 //! The pipeline, one stage per module, each borrowing the previous stage's type:
 //!
@@ -18,30 +18,31 @@
 //!    chosen from the linearised spectral radius and an accuracy rule ([`integrate::step_size`]).
 //! 4. **Measure** ([`metrics`]): integrands at every RK4 stage, summed per crank revolution and per
 //!    window with compensated sums → [`metrics::InstanceResult`] (a status and per-window
-//!    [`metrics::WindowMetrics`]). No trajectory is stored, except by [`trace`].
+//!    [`metrics::WindowMetrics`]). No trajectory is stored, except by [`tools::trace`].
 //! 5. **Run** ([`run`]): batches, a durable journal, resume and shards → a results folder
 //!    (`manifest.json`, `metrics.csv`, `summary.md`) written and read through the typed results
 //!    contract ([`results`]; docs/results.md).
-//! 6. **Decide** ([`decide`]: [`pareto`], [`smooth`]): exact Pareto fronts per window, table rules, and a
-//!    clarabel QP that smooths the slip table under bounds, rate limits and the NVH bound;
-//!    [`table`] reads them off a results folder.
-//! 7. **Close the loop** ([`closed_loop`]): the table re-simulated at its smoothed slips, and put
+//! 6. **Decide** ([`decide`]: [`decide::pareto`], [`decide::smooth`]): exact Pareto fronts per
+//!    window, table rules, and a clarabel QP that smooths the slip table under bounds, rate limits
+//!    and the NVH bound; [`decide::table`] reads them off a results folder.
+//! 7. **Close the loop** ([`decide::closed_loop`]): the table re-simulated at its smoothed slips, and put
 //!    into the controller (`controller.table_*`) on the ramp, against locked and constant slip.
 //! 8. **Show** ([`plot`]): heatmaps, Pareto fronts, isolation curves, the slip table and traces
 //!    as PNG/SVG (plotters, bundled font), into the results folder's `plots/`.
 //!
-//! The converter alone is exercised by [`jig`] (thesis 3.1) and
-//! [`model::converter::characteristic`]; [`bench`] times the backends on the same instances.
+//! Beside the pipeline ([`tools`]): the converter alone is exercised by [`tools::jig`] (thesis 3.1)
+//! and [`model::converter::characteristic`]; [`tools::bench`] times the backends on the same
+//! instances and [`tools::flops`] counts the operations of the cost model.
+//!
+//! Every parameter is declared once, with unit, default, bound and meaning
+//! ([`model::spec`], [`model::params`]); `sweep params` lists them. The host/device contract is
+//! generated from Rust ([`integrate::gpu`]); § numbers in comments refer to docs/model.md.
 #![forbid(unsafe_code)]
 
-pub mod bench;
 pub mod decide;
 pub mod error;
-pub mod export;
-pub mod flops;
 pub mod grid;
 pub mod integrate;
-pub mod jig;
 pub mod metrics;
 pub mod model;
 pub mod plot;
@@ -49,8 +50,5 @@ pub mod real;
 pub mod results;
 pub mod run;
 pub mod scenario;
-pub mod trace;
+pub mod tools;
 pub mod units;
-
-// The decision stage's modules at the crate root too, as before they had a folder.
-pub use decide::{closed_loop, pareto, smooth, table};

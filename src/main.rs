@@ -193,7 +193,7 @@ struct TableArgs {
     /// Rule: the knee of each front (the default when neither the grid nor a flag names one).
     #[arg(long, group = "rule")]
     knee: bool,
-    /// Smooth the table with weight LAMBDA on second differences (QP, MODEL 6).
+    /// Smooth the table with weight LAMBDA on second differences (QP, docs/model.md §6).
     #[arg(long, value_name = "LAMBDA", value_parser = non_negative, allow_negative_numbers = true)]
     smooth: Option<f64>,
     /// Rate limit between neighbouring windows, rpm (default: the grid's, else none).
@@ -423,9 +423,9 @@ fn cmd_trace(args: TraceArgs) -> Result<ExitCode> {
     apply_overrides(&mut p, &set)?;
     let inst =
         Instance::prepare(&p, &scenario_named(&scenario)?).context("preparing the instance")?;
-    let (r, rows) = sweep::trace::trace(&inst, dt, every);
-    let text = sweep::export::csv(&sweep::trace::TRACE_COLUMNS, rows);
-    sweep::export::write_atomic(&out, text.as_bytes())
+    let (r, rows) = sweep::tools::trace::trace(&inst, dt, every);
+    let text = sweep::results::csv_text(&sweep::tools::trace::TRACE_COLUMNS, rows);
+    sweep::results::atomic::write_atomic(&out, text.as_bytes())
         .with_context(|| format!("writing {}", out.display()))?;
     eprintln!(
         "trace: {} ({}), status {}",
@@ -486,11 +486,11 @@ fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
         ablation,
     } = args;
     if flops {
-        let rows = sweep::bench::cost_rows(1e-4);
+        let rows = sweep::tools::bench::cost_rows(1e-4);
         if json {
             println!("{}", serde_json::to_string_pretty(&rows)?);
         } else {
-            print!("{}", sweep::bench::cost_table(&rows));
+            print!("{}", sweep::tools::bench::cost_table(&rows));
         }
         return Ok(ExitCode::SUCCESS);
     }
@@ -518,7 +518,7 @@ fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
     } else {
         &[ShaderVariant::PrivateParams]
     };
-    let rows = sweep::bench::run(
+    let rows = sweep::tools::bench::run(
         ctx.as_mut(),
         &counts,
         steps,
@@ -529,7 +529,7 @@ fn cmd_bench(args: BenchArgs) -> Result<ExitCode> {
     if json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
-        print!("{}", sweep::bench::table(&rows));
+        print!("{}", sweep::tools::bench::table(&rows));
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -548,7 +548,7 @@ fn cmd_table(args: TableArgs) -> Result<ExitCode> {
         constant_slip,
         ramp_grade,
     } = args;
-    use sweep::table::{Rule, TableOptions};
+    use sweep::decide::table::{Rule, TableOptions};
     let rule = match (nvh_max, fuel_max, knee) {
         (Some(x), _, _) => Some(Rule::NvhMax(x)),
         (_, Some(y), _) => Some(Rule::FuelMax(y)),
@@ -561,14 +561,14 @@ fn cmd_table(args: TableArgs) -> Result<ExitCode> {
         max_step,
         s_min,
         s_max,
-        closed_loop: (!no_closed_loop).then(|| sweep::closed_loop::LoopOptions {
+        closed_loop: (!no_closed_loop).then(|| sweep::decide::closed_loop::LoopOptions {
             constant_slip_rpm: constant_slip,
             grade_sin: ramp_grade,
             ..Default::default()
         }),
     };
-    let report = sweep::table::table(&dir, &opts)?;
-    print!("{}", sweep::table::text(&report));
+    let report = sweep::decide::table::table(&dir, &opts)?;
+    print!("{}", sweep::decide::table::text(&report));
     Ok(ExitCode::from(report.exit_code()))
 }
 
@@ -622,11 +622,11 @@ fn cmd_merge(args: MergeArgs) -> Result<ExitCode> {
 
 fn cmd_jig(args: JigArgs) -> Result<ExitCode> {
     let JigArgs { every } = args;
-    let s = sweep::jig::JigSettings {
+    let s = sweep::tools::jig::JigSettings {
         sample_every: every,
         ..Default::default()
     };
-    let run = sweep::jig::run_jig(&DrivelineParams::default().converter, &s, (5.0, 30.0));
+    let run = sweep::tools::jig::run_jig(&DrivelineParams::default().converter, &s, (5.0, 30.0));
     println!("t,T_in,w_p,w_t,w_s,Q,tau_p,tau_t,tau_s,stator_clutch,free,SR,TR");
     for x in &run.samples {
         println!(
@@ -838,12 +838,12 @@ fn run_grid(
             // A grid with `[table]` gets its fronts, table and closed loop at once (a shard is
             // only part of the study: `sweep table` runs on the merged folder).
             if plan.table.is_some() && shard.is_none() {
-                let opts = sweep::table::TableOptions {
+                let opts = sweep::decide::table::TableOptions {
                     closed_loop: Some(Default::default()),
                     ..Default::default()
                 };
-                match sweep::table::table(&out, &opts) {
-                    Ok(t) => print!("{}", sweep::table::text(&t)),
+                match sweep::decide::table::table(&out, &opts) {
+                    Ok(t) => print!("{}", sweep::decide::table::text(&t)),
                     Err(e) => eprintln!("warning: the grid's [table] stage failed: {e}"),
                 }
             }

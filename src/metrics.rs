@@ -1,4 +1,4 @@
-//! On-line measurements (MODEL 5): integrands evaluated at every RK4 stage, summed per crank
+//! On-line measurements (docs/model.md §5): integrands evaluated at every RK4 stage, summed per crank
 //! revolution, then per window with compensated summation. Nothing stores a trajectory.
 //!
 //! A revolution (θ advancing by 2π from a multiple of 2π) is the unit of measurement: the order
@@ -226,7 +226,7 @@ impl<T: Real> WindowSums<T> {
         self.err_max = self.err_max.max(e.abs());
     }
 
-    /// The window's metrics (MODEL 5), or `None` for a window no revolution fell into.
+    /// The window's metrics (docs/model.md §5), or `None` for a window no revolution fell into.
     pub fn finish(&self, slip_req_rpm: f64, alpha_ref: f64) -> Option<WindowMetrics> {
         if self.revolutions == 0 {
             return None;
@@ -288,7 +288,7 @@ impl<T: Real> WindowSums<T> {
     }
 }
 
-/// Metrics of one instance over one window (MODEL 5). Units in the names; levels in dB re 1 deg/s.
+/// Metrics of one instance over one window (docs/model.md §5). Units in the names; levels in dB re 1 deg/s.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct WindowMetrics {
     pub revolutions: u32,

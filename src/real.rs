@@ -39,7 +39,7 @@ impl Real for f32 {}
 impl Real for f64 {}
 
 /// Compensated (Kahan) running sum: the metric accumulators add tens of thousands of small
-/// increments, which plain f32 summation would round away (MODEL 5).
+/// increments, which plain f32 summation would round away (docs/model.md §5).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Kahan<T> {
     pub sum: T,

@@ -1,6 +1,6 @@
-//! Scenarios (MODEL 4): what a run does with a driveline instance, and the prepared [`Instance`] the
+//! Scenarios (docs/model.md §4): what a run does with a driveline instance, and the prepared [`Instance`] the
 //! integrators take. `steady` and `ramp` integrate the full driveline; `jig` and `characteristic`
-//! exercise the converter alone (see [`crate::jig`] and [`crate::model::converter::characteristic`]).
+//! exercise the converter alone (see [`crate::tools::jig`] and [`crate::model::converter::characteristic`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -11,7 +11,7 @@ use crate::model::plant::{Modes, Plant, SpeedReference};
 
 use crate::units::RPM_TO_RAD_S as RPM;
 
-/// Steady cruise at the operating point's mean speed and load (MODEL 4 "steady").
+/// Steady cruise at the operating point's mean speed and load (docs/model.md §4 "steady").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SteadySettings {
@@ -30,7 +30,7 @@ impl Default for SteadySettings {
     }
 }
 
-/// The thesis run: the governor's reference rises linearly (MODEL 4 "ramp").
+/// The thesis run: the governor's reference rises linearly (docs/model.md §4 "ramp").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RampSettings {

@@ -101,5 +101,7 @@ fn every_declared_numeric_parameter_reaches_the_device() {
     }
     assert_eq!(elsewhere.len(), ACTS_ELSEWHERE.len(), "{elsewhere:?}");
     assert!(reached > 70, "only {reached} parameters checked");
-    eprintln!("{reached} declared numeric parameters reach the device; {elsewhere:?} act elsewhere");
+    eprintln!(
+        "{reached} declared numeric parameters reach the device; {elsewhere:?} act elsewhere"
+    );
 }

@@ -1,15 +1,15 @@
-//! The behaviours the model must show (MODEL 10; issue 2 "What it must show").
+//! The behaviours the model must show (docs/model.md §10; issue 2 "What it must show").
 //! Every tolerance below is stated with its reason.
 
 use sweep::integrate::cpu;
 use sweep::integrate::step_size::{choose_step, spectral_radius};
 use sweep::integrate::tableau::{rk4_step, Rk4Work};
-use sweep::jig::{run_jig, JigSettings};
 use sweep::metrics::InstanceStatus;
 use sweep::model::converter::{characteristic, coupling_point, Converter};
 use sweep::model::params::{ControlLaw, DrivelineParams, FrictionLaw};
 use sweep::model::plant::Modes;
 use sweep::scenario::{Instance, Scenario, SteadySettings};
+use sweep::tools::jig::{run_jig, JigSettings};
 
 use crate::cases::{ramp, run_steady, steady_1250, steady_instance, steady_window};
 
@@ -20,7 +20,7 @@ fn converter_characteristic_matches_the_data_sheet() {
     let conv = Converter::from_params(&DrivelineParams::default().converter);
     let pts = characteristic(&conv, 1000.0, &[0.0, 0.5, 0.8, 0.95]);
     let stall = pts[0].expect("stall steady state");
-    // MODEL 8: stall torque ratio ≈ 2.00, capacity factor ≈ 144 rpm/√(N m).
+    // docs/model.md §8: stall torque ratio ≈ 2.00, capacity factor ≈ 144 rpm/√(N m).
     assert!(
         (stall.torque_ratio - 2.00).abs() <= 0.05,
         "stall TR {}",
@@ -62,7 +62,7 @@ fn characteristic_is_independent_of_pump_speed() {
 
 #[test]
 fn converter_energy_law_holds_over_a_transient() {
-    // Σ T_ext·ω = d/dt(½ xᵀMx) + |Q|·P_L (MODEL 2.2), booked with the RK4 stage weights.
+    // Σ T_ext·ω = d/dt(½ xᵀMx) + |Q|·P_L (docs/model.md §2.2), booked with the RK4 stage weights.
     // The run crosses the 0 → 100 N m step, multiplication, and the stator freeing at coupling.
     let s = JigSettings {
         end_s: 30.0,
@@ -291,7 +291,7 @@ fn slip_controller_holds_the_ramp_from_1050_rpm() {
 
 #[test]
 fn thesis_law_is_unstable_on_this_plant() {
-    // MODEL 3 / errata 1: P = 1, I = 0.5 with the normalised error swings u every firing.
+    // docs/model.md §3 / errata 1: P = 1, I = 0.5 with the normalised error swings u every firing.
     for s in [1.0, 20.0, 50.0] {
         let mut p = steady_1250(s);
         p.controller.law = ControlLaw::Thesis;
@@ -306,7 +306,7 @@ fn thesis_law_is_unstable_on_this_plant() {
             "setpoint {s}: mean slip {}",
             w.slip_mean_rpm
         );
-        // P = 0, I = 0.1 s⁻¹ with the same normalised error works (MODEL 3).
+        // P = 0, I = 0.1 s⁻¹ with the same normalised error works (docs/model.md §3).
         p.controller.kp = Some(0.0);
         p.controller.ki = Some(0.1);
         let w = steady_window(&p, 1e-4);
@@ -460,7 +460,7 @@ fn an_unstable_instance_ends_non_finite_with_its_time_and_spares_its_neighbours(
 fn automatic_step_is_bound_by_the_mesh_mode_and_the_sixth_order() {
     let inst = steady_instance(20.0);
     let lambda = spectral_radius(&inst);
-    // MODEL 7: |λ|max ≈ 6850 s⁻¹ from the 1.09 kHz mesh mode.
+    // docs/model.md §7: |λ|max ≈ 6850 s⁻¹ from the 1.09 kHz mesh mode.
     assert!((lambda / 6850.0 - 1.0).abs() < 0.1, "|λ|max = {lambda}");
     let choice = choose_step(&[inst], 16);
     assert!((choice.dt_stability_s - 2.5 / lambda).abs() < 1e-12);
@@ -471,7 +471,7 @@ fn automatic_step_is_bound_by_the_mesh_mode_and_the_sixth_order() {
 
 #[test]
 fn metrics_converge_in_the_step() {
-    // MODEL 7: at dt = 1e-4 s F changes < 1e-4 and N < 0.1 % against dt = 5e-5 s.
+    // docs/model.md §7: at dt = 1e-4 s F changes < 1e-4 and N < 0.1 % against dt = 5e-5 s.
     let a = steady_window(&steady_1250(20.0), 1e-4);
     let b = steady_window(&steady_1250(20.0), 5e-5);
     assert!(

@@ -200,7 +200,7 @@ fn both_signs(xs: &[f32]) -> Vec<f32> {
     xs.iter().flat_map(|&x| [x, -x]).collect()
 }
 
-/// Damper (MODEL 2.5): `T_d = k_1 φ + c_1 φ̇ + S(φ, φ̇; φ_1, k_2, c_2) + S(φ, φ̇; φ_2, k_stop, c_stop)`
+/// Damper (docs/model.md §2.5): `T_d = k_1 φ + c_1 φ̇ + S(φ, φ̇; φ_1, k_2, c_2) + S(φ, φ̇; φ_2, k_stop, c_stop)`
 /// on stage 1 (|φ| < φ_1), stage 2 and the hard stop, at and just past each contact, both
 /// directions of twist and rate. The penetrations p = |φ| − a round alike; up to four contracted
 /// multiply-adds (≤ ½ ulp each) and the device's tanh in two stop terms (each bounded by c|φ̇|, so
@@ -263,7 +263,7 @@ fn probe_damper_torque_and_end_stops() {
     .check();
 }
 
-/// Lock-up clutch (MODEL 2.4): slip-mode friction `d·u·T_max·tanh(2·max(d·s, 2dV)/dV)` below and
+/// Lock-up clutch (docs/model.md §2.4): slip-mode friction `d·u·T_max·tanh(2·max(d·s, 2dV)/dV)` below and
 /// above the floor 2dV, both slip directions and latched directions, closed, partly applied and open
 /// (u = 0, 0.35, 1); and the bare law `u·T_max·tanh(2s/dV)` through zero slip. The argument and the
 /// products round alike; the device's tanh (absolute error, times u·T_max ≥ |T|) is the only
@@ -313,7 +313,7 @@ fn probe_lockup_slip_torque() {
     .check();
 }
 
-/// Connection (MODEL 2.6): `T = k·dz(δ, b) + c·δ̇` in contact, 0 inside the free play, for every
+/// Connection (docs/model.md §2.6): `T = k·dz(δ, b) + c·δ̇` in contact, 0 inside the free play, for every
 /// connection of the default chain: in the gap, at its edge, just past it and far in contact, both
 /// signs of twist and rate, with the connections' own free play (none by default) and two typical
 /// ones. The excess |δ| − b/2 rounds alike; `k sgn(δ) excess + c δ̇` may be one contracted
@@ -372,7 +372,7 @@ fn probe_connection_torque_with_backlash() {
     .check();
 }
 
-/// Converter (MODEL 2.2, Hrovat–Tobler): τ_p, τ_t, τ_s, the flow equation's right-hand side and
+/// Converter (docs/model.md §2.2, Hrovat–Tobler): τ_p, τ_t, τ_s, the flow equation's right-hand side and
 /// P_L, for forward, zero and reversed flow, pump ahead of and behind the turbine (drive and
 /// over-run), the stator locked (ω_s = 0) and free, around the equilibrium's flow. Magnitudes:
 /// with ω̂ = max|ω|, R̂ = max R, t̂ = max|tan α|, ĉ = R̂ω̂ + |v|t̂ bounds every c; |h| ≤ 2R̂ĉ,
@@ -450,7 +450,7 @@ fn probe_converter_flow() {
     .check();
 }
 
-/// Vehicle (MODEL 2.7): road load `F = ½ρc_dA v|v| + m g (f_r0 + f_r1 v) sgn(v) + m g sin χ` and the
+/// Vehicle (docs/model.md §2.7): road load `F = ½ρc_dA v|v| + m g (f_r0 + f_r1 v) sgn(v) + m g sin χ` and the
 /// tyre damper `T = c_t (ω_w − v/r_w)`, `c_t = 2r_w²C_x / max(v, 1 m/s)`, rolling forward and
 /// backward, below and above the 1 m/s floor, on the flat and on a grade. Road load: two
 /// contractible multiply-adds, ½ ulp each of the magnitude (the terms' absolute sum). Tyre torque:
@@ -504,7 +504,7 @@ fn probe_road_and_tyre_forces() {
     .check();
 }
 
-/// Governor (MODEL 4): `T_m = clamp(x_g + K_P e, 0, T_wot)`, `ẋ_g = K_I e`, `e = ω_ref − ω̄_g`, with
+/// Governor (docs/model.md §4): `T_m = clamp(x_g + K_P e, 0, T_wot)`, `ẋ_g = K_I e`, `e = ω_ref − ω̄_g`, with
 /// anti-windup, inside the range, saturated low and high, with the error driving into and out of
 /// the saturation. The error e rounds alike on both sides; `x_g + K_P e` may be contracted (½ ulp
 /// of |x_g| + |K_P e|), the clamp is exact, `K_I e` rounds alike: 1 ulp.
@@ -552,7 +552,7 @@ fn probe_governor_torque() {
     .check();
 }
 
-/// ECCC (MODEL 3): `u = sat[0,1](k_ff T_m/T_max + x_I + K_P e)`, `ẋ_I = K_I e` with anti-windup, for
+/// ECCC (docs/model.md §3): `u = sat[0,1](k_ff T_m/T_max + x_I + K_P e)`, `ẋ_I = K_I e` with anti-windup, for
 /// every law — rpm error, normalised error, fixed command (applied and open), locked (0 rpm
 /// setpoint) — on slips and torques that drive the command below 0, inside and above 1.
 /// The slip s (rpm) rounds alike; the error's magnitude is ê = |s| + s_req (rpm law) or
@@ -632,7 +632,7 @@ fn probe_eccc_command() {
     .check();
 }
 
-/// Full-load curve (MODEL 2.1, `Engine::wot`, generated as a branch-free select chain): below the
+/// Full-load curve (docs/model.md §2.1, `Engine::wot`, generated as a branch-free select chain): below the
 /// first point, inside every segment, exactly at every point, and past the last. Both evaluate
 /// `t_{k−1} + (w − w_{k−1}) s_k`; the difference rounds alike, the multiply-add may be contracted:
 /// ½ ulp of |T| + |w|·max|s| (a bound of the terms), tolerance 1 ulp.
@@ -674,7 +674,7 @@ fn probe_wot_torque() {
     .check();
 }
 
-/// Engine (MODEL 2.1): `T_e = T_m + (T_m + T_f)·Σ_k a_k sin(kθ − ψ_k) − J_osc ω_p² sin 2θ` over two
+/// Engine (docs/model.md §2.1): `T_e = T_m + (T_m + T_f)·Σ_k a_k sin(kθ − ψ_k) − J_osc ω_p² sin 2θ` over two
 /// revolutions of crank angle, at idle-to-high speed and torque, with sin 2θ and cos 2θ (reused by
 /// the order analysis). The device's sin/cos carry an absolute error that propagates through the
 /// double- and triple-angle products (at most ×3 for order 6) into the pulse; with a 2-ulp sin/cos
@@ -726,7 +726,7 @@ fn probe_engine_torque() {
     .check();
 }
 
-/// The generated chain (`codegen::chain_rhs`, MODEL 2.6) against the chain part of `Plant::rhs`:
+/// The generated chain (`codegen::chain_rhs`, docs/model.md §2.6) against the chain part of `Plant::rhs`:
 /// twist rates `δ̇_j = ω_j/i_j − ω_{j+1}`, rotor accelerations `(T_{j−1} − T_j/i_j)/J_j` and the
 /// side-shaft torque, on the equilibrium state with the chain's twists and speeds perturbed into
 /// contact and out of it (the connections' free play set to 0.1° so the gap is crossed). Each output

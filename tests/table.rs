@@ -269,7 +269,7 @@ fn closed_loop_puts_the_table_in_the_controller() {
     assert!(mean("locked", "n_mean") > mean("smoothed table", "n_mean"));
 
     // The table-driven controller holds the table's setpoint: per-revolution error within 1 rpm in
-    // every compared window. Not the 0.5 rpm of MODEL 3: that is for a constant setpoint, and here
+    // every compared window. Not the 0.5 rpm of docs/model.md §3: that is for a constant setpoint, and here
     // the setpoint falls at ≈ 10 rpm/s along the ramp (table slope 0.2 rpm/rpm × 50 rpm/s), which the
     // integral law follows with a velocity lag (measured: 0.67 rpm at worst, at the table's corner).
     let (h, rows) = csv_rows(&dir.join("closed_loop.csv"));
@@ -357,7 +357,7 @@ window_revs = 8
         .as_str()
         .unwrap()
         .contains("look-up table"));
-    // 1250 rpm is halfway along the table: s_req = 25 rpm, held within MODEL 3's 0.5 rpm.
+    // 1250 rpm is halfway along the table: s_req = 25 rpm, held within docs/model.md §3's 0.5 rpm.
     let (h, rows) = csv_rows(&out.join("metrics.csv"));
     let v = |k: &str| rows[0][col(&h, k)].parse::<f64>().unwrap();
     assert!((v("slip_req_rpm") - 25.0).abs() < 0.1, "{rows:?}");

@@ -1,10 +1,10 @@
-//! Closing the loop (issue 5; MODEL 6 "then re-simulated on request"): the slip table of
+//! Closing the loop (issue 5; docs/model.md §6 "then re-simulated on request"): the slip table of
 //! `sweep table` put back into the model, in two ways.
 //!
 //! * **Re-simulation**: every window of a `steady` study is run again at its operating point with
 //!   the smoothed slip as the setpoint, so the interpolated `F`, `N` of the table can be compared with
 //!   simulated ones (interpolation is linear between swept slips; `N(s)` is not).
-//! * **Closed-loop ramp**: the `ramp` scenario (MODEL 4: the governor's reference rises, here by
+//! * **Closed-loop ramp**: the `ramp` scenario (docs/model.md §4: the governor's reference rises, here by
 //!   default 900 → 1600 rpm in 14 s) with the controller's setpoint looked up from the table as a
 //!   function of the governor's mean engine speed (`controller.table_speed_rpm` /
 //!   `controller.table_slip_rpm`, linear, held at the ends), against a fully locked clutch and a

@@ -1,5 +1,5 @@
 //! The decision stage: a complete results folder → Pareto fronts per window, the slip look-up
-//! table with its QP smoothing, and the table closed in the controller (MODEL 6).
+//! table with its QP smoothing, and the table closed in the controller (docs/model.md §6).
 //!
 //! * [`pareto`]: exact non-dominated sorting, hypervolume and the table rules, on points.
 //! * [`smooth`]: the QP that smooths a slip column under bounds, rate limits and NVH bounds.

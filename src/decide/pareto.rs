@@ -1,4 +1,4 @@
-//! Pareto sets for two minimised objectives (MODEL.md section 6).
+//! Pareto sets for two minimised objectives (docs/model.md §6).
 //!
 //! Each row is an instance with a fuel index `F` and an NVH index `N`, both to be
 //! minimised. This module knows nothing about the driveline: the caller groups instances
@@ -48,9 +48,9 @@ use serde::{Deserialize, Serialize};
 pub struct Point {
     /// Caller's instance id (e.g. the sweep's instance index); carried through unchanged.
     pub id: u64,
-    /// Fuel index `F` (dimensionless, MODEL.md section 5); lower is better.
+    /// Fuel index `F` (dimensionless, docs/model.md §5); lower is better.
     pub f: f64,
-    /// NVH index `N` (dimensionless, MODEL.md section 5); lower is better.
+    /// NVH index `N` (dimensionless, docs/model.md §5); lower is better.
     pub n: f64,
 }
 

@@ -1,6 +1,6 @@
-//! QP smoothing of the slip look-up table (MODEL.md section 6).
+//! QP smoothing of the slip look-up table (docs/model.md §6).
 //!
-//! A table rule (see [`crate::pareto`]) picks a raw slip `s*_k` per speed window `k`; the
+//! A table rule (see [`crate::decide::pareto`]) picks a raw slip `s*_k` per speed window `k`; the
 //! raw column is noisy and may jump between neighbouring windows. This module turns it into a
 //! smooth, rate-limited column that still respects each window's NVH limit, by solving
 //!
@@ -45,8 +45,8 @@
 //! 13–16 iterations on average.
 //!
 //! `s_k^N` is the least slip meeting the NVH limit in window `k`, typically from
-//! [`interpolate_lower_bound`]. Slips are in the table's unit (rpm at the edges, MODEL.md
-//! §"Units"); the QP itself is unit-agnostic.
+//! [`interpolate_lower_bound`]. Slips are in the table's unit (rpm at the edges, see
+//! docs/model.md); the QP itself is unit-agnostic.
 //!
 //! Invalid settings or table data are an `Err` ([`SmoothError`]); a valid problem that the
 //! solver finds infeasible is an `Ok` [`SmoothReport`] with `solved == false` and clarabel's
@@ -71,7 +71,7 @@ pub struct SmoothSettings {
     /// unit weights, a curvature of 1 rpm costs as much as a 1 rpm deviation). Must be finite
     /// and `≥ 0`; `0` means no smoothing beyond the constraints.
     pub lambda: f64,
-    /// Least allowed slip `s_min`, table unit (default `0.0` rpm: fully locked, MODEL.md §2.4).
+    /// Least allowed slip `s_min`, table unit (default `0.0` rpm: fully locked, docs/model.md §2.4).
     pub s_min: f64,
     /// Greatest allowed slip `s_max`, table unit (default `50.0` rpm: the thesis's setpoint
     /// range is 1–50 rpm).

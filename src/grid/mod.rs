@@ -4,7 +4,7 @@
 //! [sweep]
 //! name = "quick"               # results/runs/<name>; default: the file's stem
 //! scenario = "steady"          # or "ramp" ("jig" and "characteristic" are not grid scenarios yet)
-//! step = 1e-4                  # seconds, or "auto" (MODEL 7); default 1e-4
+//! step = 1e-4                  # seconds, or "auto" (docs/model.md §7); default 1e-4
 //! backend = "auto"             # auto | gpu | cpu; `--backend` overrides it
 //! batch = 256                  # instances per batch (and per durable journal append)
 //! [sweep.steady]               # optional: settle_s (default 4), window_revs (default 40)
@@ -23,7 +23,7 @@
 //! "damper.phi1_deg" = [15.5, 12, 10]
 //! "damper.phi2_deg" = [16.9, 16.9, 16.9]
 //!
-//! [objectives]                 # stored for the Pareto stage (MODEL 6)
+//! [objectives]                 # stored for the Pareto stage (docs/model.md §6)
 //! minimise = ["fuel_index", "nvh_index"]
 //! decision = ["controller.slip_rpm"]
 //! [table]
@@ -82,7 +82,7 @@ pub const MAX_INSTANCES: u128 = 100_000_000;
 pub const MAX_AXIS_VALUES: usize = 1_000_000;
 /// Most windows a ramp may define.
 pub const MAX_RAMP_WINDOWS: usize = 10_000;
-/// Step when `[sweep] step` is absent, s (MODEL 7: checked against 5e-5 s).
+/// Step when `[sweep] step` is absent, s (docs/model.md §7: checked against 5e-5 s).
 pub const DEFAULT_STEP_S: f64 = 1e-4;
 /// Largest step accepted, s.
 pub const MAX_STEP_S: f64 = 1e-2;

@@ -11,7 +11,7 @@ pub struct Factor {
     pub zip: bool,
 }
 
-/// `[objectives]`: what the Pareto stage minimises, over which axes (MODEL 6).
+/// `[objectives]`: what the Pareto stage minimises, over which axes (docs/model.md §6).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ObjectivesSpec {
     /// Metric columns (of [`WindowMetrics::columns_names`]), all minimised.
@@ -22,7 +22,7 @@ pub struct ObjectivesSpec {
     pub reference: Option<Vec<f64>>,
 }
 
-/// `[table]` rule of the look-up table (MODEL 6).
+/// `[table]` rule of the look-up table (docs/model.md §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TableRule {
@@ -32,7 +32,7 @@ pub enum TableRule {
     Knee,
 }
 
-/// `[table.smooth]`: the QP smoothing settings (MODEL 6), stored for the smoothing stage.
+/// `[table.smooth]`: the QP smoothing settings (docs/model.md §6), stored for the smoothing stage.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SmoothSpec {
     pub lambda: Option<f64>,

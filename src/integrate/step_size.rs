@@ -1,4 +1,4 @@
-//! Automatic step size (MODEL 7): the smaller of a stability bound from the stiffest instance's
+//! Automatic step size (docs/model.md §7): the smaller of a stability bound from the stiffest instance's
 //! linearised spectral radius (`|λ|max·dt ≤ 2.5`, RK4's real-axis stability limit is 2.785) and an
 //! accuracy bound (≥ 40 steps per period of the highest engine order at the highest speed).
 
@@ -8,9 +8,9 @@ use crate::model::engine::ORDERS;
 use crate::model::plant::{idx, Modes};
 use crate::scenario::Instance;
 
-/// `|λ|max·dt` allowed (MODEL 7).
+/// `|λ|max·dt` allowed (docs/model.md §7).
 pub const STABILITY_PRODUCT: f64 = 2.5;
-/// Steps per period of the highest engine order (MODEL 7).
+/// Steps per period of the highest engine order (docs/model.md §7).
 pub const STEPS_PER_PERIOD: f64 = 40.0;
 
 #[derive(Clone, Debug, PartialEq, Serialize)]

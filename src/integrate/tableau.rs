@@ -1,4 +1,4 @@
-//! The classic fourth-order Runge–Kutta method (Kutta 1901), the one scheme of MODEL 7:
+//! The classic fourth-order Runge–Kutta method (Kutta 1901), the one scheme of docs/model.md §7:
 //!
 //! ```text
 //!   0  |

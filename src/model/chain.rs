@@ -1,5 +1,6 @@
-//! Transmission chain, side shafts, tyres and vehicle (MODEL 2.6, 2.7).
-//! Mirrored in `shaders/driveline.wgsl` (`connection_torque`, `tyre_torque`, `road_force`).
+//! Transmission chain, side shafts, tyres and vehicle (docs/model.md §2.6, 2.7).
+//! Mirrored in `shaders/chain.wgsl` (`connection_torque`, `tyre_torque`, `road_force`); the chain
+//! itself is unrolled per connection by `src/integrate/gpu/codegen.rs` (`chain_rhs`).
 
 use crate::model::params::{DrivelineParams, VehicleParams};
 use crate::real::Real;
@@ -13,7 +14,7 @@ pub struct Connection<T> {
     pub damping: T,
     pub ratio: T,
     /// 1/i, precomputed: the right-hand side multiplies instead of dividing (a division costs ≈ 10
-    /// multiplications on a SIMD CPU, see `crate::flops`).
+    /// multiplications on a SIMD CPU, see `crate::tools::flops`).
     pub inv_ratio: T,
     /// b/2, rad (output side).
     pub half_backlash: T,
@@ -63,7 +64,7 @@ impl Connection<f64> {
     }
 }
 
-/// The rotor chain from the turbine hub to the rim, with rigid stages merged (MODEL 2.6).
+/// The rotor chain from the turbine hub to the rim, with rigid stages merged (docs/model.md §2.6).
 ///
 /// Rotor 0 is the turbine hub group `J_0 = I_t + J_in`; connection j joins rotor j to rotor j + 1; the
 /// last connection is the side-shaft pair (2 k_ss, 2 c_ss, b_ss) and the last rotor the rim (2 J_w,
@@ -259,7 +260,7 @@ mod tests {
 
     #[test]
     fn road_load_at_the_reference_point() {
-        // MODEL 4: sin χ = 0.0737 gives 150 N m locked at 53 km/h, 1250 rpm in 5th gear.
+        // docs/model.md §4: sin χ = 0.0737 gives 150 N m locked at 53 km/h, 1250 rpm in 5th gear.
         let p = DrivelineParams::default();
         let veh = Vehicle::from_params(&p.vehicle, p.wheels.radius, 0.0737);
         let w_rim = 1250.0 * std::f64::consts::PI / 30.0 / 2.749;

@@ -1,5 +1,5 @@
-//! Lock-up clutch: tanh friction with a Karnopp stick mode (MODEL 2.4).
-//! Mirrored in `shaders/driveline.wgsl` (`lockup_slip_torque`).
+//! Lock-up clutch: tanh friction with a Karnopp stick mode (docs/model.md §2.4).
+//! Mirrored in `shaders/clutch.wgsl` (`lockup_slip_torque`).
 
 use crate::model::params::{ClutchParams, FrictionLaw};
 use crate::real::Real;

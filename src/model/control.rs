@@ -1,5 +1,5 @@
-//! ECCC slip controller (MODEL 3) and the mean-speed governor of the scenarios (MODEL 4).
-//! Mirrored in `shaders/driveline.wgsl` (`eccc_command`, `governor_torque`).
+//! ECCC slip controller (docs/model.md §3) and the mean-speed governor of the scenarios (docs/model.md §4).
+//! Mirrored in `shaders/control.wgsl` (`eccc_command`, `governor_torque`).
 
 use crate::model::params::{ControlLaw, ControllerParams, GovernorParams};
 use std::sync::Arc;

@@ -1,9 +1,11 @@
-//! Hrovat–Tobler dynamic torque converter (MODEL 2.2) and its stator one-way clutch (MODEL 2.3).
+//! Hrovat–Tobler dynamic torque converter (docs/model.md §2.2) and its stator one-way clutch (docs/model.md §2.3).
 //!
 //! State `[ω_p, ω_t, ω_s, Q]`, axial torus velocity `v = Q/A`. The converter is one block of a larger
 //! mass matrix: in the driveline the pump inertia joins the engine rotor and the turbine inertia the
 //! turbine hub, so [`CoupledBlock`] takes the diagonal inertias from its caller.
-//! Mirrored in `shaders/driveline.wgsl` (`converter_flow`, `block_solve`).
+//! Mirrored in `shaders/converter.wgsl` (`converter_flow`); the block solve is inline in
+//! `driveline_rhs` (`shaders/plant.wgsl`) with its coefficients from `block_coeff`
+//! (`src/integrate/gpu/codegen.rs`).
 
 use crate::model::params::ConverterParams;
 use crate::real::Real;
@@ -80,7 +82,7 @@ impl Converter<f64> {
 }
 
 impl<T: Real> Converter<T> {
-    /// Exit tangential velocities, torques and the flow equation's right-hand side (MODEL 2.2).
+    /// Exit tangential velocities, torques and the flow equation's right-hand side (docs/model.md §2.2).
     ///
     /// Forward flow (Q ≥ 0): `c_p = R_p ω_p + v tan α_p`, `c_t = R_t ω_t + v tan α_t`,
     /// `c_s = R_s ω_s + v tan α_s`; reverse flow (Q < 0) each element discharges at its former inlet:
@@ -262,10 +264,10 @@ impl Converter<f64> {
         Some(0.5 * (lo + hi))
     }
 
-    /// Steady state at held speeds `w_p > w_t ≥ 0` (rad/s), stator mode resolved as in MODEL 2.3:
+    /// Steady state at held speeds `w_p > w_t ≥ 0` (rad/s), stator mode resolved as in docs/model.md §2.3:
     /// locked while the reaction it must supply (`−τ_s` at steady state) is ≥ 0, free otherwise
     /// (then at the speed where it carries no torque, which must be ≥ 0).
-    /// At `w_p == w_t` the steady state is Q = 0 with the stator free at ω_s = ω_t (MODEL 4).
+    /// At `w_p == w_t` the steady state is Q = 0 with the stator free at ω_s = ω_t (docs/model.md §4).
     pub fn steady_state(&self, w_p: f64, w_t: f64) -> Option<SteadyConverter> {
         if w_p <= 0.0 || w_t < 0.0 || w_t > w_p {
             return None;
@@ -316,7 +318,7 @@ impl Converter<f64> {
     }
 }
 
-/// One row of the converter's data sheet (scenario `characteristic`, MODEL 4).
+/// One row of the converter's data sheet (scenario `characteristic`, docs/model.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct CharacteristicPoint {
     /// Speed ratio ω_t/ω_p.

@@ -1,5 +1,5 @@
-//! Two-stage TCC damper with elastic end-stops (MODEL 2.5).
-//! Mirrored in `shaders/driveline.wgsl` (`damper_torque`, `end_stop`).
+//! Two-stage TCC damper with elastic end-stops (docs/model.md §2.5).
+//! Mirrored in `shaders/damper.wgsl` (`damper_torque`, `end_stop`).
 
 use crate::model::params::DamperParams;
 use crate::real::Real;
@@ -92,7 +92,7 @@ mod tests {
 
     #[test]
     fn carries_the_stated_torque_at_the_hard_stop() {
-        // MODEL 8: 15·16.9 + 60·1.4 = 337.5 N m at φ_2.
+        // docs/model.md §8: 15·16.9 + 60·1.4 = 337.5 N m at φ_2.
         let d = Damper::from_params(&DamperParams::default());
         assert!((d.torque(d.phi2, 0.0) - 337.5).abs() < 1e-9);
         assert!((d.torque(-d.phi2, 0.0) + 337.5).abs() < 1e-9);

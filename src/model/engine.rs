@@ -1,5 +1,6 @@
-//! Engine: crank, front cover and pump as one rotor, combustion torque of a 4-stroke I4 (MODEL 2.1).
-//! Mirrored in `shaders/driveline.wgsl` (`engine_torque`, `wot_torque`).
+//! Engine: crank, front cover and pump as one rotor, combustion torque of a 4-stroke I4 (docs/model.md §2.1).
+//! Mirrored in `shaders/engine.wgsl` (`engine_torque`); the full-load curve `wot_torque` is
+//! generated as a select chain by `src/integrate/gpu/codegen.rs`.
 
 use crate::model::params::EngineParams;
 use crate::real::Real;

@@ -1,8 +1,8 @@
-//! The steady operating point a run starts from (MODEL 4, "steady"): the computed equilibrium without
+//! The steady operating point a run starts from (docs/model.md §4, "steady"): the computed equilibrium without
 //! pulsation, so that settling takes seconds rather than tens of seconds.
 //!
 //! At equilibrium every rotor turns at constant speed: the chain speeds follow the ratios, the tyre
-//! slip balances the road load, the converter is in its steady state for the slip (MODEL 2.2/2.3), the
+//! slip balances the road load, the converter is in its steady state for the slip (docs/model.md §2.2/2.3), the
 //! plate turns with the turbine hub, the damper carries `T_d0 = T_hub − τ_t`, the clutch carries the same
 //! and the engine delivers `T_m = T_lu − τ_p`. With `load = torque` the grade is solved so that `T_m`
 //! equals the target.
@@ -115,7 +115,7 @@ fn balance(
     Some((y, t_m, t_d, v, conv))
 }
 
-/// Clutch command that carries `t_d` at slip `s` in the slip-mode law (MODEL 2.4):
+/// Clutch command that carries `t_d` at slip `s` in the slip-mode law (docs/model.md §2.4):
 /// `u = T_d0 / (T_lu,max·tanh(2·max(s, 2dV)/dV))`.
 fn command_for(clutch: &LockupClutch<f64>, t_d: f64, slip: f64) -> f64 {
     t_d / clutch.slip_torque(1.0, slip, 1.0)
@@ -230,7 +230,7 @@ pub fn equilibrium(
             rad_s_to_rpm(slip)
         )));
     }
-    // Integrator: u(0) carries T_d0 (MODEL 3): x_I(0) = u_0 − k_ff T_m0/T_lu,max.
+    // Integrator: u(0) carries T_d0 (docs/model.md §3): x_I(0) = u_0 − k_ff T_m0/T_lu,max.
     let layout = Layout {
         connections: k.chain.connections.len(),
     };

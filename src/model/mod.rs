@@ -1,4 +1,4 @@
-//! The driveline model of MODEL.md: readable parameters, components, the assembled plant and its
+//! The driveline model (docs/model.md): readable parameters, components, the assembled plant and its
 //! equilibrium.
 
 pub mod chain;

@@ -1,10 +1,11 @@
-//! The assembled driveline of MODEL section 1: state layout, right-hand side and mode switches.
+//! The assembled driveline of docs/model.md §1: state layout, right-hand side and mode switches.
 //!
 //! [`Plant`] is the compiled, SI, integrator-precision form of [`DrivelineParams`] plus the scenario's
 //! inputs (speed reference, grade). The RHS is written once, generic over [`Real`], and mirrored
-//! one-to-one in `shaders/driveline.wgsl` (`driveline_rhs`, `begin_step`).
+//! one-to-one in `shaders/plant.wgsl` (`driveline_rhs`, `stator_lock`, `engage`, `mode_switch`)
+//! and `shaders/step.wgsl` (the step loop).
 //!
-//! Coupled rotors (MODEL 2.1, 2.2): the engine rotor `J_ep = J_e + I_p` is the pump row and the turbine
+//! Coupled rotors (docs/model.md §2.1, 2.2): the engine rotor `J_ep = J_e + I_p` is the pump row and the turbine
 //! hub `J_0 = I_t + J_in` the turbine row of the converter block; with the clutch stuck the plate joins
 //! the pump row (`J_ep + J_c`). The four blocks (stick × stator mode) are factored once here.
 
@@ -17,7 +18,7 @@ use crate::model::engine::Engine;
 use crate::model::params::DrivelineParams;
 use crate::real::Real;
 
-/// Indices of the state vector (MODEL 1): crank phase, engine rotor, plate, damper twist, turbine hub,
+/// Indices of the state vector (docs/model.md §1): crank phase, engine rotor, plate, damper twist, turbine hub,
 /// stator, torus flow; then one (twist, output speed) pair per chain connection; then vehicle speed,
 /// the controller's two filters and integrator, the governor's two lags and integrator.
 pub mod idx {
@@ -97,7 +98,7 @@ impl Layout {
     }
 }
 
-/// Per-instance discrete modes, switched only at step boundaries (MODEL 2.3, 2.4, 7).
+/// Per-instance discrete modes, switched only at step boundaries (docs/model.md §2.3, 2.4, 7).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Modes<T> {
     /// Lock-up clutch stuck (plate part of the engine rotor).
@@ -295,7 +296,7 @@ impl<T: Real> Plant<T> {
         };
         let q = y[idx::Q];
 
-        // Governor (MODEL 4): two lags on ω_p, PI on the lagged speed. The full-load clamp uses the
+        // Governor (docs/model.md §4): two lags on ω_p, PI on the lagged speed. The full-load clamp uses the
         // lagged (mean) speed: the full-load curve is a mean-value map.
         let g = &self.governor;
         let (lag1, lag2) = (y[l.governor_lag1()], y[l.governor_lag2()]);
@@ -310,10 +311,10 @@ impl<T: Real> Plant<T> {
         dy[l.governor_lag2()] = (lag1 - lag2) * g.inv_tau;
         dy[l.governor_integrator()] = dx_g;
 
-        // Engine (MODEL 2.1).
+        // Engine (docs/model.md §2.1).
         let (t_e, sin2, cos2) = self.engine.torque(y[idx::THETA], w_p, t_m);
 
-        // Slip controller (MODEL 3).
+        // Slip controller (docs/model.md §3).
         let c = &self.controller;
         let (w_pf, w_tf) = (y[l.w_p_filtered()], y[l.w_t_filtered()]);
         let s_req = c.setpoint_rpm(lag2);
@@ -322,7 +323,7 @@ impl<T: Real> Plant<T> {
         dy[l.w_t_filtered()] = (w_t - w_tf) * c.inv_tau_f;
         dy[l.slip_integrator()] = dx_i;
 
-        // Damper (MODEL 2.5) and lock-up clutch (MODEL 2.4).
+        // Damper (docs/model.md §2.5) and lock-up clutch (docs/model.md §2.4).
         let phi_dot = w_c - w_t;
         let t_d = self.damper.torque(y[idx::PHI], phi_dot);
         let t_slip = if m.stick {
@@ -331,10 +332,10 @@ impl<T: Real> Plant<T> {
             self.clutch.slip_torque(u, w_p - w_c, m.slip_dir)
         };
 
-        // Converter fluid (MODEL 2.2).
+        // Converter fluid (docs/model.md §2.2).
         let flow = self.converter.flow(w_p, w_t, w_s, q);
 
-        // Chain (MODEL 2.6, 2.7): connection torques, then each rotor's external torque.
+        // Chain (docs/model.md §2.6, 2.7): connection torques, then each rotor's external torque.
         let ch = &self.chain;
         let n = l.connections;
         let mut t_conn_prev = T::zero(); // torque of the connection feeding the current rotor
@@ -381,7 +382,7 @@ impl<T: Real> Plant<T> {
                 (t_tyre * veh.inv_wheel_radius - veh.road_force(v)) * veh.inv_mass;
         }
 
-        // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (MODEL 2.1–2.3).
+        // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (docs/model.md §2.1–2.3).
         let pump_ext = if m.stick { t_e - t_d } else { t_e - t_slip };
         let block = &self.blocks[2 * usize::from(m.stick) + usize::from(m.stator_free)];
         let [a_p, a_t, a_s, q_dot] = block.solve([
@@ -436,7 +437,7 @@ impl<T: Real> Plant<T> {
         }
     }
 
-    /// Mode switches at a step boundary (MODEL 2.3, 2.4), then the first RK4 stage `k1 = f(t, y)` in
+    /// Mode switches at a step boundary (docs/model.md §2.3, 2.4), then the first RK4 stage `k1 = f(t, y)` in
     /// the final modes:
     /// 1. a free stator whose speed fell to 0 locks;
     /// 2. a slipping clutch whose slip changed sign (`d·s ≤ 0`) merges plate and engine rotor
@@ -449,7 +450,7 @@ impl<T: Real> Plant<T> {
     /// energy balance books as dissipation.
     ///
     /// The shader takes this apart into iterations of its step loop (`stator_lock`, `engage`,
-    /// `mode_switch` in `shaders/driveline.wgsl`): the same switches in the same order, with the
+    /// `mode_switch` in `shaders/plant.wgsl`): the same switches in the same order, with the
     /// engagement decided from the step-start RHS's command, which equals `can_transmit`'s.
     pub fn begin_step(&self, t: T, y: &mut [T], m: &mut Modes<T>, k1: &mut [T]) -> (Aux<T>, T) {
         let mut switch_loss = T::zero();

@@ -1,6 +1,6 @@
 //! How a component declares its parameters: once, with unit, default, bound, meaning and source.
 //!
-//! A component's parameter struct is written with [`component!`]. That one declaration yields
+//! A component's parameter struct is written with [`crate::component!`]. That one declaration yields
 //! - the serde struct (every field optional in a grid: `#[serde(default)]`, unknown keys refused),
 //! - its `Default` (the declared defaults),
 //! - the range validation of every field with a message that names the path, the value and the
@@ -209,7 +209,7 @@ pub struct FieldSpec {
     pub nested: Option<fn() -> &'static [FieldSpec]>,
 }
 
-/// A component's parameter struct: declared with [`component!`].
+/// A component's parameter struct: declared with [`crate::component!`].
 pub trait Component: Default + Serialize {
     /// The declared fields, in declaration order.
     fn fields() -> &'static [FieldSpec];

@@ -1,4 +1,4 @@
-//! The closed-loop ramp of `sweep table` (`closed_loop.csv`, [`crate::closed_loop`]): fuel index F and
+//! The closed-loop ramp of `sweep table` (`closed_loop.csv`, [`crate::decide::closed_loop`]): fuel index F and
 //! NVH index N per ramp window against the window's mean engine speed, one curve per setpoint policy
 //! (locked, constant slip, raw table, smoothed table), the table's speed span shaded.
 
@@ -12,7 +12,7 @@ use super::front::padded;
 use super::labels::fmt_auto;
 use super::render::{Figure, FONT};
 use super::PlotError;
-use crate::table::CLOSED_LOOP_CSV;
+use crate::decide::table::CLOSED_LOOP_CSV;
 
 /// Image size, px.
 pub const SIZE: (u32, u32) = (900, 760);

@@ -18,8 +18,8 @@ use super::decimate::thin_scatter;
 use super::labels::{fmt_auto, metric_label};
 use super::render::{Figure, FAILED, FONT};
 use super::PlotError;
+use crate::decide::table::{PARETO_CSV, SLIP, TABLE_CSV, TABLE_JSON};
 use crate::results::{cell_label, CsvReader};
-use crate::table::{PARETO_CSV, SLIP, TABLE_CSV, TABLE_JSON};
 
 /// Image size of a front, px.
 pub const SIZE: (u32, u32) = (860, 660);

@@ -295,7 +295,7 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                 let family = match &opts.curves {
                     Some(c) => Some(m.find_axis(c)?),
                     None => m
-                        .axis(crate::table::SLIP)
+                        .axis(crate::decide::table::SLIP)
                         .filter(|a| a.len() >= 2)
                         .or_else(|| m.plot_axes().into_iter().find(|a| a.name != x.name)),
                 };
@@ -332,7 +332,7 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
         None => report.notes.push(format!(
             "no Pareto fronts or slip table: {} has no {} yet (run `sweep table {}`, then `sweep plot` again)",
             dir.display(),
-            crate::table::PARETO_CSV,
+            crate::decide::table::PARETO_CSV,
             dir.display()
         )),
         Some(fr) => {
@@ -455,7 +455,7 @@ fn index_json(r: &PlotReport) -> Json {
 fn write_index(out: &Path, r: &PlotReport) -> Result<(), PlotError> {
     let p = out.join(INDEX);
     let text = serde_json::to_string_pretty(&index_json(r)).expect("JSON") + "\n";
-    crate::export::write_atomic(&p, text.as_bytes())
+    crate::results::atomic::write_atomic(&p, text.as_bytes())
         .map_err(|e| PlotError(format!("cannot write {}: {e}", p.display())))
 }
 

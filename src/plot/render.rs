@@ -3,7 +3,7 @@
 //!
 //! Every figure draws on a plotters [`DrawingArea`] of either backend, so one drawing routine gives
 //! both formats. PNG: plotters' bitmap backend into an RGB buffer, encoded with `png`; SVG: plotters'
-//! SVG backend into a string. Both are written with [`crate::export::write_atomic`].
+//! SVG backend into a string. Both are written with [`crate::results::atomic::write_atomic`].
 //!
 //! Text: DejaVu Sans compiled into the binary (`assets/fonts/DejaVuSans.ttf`, licence beside it),
 //! registered with plotters' `ab_glyph` font path as `sans-serif` on first use (SVG text layout)
@@ -145,7 +145,7 @@ pub fn svg_string(fig: &impl Figure) -> Result<String, PlotError> {
 pub fn save(fig: &impl Figure, stem: &Path, format: Format) -> Result<Vec<PathBuf>, PlotError> {
     let mut out = Vec::new();
     let write = |p: &Path, bytes: &[u8]| {
-        crate::export::write_atomic(p, bytes)
+        crate::results::atomic::write_atomic(p, bytes)
             .map_err(|e| PlotError(format!("cannot write {}: {e}", p.display())))
     };
     if format.png() {

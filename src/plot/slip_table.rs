@@ -12,7 +12,7 @@ use super::front::padded;
 use super::labels::fmt_auto;
 use super::render::{Figure, FONT};
 use super::PlotError;
-use crate::table::TABLE_CSV;
+use crate::decide::table::TABLE_CSV;
 
 /// Image size, px.
 pub const SIZE: (u32, u32) = (900, 600);

@@ -1,4 +1,4 @@
-//! `sweep trace` output ([`crate::trace::TRACE_COLUMNS`]) as stacked time plots sharing the time
+//! `sweep trace` output ([`crate::tools::trace::TRACE_COLUMNS`]) as stacked time plots sharing the time
 //! axis: speeds (pump, clutch plate, turbine), torques (engine, mean, lock-up, damper), slip
 //! against its setpoint, and the clutch command. Each series is min/max-decimated onto the panel's
 //! pixel columns ([`envelope`]), so a trace of 10⁶ samples draws as a few thousand points and keeps
@@ -79,7 +79,7 @@ impl TraceFigure {
                 return Err(PlotError(format!(
                     "{} has no column `{name}`: not a CSV of `sweep trace` (expected {})",
                     path.display(),
-                    crate::trace::TRACE_COLUMNS.join(", ")
+                    crate::tools::trace::TRACE_COLUMNS.join(", ")
                 )));
             }
         }

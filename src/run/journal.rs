@@ -1,7 +1,7 @@
 //! The durable journal of a run (`journal.jsonl`): a header line naming the plan, the shard and
 //! the columns, then one JSON line per finished instance — `{"id", "label", "status", "steps",
 //! "rows"}`, where `rows` are the instance's rows of metrics.csv as arrays of cells. Each batch is
-//! appended with one write and synced; `--resume` reads it back through [`read_journal`].
+//! appended with one write and synced; `--resume` reads it back through `read_journal`.
 
 use std::collections::HashMap;
 use std::fs::File;

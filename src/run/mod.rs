@@ -1,4 +1,4 @@
-//! The run stage: a [`SweepPlan`] run batch by batch into a results folder, with the durable
+//! The run stage: a [`crate::grid::SweepPlan`] run batch by batch into a results folder, with the durable
 //! journal, `--resume`, `--shard`, and the merge of shard folders.
 //!
 //! The boundary: [`crate::grid`] turns text into a plan and knows nothing of files besides the grid;
@@ -22,7 +22,7 @@
 //!
 //! The stage by concept: [`step`] (the step rule, estimates, `sweep plan`), [`rows`] (an instance's
 //! rows of metrics.csv), [`journal`] (the durable journal and `--resume`), [`execute`] (the batch
-//! loop and the manifest it keeps), [`summary`] (summary.md), [`merge`] (shard folders into one).
+//! loop and the manifest it keeps), [`summary`] (summary.md), [`mod@merge`] (shard folders into one).
 
 #![allow(clippy::result_large_err)] // RunError carries a GridError (see grid.rs)
 
@@ -160,7 +160,7 @@ pub enum Event<'a> {
     Finalizing,
 }
 
-/// The outcome of [`run`] or [`merge`].
+/// The outcome of [`run`] or [`merge()`].
 #[derive(Clone, Debug, Serialize)]
 pub struct RunReport {
     pub out: PathBuf,

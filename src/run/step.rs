@@ -66,7 +66,7 @@ pub(crate) fn prepare(plan: &SweepPlan, k: usize) -> Result<Instance, SetupError
     Instance::prepare(&p, &plan.scenario)
 }
 
-/// The step of a run: the given one, or the automatic rule (MODEL 7) over the plan's sample, so
+/// The step of a run: the given one, or the automatic rule (docs/model.md §7) over the plan's sample, so
 /// every shard and every resumed session of a plan integrates with the same step. With `examine`,
 /// a given step is reported together with what the rule would choose.
 pub fn resolve_step(plan: &SweepPlan, examine: bool) -> Result<StepReport, RunError> {

@@ -1,4 +1,4 @@
-//! `sweep table`: Pareto fronts per window, the slip look-up table and its QP smoothing (MODEL 6),
+//! `sweep table`: Pareto fronts per window, the slip look-up table and its QP smoothing (docs/model.md §6),
 //! read from a complete results folder of `sweep run`.
 //!
 //! * **Rows**: `metrics.csv` rows with status `completed` and finite `F` and `N` (the first two
@@ -114,7 +114,7 @@ pub struct TableOptions {
     pub max_step: Option<f64>,
     pub s_min: Option<f64>,
     pub s_max: Option<f64>,
-    /// Re-simulate the smoothed table and run the closed-loop ramp ([`crate::closed_loop`]); `None`
+    /// Re-simulate the smoothed table and run the closed-loop ramp ([`crate::decide::closed_loop`]); `None`
     /// skips that stage.
     pub closed_loop: Option<LoopOptions>,
 }

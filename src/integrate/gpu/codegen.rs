@@ -31,7 +31,7 @@
 //! - [`block_coeff`] — the converter block coefficient of the current modes: a select between the
 //!   four factored blocks (`Plant::blocks`, index 2·stick + stator_free) at constant offsets, where
 //!   `P(P_BLOCKS + 7·mode + c)` would index `prm` dynamically.
-//! - [`chain_rhs`] — the chain (`Plant::rhs`, MODEL 2.6) with its N_CONN connections unrolled:
+//! - [`chain_rhs`] — the chain (`Plant::rhs`, docs/model.md §2.6) with its N_CONN connections unrolled:
 //!   each connection reads and writes the state indices of its rotors and twist, which depend on
 //!   the layout; a loop would index `ys`/`dy` dynamically.
 //!
@@ -260,7 +260,7 @@ pub fn wot_torque(layout: &DeviceLayout) -> String {
         layout.param_offset("WOT_SLOPE"),
     );
     let mut wot = format!(
-        "// MODEL 2.1: full-load torque (Engine::wot), linear interpolation held at the ends.\n\
+        "// docs/model.md §2.1: full-load torque (Engine::wot), linear interpolation held at the ends.\n\
          fn wot_torque(w: f32) -> f32 {{\n    var t0 = P({}u);\n    var w0 = w;\n    var s = 0.0;\n",
         t + WOT_POINTS - 1
     );
@@ -298,7 +298,7 @@ pub fn block_coeff(layout: &DeviceLayout) -> String {
     g
 }
 
-/// `chain_rhs()` (Plant::rhs, MODEL 2.6): for each connection j, the twist rate
+/// `chain_rhs()` (Plant::rhs, docs/model.md §2.6): for each connection j, the twist rate
 /// `δ̇_j = ω_j / i_j − ω_{j+1}`, its torque `T_j = connection_torque(δ_j, δ̇_j)` (chain.wgsl) and
 /// the acceleration of its input rotor `ω̇_j = (T_{j−1} − T_j / i_j) / J_j` (rotor 0, the turbine
 /// hub, is loaded with `T_0 / i_0` in the converter block instead).

@@ -176,7 +176,7 @@ pub const BENCH_WINDOWS: usize = 10;
 /// row's position in the workload's 16 setpoints, 4 rpm apart); the metric rows are formatted as
 /// CSV and written atomically to a temporary file. Returns `(pareto_s, qp_s, write_s)`.
 pub fn post_stages(results: &[InstanceResult]) -> (f64, f64, f64) {
-    use crate::pareto::{min_f_subject_to_n, non_dominated_sort, Point};
+    use crate::decide::pareto::{min_f_subject_to_n, non_dominated_sort, Point};
     let t = Instant::now();
     let mut windows: Vec<Vec<Point>> = vec![Vec::new(); BENCH_WINDOWS];
     for (k, r) in results.iter().enumerate() {
@@ -205,10 +205,10 @@ pub fn post_stages(results: &[InstanceResult]) -> (f64, f64, f64) {
     let pareto_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     if !targets.is_empty() {
-        let settings = crate::smooth::SmoothSettings::new(0.0, 60.0)
+        let settings = crate::decide::smooth::SmoothSettings::new(0.0, 60.0)
             .with_lambda(1.0)
             .with_max_step(Some(10.0));
-        let _ = crate::smooth::smooth_table(
+        let _ = crate::decide::smooth::smooth_table(
             &targets,
             &vec![1.0; targets.len()],
             &vec![None; targets.len()],
@@ -226,9 +226,9 @@ pub fn post_stages(results: &[InstanceResult]) -> (f64, f64, f64) {
     let header: Vec<&str> = std::iter::once("id")
         .chain(crate::metrics::METRIC_COLUMNS)
         .collect();
-    let text = crate::export::csv(&header, rows);
+    let text = crate::results::csv_text(&header, rows);
     let p = std::env::temp_dir().join(format!("sweep-bench-{}.csv", std::process::id()));
-    let _ = crate::export::write_atomic(&p, text.as_bytes());
+    let _ = crate::results::atomic::write_atomic(&p, text.as_bytes());
     let _ = std::fs::remove_file(&p);
     let write_s = t.elapsed().as_secs_f64();
     (pareto_s, qp_s, write_s)
@@ -295,9 +295,9 @@ pub fn table(rows: &[BenchRow]) -> String {
     s
 }
 
-/// Operation counts per RHS and per step ([`crate::flops`]) of the benchmark's instances: locked,
+/// Operation counts per RHS and per step ([`crate::tools::flops`]) of the benchmark's instances: locked,
 /// slipping at 20 and 40 rpm, and the mean over [`workload`]'s 16 setpoints.
-pub fn cost_rows(dt_s: f64) -> Vec<(String, crate::flops::CostModel)> {
+pub fn cost_rows(dt_s: f64) -> Vec<(String, crate::tools::flops::CostModel)> {
     let settings = SteadySettings {
         settle_s: 0.2,
         window_revs: 4,
@@ -307,14 +307,14 @@ pub fn cost_rows(dt_s: f64) -> Vec<(String, crate::flops::CostModel)> {
         p.controller.slip_rpm = slip;
         let inst = Instance::prepare(&p, &Scenario::Steady(settings.clone()))
             .expect("default model has an equilibrium");
-        crate::flops::cost_model(&inst, dt_s)
+        crate::tools::flops::cost_model(&inst, dt_s)
     };
-    let mut rows: Vec<(String, crate::flops::CostModel)> = [0.0, 20.0, 40.0]
+    let mut rows: Vec<(String, crate::tools::flops::CostModel)> = [0.0, 20.0, 40.0]
         .iter()
         .map(|&s| (format!("slip {s} rpm"), at(s)))
         .collect();
-    let all: Vec<crate::flops::CostModel> = (0..16).map(|k| at(4.0 * k as f64)).collect();
-    let mean = |f: &dyn Fn(&crate::flops::CostModel) -> f64| {
+    let all: Vec<crate::tools::flops::CostModel> = (0..16).map(|k| at(4.0 * k as f64)).collect();
+    let mean = |f: &dyn Fn(&crate::tools::flops::CostModel) -> f64| {
         all.iter().map(f).sum::<f64>() / all.len() as f64
     };
     let mut m = all[0];
@@ -345,7 +345,7 @@ pub fn cost_rows(dt_s: f64) -> Vec<(String, crate::flops::CostModel)> {
 }
 
 /// [`cost_rows`] as a Markdown table.
-pub fn cost_table(rows: &[(String, crate::flops::CostModel)]) -> String {
+pub fn cost_table(rows: &[(String, crate::tools::flops::CostModel)]) -> String {
     let mut s = String::from(
         "| instance | per | add/sub | mul | div | sqrt | transcendental | compare | FLOPs | weighted |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
@@ -359,8 +359,8 @@ pub fn cost_table(rows: &[(String, crate::flops::CostModel)]) -> String {
     }
     s.push_str(&format!(
         "\nweighted = add + mul + compare + {} × (div + sqrt) + {} × transcendental (FMA-slot equivalents on a SIMD CPU without hardware transcendentals).\n",
-        crate::flops::DIV_WEIGHT,
-        crate::flops::TRANSCENDENTAL_WEIGHT
+        crate::tools::flops::DIV_WEIGHT,
+        crate::tools::flops::TRANSCENDENTAL_WEIGHT
     ));
     s
 }

@@ -6,7 +6,7 @@
 //!
 //! Conversions of constants (`Real::c`) are not counted: on the device they are literals.
 //! `sin_cos` counts as one `sin` and one `cos`, as in WGSL. The count is of the CPU reference's
-//! operations, which the shader mirrors term by term (`shaders/driveline.wgsl`).
+//! operations, which the shader mirrors term by term (`shaders/*.wgsl`, one file per model module).
 
 use std::cell::Cell;
 use std::cmp::Ordering;

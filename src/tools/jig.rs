@@ -1,8 +1,8 @@
-//! The converter test jig of thesis 3.1 (MODEL 4 "jig"): the pump driven by an input-torque profile,
+//! The converter test jig of thesis 3.1 (docs/model.md §4 "jig"): the pump driven by an input-torque profile,
 //! the turbine through a spring-damper to a rotary load with a speed-dependent torque.
 //!
 //! It verifies the converter on its own: torque multiplication, coupling (stator free, no stator
-//! torque), reversed flow in overrun, and the energy law of MODEL 2.2
+//! torque), reversed flow in overrun, and the energy law of docs/model.md §2.2
 //! `Σ T_ext·ω = d/dt(½ xᵀM x) + |Q|·P_L`. The thesis gives no jig data beyond the torque profile, so the
 //! load (inertia, spring, quadratic drag) is chosen here so that each phase of the profile reaches its
 //! steady regime: 100 N m settles near 2500 rpm pump speed in the coupling range.
@@ -156,7 +156,7 @@ impl JigSample {
     }
 }
 
-/// The energy law over an interval (MODEL 2.2), J.
+/// The energy law over an interval (docs/model.md §2.2), J.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct EnergyBalance {
     /// ∫ Σ T_ext·ω dt (pump input, spring on the turbine; a locked stator does no work).
@@ -212,7 +212,7 @@ pub fn run_jig(conv: &ConverterParams, s: &JigSettings, energy_window: (f64, f64
         if booking && e_start.is_none() {
             e_start = Some(plant.coenergy(&y, conv));
         }
-        // Stator switches at the step boundary (MODEL 2.3).
+        // Stator switches at the step boundary (docs/model.md §2.3).
         if free && y[2] <= 0.0 {
             if booking {
                 energy.switch_loss += 0.5 * conv.i_stator * y[2] * y[2];

@@ -1,0 +1,8 @@
+//! Stand-alone tools beside the sweep pipeline: the converter test jig ([`jig`]), time series of one
+//! instance ([`trace`]), the backend benchmark ([`mod@bench`]) and the operation count of the cost
+//! model ([`flops`]).
+
+pub mod bench;
+pub mod flops;
+pub mod jig;
+pub mod trace;
