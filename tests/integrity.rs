@@ -198,3 +198,25 @@ fn a_grid_file_that_never_ends_is_refused() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(e.contains("/dev/zero") && e.contains("larger than"), "{e}");
 }
+
+#[test]
+fn a_plant_the_step_rule_cannot_linearise_is_an_error_not_a_hang() {
+    for (step, want) in [("step = \"auto\"\n", 1), ("", 0)] {
+        let g = grid(
+            "huge-radius",
+            &format!(
+                "[sweep]\nscenario = \"steady\"\n{step}[base]\n\"converter.r_pump\" = 1e299\n"
+            ),
+        );
+        let o = sweep_within(&["plan", g.to_str().unwrap()], 60);
+        assert_eq!(o.status.code(), Some(want), "{step:?}: {}", text(&o));
+        if want == 1 {
+            let e = stderr(&o);
+            assert!(
+                e.contains("automatic step rule cannot linearise instance 0")
+                    && e.contains("fixed `step`"),
+                "{e}"
+            );
+        }
+    }
+}

@@ -459,10 +459,10 @@ fn an_unstable_instance_ends_non_finite_with_its_time_and_spares_its_neighbours(
 #[test]
 fn automatic_step_is_bound_by_the_mesh_mode_and_the_sixth_order() {
     let inst = steady_instance(20.0);
-    let lambda = spectral_radius(&inst);
+    let lambda = spectral_radius(&inst).unwrap();
     // docs/model.md §7: |λ|max ≈ 6850 s⁻¹ from the 1.09 kHz mesh mode.
     assert!((lambda / 6850.0 - 1.0).abs() < 0.1, "|λ|max = {lambda}");
-    let choice = choose_step(&[inst], 16);
+    let choice = choose_step(&[inst], 16).unwrap();
     assert!((choice.dt_stability_s - 2.5 / lambda).abs() < 1e-12);
     // 40 steps per period of order 6 at 1250 rpm: 1/(40·125 Hz) = 2e-4 s.
     assert!((choice.dt_accuracy_s - 2.0e-4).abs() < 1e-12);

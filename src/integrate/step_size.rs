@@ -3,6 +3,7 @@
 //! accuracy bound (≥ 40 steps per period of the highest engine order at the highest speed).
 
 use serde::Serialize;
+use thiserror::Error;
 
 use crate::model::engine::ORDERS;
 use crate::model::plant::{idx, Modes};
@@ -12,6 +13,29 @@ use crate::scenario::Instance;
 pub const STABILITY_PRODUCT: f64 = 2.5;
 /// Steps per period of the highest engine order (docs/model.md §7).
 pub const STEPS_PER_PERIOD: f64 = 40.0;
+
+/// Most QR sweeps the Schur decomposition of one Jacobian may take. A well-posed driveline
+/// Jacobian (about 20 × 20) converges in a few sweeps per eigenvalue; the limit only turns a
+/// non-converging iteration (absurd parameter magnitudes) into an error instead of a hang.
+pub const MAX_SCHUR_ITERATIONS: usize = 10_000;
+
+/// Why the automatic rule could not linearise an instance.
+#[derive(Clone, Debug, Error, PartialEq)]
+pub enum StepRuleError {
+    #[error("its Jacobian is not finite (∂f_{row}/∂y_{col} = {value}): the parameters are outside any scale the model can linearise")]
+    NonFiniteJacobian { row: usize, col: usize, value: f64 },
+    #[error("the eigenvalue iteration did not converge in {0} sweeps")]
+    NoConvergence(usize),
+}
+
+/// The automatic rule failed on one examined instance (its index in the slice given to
+/// [`choose_step`]).
+#[derive(Clone, Debug, Error, PartialEq)]
+#[error("the automatic step rule cannot linearise instance {index}: {reason}")]
+pub struct StepRuleFailure {
+    pub index: usize,
+    pub reason: StepRuleError,
+}
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StepChoice {
@@ -50,9 +74,11 @@ pub fn jacobian(
     jac
 }
 
-/// Spectral radius of the Jacobian at the initial state, taken with the clutch stuck and the damper
-/// pushed into hard-stop contact by p_95 (so the contact stiffness and damping are included).
-pub fn spectral_radius(inst: &Instance) -> f64 {
+/// Spectral radius `max |λ_i|` of the Jacobian at the initial state, taken with the clutch stuck
+/// and the damper pushed into hard-stop contact by p_95 (so the contact stiffness and damping are
+/// included). The eigenvalues come from a real Schur decomposition limited to
+/// [`MAX_SCHUR_ITERATIONS`] sweeps.
+pub fn spectral_radius(inst: &Instance) -> Result<f64, StepRuleError> {
     let plant = &inst.plant;
     let mut y0 = inst.y0.clone();
     let sign = if y0[idx::PHI] >= 0.0 { 1.0 } else { -1.0 };
@@ -64,15 +90,30 @@ pub fn spectral_radius(inst: &Instance) -> f64 {
         stator_free: inst.modes0.stator_free,
     };
     let jac = jacobian(plant, &y0, &modes);
-    jac.complex_eigenvalues()
+    if let Some((k, v)) = jac.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        // Column-major storage: entry k is (k mod n, k div n).
+        let n = jac.nrows();
+        return Err(StepRuleError::NonFiniteJacobian {
+            row: k % n,
+            col: k / n,
+            value: *v,
+        });
+    }
+    let schur = nalgebra::linalg::Schur::try_new(jac, f64::EPSILON, MAX_SCHUR_ITERATIONS)
+        .ok_or(StepRuleError::NoConvergence(MAX_SCHUR_ITERATIONS))?;
+    Ok(schur
+        .complex_eigenvalues()
         .iter()
         .map(|l| l.norm())
-        .fold(0.0, f64::max)
+        .fold(0.0, f64::max))
 }
 
 /// Chooses the step for a batch. With more than `max_examined` instances an evenly spaced subset is
 /// examined (first and last included); the rest share its stiffest value.
-pub fn choose_step(instances: &[Instance], max_examined: usize) -> StepChoice {
+pub fn choose_step(
+    instances: &[Instance],
+    max_examined: usize,
+) -> Result<StepChoice, StepRuleFailure> {
     let n = instances.len();
     let picks: Vec<usize> = if n <= max_examined.max(2) {
         (0..n).collect()
@@ -81,10 +122,12 @@ pub fn choose_step(instances: &[Instance], max_examined: usize) -> StepChoice {
             .map(|k| k * (n - 1) / (max_examined - 1))
             .collect()
     };
-    let lambda_max = picks
-        .iter()
-        .map(|&k| spectral_radius(&instances[k]))
-        .fold(0.0, f64::max);
+    let mut lambda_max: f64 = 0.0;
+    for &k in &picks {
+        let radius = spectral_radius(&instances[k])
+            .map_err(|reason| StepRuleFailure { index: k, reason })?;
+        lambda_max = lambda_max.max(radius);
+    }
     let n_max_rpm = instances
         .iter()
         .map(|i| i.max_speed_rpm)
@@ -92,11 +135,11 @@ pub fn choose_step(instances: &[Instance], max_examined: usize) -> StepChoice {
     let f_max = ORDERS[ORDERS.len() - 1] * n_max_rpm / 60.0;
     let dt_accuracy_s = 1.0 / (STEPS_PER_PERIOD * f_max);
     let dt_stability_s = STABILITY_PRODUCT / lambda_max;
-    StepChoice {
+    Ok(StepChoice {
         dt_s: dt_accuracy_s.min(dt_stability_s),
         dt_stability_s,
         dt_accuracy_s,
         lambda_max,
         examined: picks.len(),
-    }
+    })
 }

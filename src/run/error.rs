@@ -28,6 +28,9 @@ pub enum RunError {
     NoFeasibleSample { sampled: usize, reason: String },
     #[error("merge: {0}")]
     Merge(String),
+    /// The automatic step rule failed; the failure's index is the instance's in the plan.
+    #[error("{0} (counting the plan's instances from 0); give a fixed `step` in [sweep] to run it anyway")]
+    StepRule(crate::integrate::step_size::StepRuleFailure),
     #[error("instances {first} and {second} of the plan have the same id {id}: a 64-bit hash collision; change the grid slightly (e.g. one value in its last digit)")]
     IdCollision {
         first: usize,

@@ -7,7 +7,7 @@ use serde::Serialize;
 use super::{RunError, Shard, CPU_STEPS_PER_S_PER_THREAD, INSTANCE_BYTES, STEP_SAMPLE};
 use crate::error::SetupError;
 use crate::grid::{human_bytes, SweepPlan};
-use crate::integrate::step_size::{choose_step, StepChoice};
+use crate::integrate::step_size::{choose_step, StepChoice, StepRuleFailure};
 use crate::integrate::{Backend, StepSize};
 use crate::metrics::WindowMetrics;
 use crate::results::manifest::{Estimate, StepRecord};
@@ -90,12 +90,27 @@ pub fn resolve_step(plan: &SweepPlan, examine: bool) -> Result<StepReport, RunEr
     let first_infeasible = prepared
         .iter()
         .find_map(|r| r.as_ref().err().map(|e| e.to_string()));
-    let ok: Vec<Instance> = prepared.into_iter().filter_map(Result::ok).collect();
+    // The feasible sample with each instance's index in the plan.
+    let (ok_index, ok): (Vec<usize>, Vec<Instance>) = picks
+        .iter()
+        .zip(prepared)
+        .filter_map(|(&k, r)| r.ok().map(|i| (k, i)))
+        .unzip();
     let infeasible = picks.len() - ok.len();
     let choice = if ok.is_empty() {
         None
     } else {
-        Some(choose_step(&ok, ok.len()))
+        match choose_step(&ok, ok.len()) {
+            Ok(c) => Some(c),
+            // A given step runs regardless; the report then has no rule to compare with.
+            Err(_) if given.is_some() => None,
+            Err(failure) => {
+                return Err(RunError::StepRule(StepRuleFailure {
+                    index: ok_index[failure.index],
+                    reason: failure.reason,
+                }))
+            }
+        }
     };
     let dt_s = match (given, &choice) {
         (Some(dt), _) => dt,
