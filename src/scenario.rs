@@ -163,7 +163,6 @@ impl Instance {
                     ));
                 }
                 let speed = p.operating.speed_rpm;
-                let eq = equilibrium(p, speed, Load::of(p))?;
                 let w = speed * RPM;
                 let mut plant = Plant::compile(
                     p,
@@ -172,8 +171,9 @@ impl Instance {
                         rate: 0.0,
                         t_ramp: 0.0,
                     },
-                    eq.grade_sin,
                 );
+                let eq = equilibrium(&plant, p, speed, Load::of(p))?;
+                plant.vehicle = plant.vehicle.at_grade(eq.grade_sin);
                 plant.reference_slip = eq.slip;
                 // Generous limit: settle plus twice the nominal window duration.
                 let window_time = s.window_revs as f64 * 2.0 * std::f64::consts::PI / w;
@@ -202,13 +202,14 @@ impl Instance {
                             .into(),
                     ));
                 }
-                let eq = equilibrium(p, r.from_rpm, Load::Grade(p.operating.grade_sin))?;
                 let speed_ref = SpeedReference {
                     w0: r.from_rpm * RPM,
                     rate: (r.to_rpm - r.from_rpm) * RPM / r.duration_s,
                     t_ramp: r.duration_s,
                 };
-                let mut plant = Plant::compile(p, speed_ref, eq.grade_sin);
+                let mut plant = Plant::compile(p, speed_ref);
+                let eq = equilibrium(&plant, p, r.from_rpm, Load::Grade(p.operating.grade_sin))?;
+                plant.vehicle = plant.vehicle.at_grade(eq.grade_sin);
                 plant.reference_slip = eq.slip;
                 Ok(Self {
                     plant,

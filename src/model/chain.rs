@@ -161,6 +161,8 @@ pub struct Vehicle<T> {
     pub rolling1: T,
     /// m g sin χ, N.
     pub grade_force: T,
+    /// m g, N (the grade force per unit sin χ).
+    pub weight: T,
     /// 2 r_w² C_x, N m² (the tyre damper `c_t = 2 r_w² C_x / max(v, 1 m/s)`).
     pub tyre_coeff: T,
     pub rigid_tyres: bool,
@@ -178,10 +180,19 @@ impl Vehicle<f64> {
             rolling0: mg * v.rolling_f0,
             rolling1: mg * v.rolling_f1,
             grade_force: mg * grade_sin,
+            weight: mg,
             tyre_coeff: 2.0 * wheel_radius * wheel_radius * v.tyre_slip_stiffness_each,
             rigid_tyres: v.rigid_tyres,
         }
     }
+    /// The same vehicle on the road grade `sin χ = grade_sin`: `F_grade = m g sin χ`.
+    pub fn at_grade(&self, grade_sin: f64) -> Self {
+        Self {
+            grade_force: self.weight * grade_sin,
+            ..*self
+        }
+    }
+
     pub fn cast<T: Real>(&self) -> Vehicle<T> {
         Vehicle {
             mass: T::c(self.mass),
@@ -192,6 +203,7 @@ impl Vehicle<f64> {
             rolling0: T::c(self.rolling0),
             rolling1: T::c(self.rolling1),
             grade_force: T::c(self.grade_force),
+            weight: T::c(self.weight),
             tyre_coeff: T::c(self.tyre_coeff),
             rigid_tyres: self.rigid_tyres,
         }

@@ -8,13 +8,11 @@
 //! equals the target.
 
 use crate::error::SetupError;
-use crate::model::chain::{Chain, Vehicle};
 use crate::model::clutch::LockupClutch;
-use crate::model::control::{Eccc, Law};
-use crate::model::converter::{Converter, SteadyConverter};
-use crate::model::damper::Damper;
+use crate::model::control::Law;
+use crate::model::converter::SteadyConverter;
 use crate::model::params::{DrivelineParams, LoadSpec};
-use crate::model::plant::{idx, Layout, Modes};
+use crate::model::plant::{idx, Layout, Modes, Plant};
 use crate::units::{rad_s_to_rpm, rpm_to_rad_s};
 
 /// The equilibrium state and the quantities it was built from.
@@ -51,30 +49,21 @@ impl Load {
     }
 }
 
-struct Pieces {
-    conv: Converter<f64>,
-    clutch: LockupClutch<f64>,
-    damper: Damper<f64>,
-    chain: Chain<f64>,
-    controller: Eccc<f64>,
-}
-
 /// Everything at engine speed `w_p` and slip `s` for grade `grade`, or `None` if the converter has no
 /// forward steady state there.
 fn balance(
-    p: &DrivelineParams,
-    k: &Pieces,
+    k: &Plant<f64>,
     w_p: f64,
     slip: f64,
     grade: f64,
 ) -> Option<(Vec<f64>, f64, f64, f64, SteadyConverter)> {
     let w_t = w_p - slip;
-    let conv = k.conv.steady_state(w_p, w_t)?;
-    let veh = Vehicle::from_params(&p.vehicle, p.wheels.radius, grade);
+    let conv = k.converter.steady_state(w_p, w_t)?;
+    let veh = k.vehicle.at_grade(grade);
     let ratio = k.chain.total_ratio();
     let w_rim = w_t / ratio;
     let v = veh.steady_speed(w_rim);
-    let t_ss = if p.vehicle.rigid_tyres {
+    let t_ss = if veh.rigid_tyres {
         veh.wheel_radius * veh.road_force(v)
     } else {
         veh.tyre_torque(w_rim, v)
@@ -133,19 +122,16 @@ fn bisect(lo: f64, hi: f64, f: impl Fn(f64) -> Option<f64>) -> Option<f64> {
     Some(if f(hi).is_some() { hi } else { lo })
 }
 
-/// The equilibrium at mean engine speed `speed_rpm` under `load`.
+/// The equilibrium of the compiled `plant` at mean engine speed `speed_rpm` under `load`. The
+/// plant's own components are used (nothing is compiled twice); its road grade is ignored, since
+/// the equilibrium chooses it (or takes it from `load`). `p` supplies the full-load curve in rpm.
 pub fn equilibrium(
+    plant: &Plant<f64>,
     p: &DrivelineParams,
     speed_rpm: f64,
     load: Load,
 ) -> Result<Equilibrium, SetupError> {
-    let k = Pieces {
-        conv: Converter::from_params(&p.converter),
-        clutch: LockupClutch::from_params(&p.clutch),
-        damper: Damper::from_params(&p.damper),
-        chain: Chain::from_params(p),
-        controller: Eccc::from_params(&p.controller, p.clutch.capacity),
-    };
+    let k = plant;
     let w_p = rpm_to_rad_s(speed_rpm);
     let where_ = format!("{speed_rpm} rpm");
 
@@ -160,14 +146,14 @@ pub fn equilibrium(
             }
             Law::Fixed => {
                 let u = k.controller.command;
-                let (_, _, t_d_locked, _, _) = balance(p, &k, w_p, 0.0, grade)?;
+                let (_, _, t_d_locked, _, _) = balance(k, w_p, 0.0, grade)?;
                 if t_d_locked.abs() <= u * k.clutch.capacity {
                     return Some(0.0);
                 }
                 // Friction at slip s plus what the converter carries must equal the hub load.
                 // From 1e-4 rad/s (0.001 rpm): below it the converter's head is lost in rounding.
                 bisect(1e-4, w_p * 0.999, |s| {
-                    let (_, _, t_d, _, _) = balance(p, &k, w_p, s, grade)?;
+                    let (_, _, t_d, _, _) = balance(k, w_p, s, grade)?;
                     Some(k.clutch.slip_torque(u, s, 1.0) - t_d)
                 })
             }
@@ -175,7 +161,7 @@ pub fn equilibrium(
     };
     let solve_at = |grade: f64| -> Option<(Vec<f64>, f64, f64, f64, SteadyConverter, f64)> {
         let s = slip_for(grade)?;
-        let (y, t_m, t_d, v, conv) = balance(p, &k, w_p, s, grade)?;
+        let (y, t_m, t_d, v, conv) = balance(k, w_p, s, grade)?;
         Some((y, t_m, t_d, v, conv, s))
     };
     let grade = match load {

@@ -189,8 +189,10 @@ pub struct Plant<T> {
 }
 
 impl Plant<f64> {
-    /// Compiles validated parameters with the scenario's speed reference and grade (sin χ).
-    pub fn compile(p: &DrivelineParams, speed_ref: SpeedReference<f64>, grade_sin: f64) -> Self {
+    /// Compiles validated parameters with the scenario's speed reference, on a flat road: the
+    /// scenario sets the grade (sin χ) from the equilibrium it finds with this plant
+    /// ([`crate::model::equilibrium::equilibrium`], [`Vehicle::at_grade`]).
+    pub fn compile(p: &DrivelineParams, speed_ref: SpeedReference<f64>) -> Self {
         let converter = Converter::from_params(&p.converter);
         let clutch = LockupClutch::from_params(&p.clutch);
         let chain = Chain::from_params(p);
@@ -216,7 +218,7 @@ impl Plant<f64> {
             converter,
             clutch,
             damper: Damper::from_params(&p.damper),
-            vehicle: Vehicle::from_params(&p.vehicle, p.wheels.radius, grade_sin),
+            vehicle: Vehicle::from_params(&p.vehicle, p.wheels.radius, 0.0),
             controller: Eccc::from_params(&p.controller, p.clutch.capacity),
             governor: Governor::from_params(&p.governor),
             speed_ref,
