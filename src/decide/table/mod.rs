@@ -123,10 +123,16 @@ pub struct TableOptions {
 pub const HV_STRIDES: [usize; 5] = [1, 2, 5, 10, 25];
 
 /// Hypervolume convergence of one window's points `(slip, F, N)` (all decision values) against the
-/// window's nadir.
-fn hv_convergence(pts: &[(f64, f64, f64)]) -> ([f64; 2], Vec<HvStep>) {
-    let reference = pts.iter().fold([f64::NEG_INFINITY; 2], |r, p| {
-        [r[0].max(p.1), r[1].max(p.2)]
+/// grid's reference point (`[objectives] reference`, in the objectives' order) when it gives one,
+/// else the window's nadir (worst F, worst N).
+fn hv_convergence(
+    pts: &[(f64, f64, f64)],
+    given_reference: Option<[f64; 2]>,
+) -> ([f64; 2], Vec<HvStep>) {
+    let reference = given_reference.unwrap_or_else(|| {
+        pts.iter().fold([f64::NEG_INFINITY; 2], |r, p| {
+            [r[0].max(p.1), r[1].max(p.2)]
+        })
     });
     let mut slips: Vec<f64> = pts.iter().map(|p| p.0).collect();
     slips.sort_by(f64::total_cmp);
@@ -402,6 +408,11 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
             })
             .collect();
         let fronts = non_dominated_sort(&points, 2);
+        let given_reference = manifest
+            .as_ref()
+            .and_then(|m| m.objectives.as_ref())
+            .and_then(|o| o.reference.as_deref())
+            .and_then(|r| <[f64; 2]>::try_from(r).ok());
         let (hv_reference, hv_steps) = hv_convergence(
             &members
                 .iter()
@@ -413,6 +424,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
                     )
                 })
                 .collect::<Vec<_>>(),
+            given_reference,
         );
         for (r, front) in fronts.fronts.iter().enumerate() {
             for e in front {
@@ -647,6 +659,20 @@ mod tests {
         assert_eq!(interp(&xs, &ys, 20.0), Some(2.0));
         assert_eq!(interp(&xs, &ys, 0.0), Some(1.0));
         assert_eq!(interp(&xs, &ys, 21.0), None);
+    }
+
+    /// The hypervolume is taken against the grid's reference point when it gives one: the front
+    /// {(1, 3), (2, 2), (3, 1)} against (4, 4) covers 3 + 2 + 1 = 6; against its nadir (3, 3)
+    /// only (2, 2) lies strictly inside, covering 1.
+    #[test]
+    fn hypervolume_uses_the_given_reference_point() {
+        let pts = [(0.0, 1.0, 3.0), (10.0, 2.0, 2.0), (20.0, 3.0, 1.0)];
+        let (r, steps) = hv_convergence(&pts, Some([4.0, 4.0]));
+        assert_eq!(r, [4.0, 4.0]);
+        assert!((steps[0].hypervolume - 6.0).abs() < 1e-12, "{:?}", steps[0]);
+        let (r, steps) = hv_convergence(&pts, None);
+        assert_eq!(r, [3.0, 3.0]);
+        assert!((steps[0].hypervolume - 1.0).abs() < 1e-12, "{:?}", steps[0]);
     }
 
     #[test]

@@ -180,8 +180,8 @@ fn hv_markdown(r: &TableReport) -> String {
         return String::new();
     }
     let mut s = String::from(
-        "\n### Hypervolume convergence\n\nHypervolume of each window's front against the window's nadir \
-         (worst F, worst N), when only every k-th swept slip is simulated, relative to the full grid \
+        "\n### Hypervolume convergence\n\nHypervolume of each window's front against the grid's reference \
+         point (`[objectives] reference`) or, without one, the window's nadir (worst F, worst N), when only every k-th swept slip is simulated, relative to the full grid \
          (in brackets: slips kept / points on the front).\n\n| window | HV (full grid) |",
     );
     for k in &strides[1..] {
