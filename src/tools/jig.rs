@@ -25,8 +25,10 @@ pub struct JigSettings {
     pub spring_damping: f64,
     /// Load torque `c_L ω_L |ω_L|`, N m s²/rad². Default 1.7e-3 (100 N m at ≈ 2300 rpm).
     pub load_coefficient: f64,
-    /// Input torque profile: `[start time s, torque N m]`, piecewise constant. Default thesis 3.1:
-    /// 0 for 5 s, 100 for 30 s, 200 for 25 s, −200 for 25 s, then 100.
+    /// Input torque profile: `[start time s, torque N m]`, piecewise constant. Default thesis 3.1
+    /// with an engine-drag overrun: 0 for 5 s, 100 for 30 s, 200 for 25 s, −20 for 25 s, then 100.
+    /// (The thesis's −200 N m reverses this converter's pump within a second: its reverse capacity
+    /// at 3300 rpm turbine speed is only ≈ 40–90 N m; see docs/model.md §4.)
     pub profile: Vec<[f64; 2]>,
     /// End time, s. Default 120.
     pub end_s: f64,
