@@ -105,3 +105,46 @@ fn every_declared_numeric_parameter_reaches_the_device() {
         "{reached} declared numeric parameters reach the device; {elsewhere:?} act elsewhere"
     );
 }
+
+/// `sweep params --json` lists every path a grid accepts and only those: each listed path, set in
+/// a grid's `[base]` to its listed default, parses into a plan; each leaf of the parameter tree
+/// is listed.
+#[test]
+fn sweep_params_json_lists_exactly_the_paths_a_grid_accepts() {
+    let o = crate::cases::sweep(&["params", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::cases::text(&o));
+    let listed: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
+    let paths: Vec<&str> = listed.iter().map(|e| e["path"].as_str().unwrap()).collect();
+    for leaf in DrivelineParams::default().leaf_paths() {
+        assert!(paths.contains(&leaf.as_str()), "{leaf} is a parameter but not listed");
+    }
+    for entry in &listed {
+        let path = entry["path"].as_str().unwrap();
+        for key in ["unit", "bounds", "meaning", "kind"] {
+            assert!(entry[key].is_string(), "{path}: no {key}");
+        }
+        // An absent optional gain is written as a number in a grid.
+        let value = match &entry["default"] {
+            serde_json::Value::Null => serde_json::json!(0.5),
+            v => v.clone(),
+        };
+        let toml_value = toml::Value::try_from(&value).unwrap();
+        let mut base = toml::map::Map::new();
+        base.insert(path.to_string(), toml_value);
+        let mut doc = toml::map::Map::new();
+        doc.insert("base".into(), toml::Value::Table(base));
+        let grid = format!(
+            "[sweep]\nscenario = \"steady\"\n{}",
+            toml::to_string(&toml::Value::Table(doc)).unwrap()
+        );
+        sweep::grid::SweepPlan::parse(&grid, "listed.toml")
+            .unwrap_or_else(|e| panic!("listed `{path}` is refused by a grid: {e}\n{grid}"));
+    }
+    // And an unlisted path is refused.
+    let e = sweep::grid::SweepPlan::parse(
+        "[sweep]\nscenario = \"steady\"\n[base]\n\"damper.phi3_deg\" = 1.0\n",
+        "unlisted.toml",
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("damper.phi3_deg"), "{e}");
+}
