@@ -127,7 +127,7 @@ struct RunArgs {
     #[arg(long, value_name = "K/N")]
     shard: Option<Shard>,
     /// Instances per batch (default: the grid's `batch`, else 256).
-    #[arg(long)]
+    #[arg(long, value_parser = batch_size)]
     batch: Option<usize>,
     /// Print the plan (instances, step, estimates) and stop; writes nothing.
     #[arg(long)]
@@ -146,7 +146,7 @@ struct PlanArgs {
     backend: Option<Backend>,
     #[arg(long, value_name = "K/N")]
     shard: Option<Shard>,
-    #[arg(long)]
+    #[arg(long, value_parser = batch_size)]
     batch: Option<usize>,
 }
 
@@ -321,6 +321,19 @@ fn instance_count(s: &str) -> Result<f64, String> {
         |v| v >= 1.0 && v <= max && v.fract() == 0.0,
         &format!("a whole number within [1, {max:e}]"),
     )
+}
+
+/// Instances per batch: 1 to 1e6, the bound of a grid's `batch`.
+fn batch_size(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number"))?;
+    if (1..=1_000_000).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!("{n} is out of range: must be within [1, 1000000]"))
+    }
 }
 
 /// Applies `path=value` overrides; values parse as JSON (numbers, booleans) or else as strings.

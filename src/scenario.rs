@@ -171,7 +171,7 @@ impl Instance {
                         rate: 0.0,
                         t_ramp: 0.0,
                     },
-                );
+                )?;
                 let eq = equilibrium(&plant, p, speed, Load::of(p))?;
                 plant.vehicle = plant.vehicle.at_grade(eq.grade_sin);
                 plant.reference_slip = eq.slip;
@@ -207,7 +207,7 @@ impl Instance {
                     rate: (r.to_rpm - r.from_rpm) * RPM / r.duration_s,
                     t_ramp: r.duration_s,
                 };
-                let mut plant = Plant::compile(p, speed_ref);
+                let mut plant = Plant::compile(p, speed_ref)?;
                 let eq = equilibrium(&plant, p, r.from_rpm, Load::Grade(p.operating.grade_sin))?;
                 plant.vehicle = plant.vehicle.at_grade(eq.grade_sin);
                 plant.reference_slip = eq.slip;

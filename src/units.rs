@@ -7,7 +7,9 @@
 //! ([`wgsl_constants`]), never a retyped literal.
 //!
 //! The conversion functions keep the arithmetic the model always used (`n · π / 30`, a product
-//! then a division), so results do not depend on which helper a caller picks.
+//! then a division). That is not always the same f64 as a product with the constant
+//! (`n · RPM_TO_RAD_S` rounds once less); each call site keeps the form it had, so results are
+//! unchanged by this module.
 
 use std::f64::consts::PI;
 

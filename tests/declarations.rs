@@ -19,6 +19,10 @@ const ACTS_ELSEWHERE: &[(&str, &str)] = &[
     ("metrics.alpha_ref", "the host reduction of N_abs (metrics.rs)"),
 ];
 
+// `controller.table_speed_rpm` / `table_slip_rpm` are empty by default, so they have no element
+// to nudge here; `gpu_vs_cpu::table_driven_ramps_match_the_cpu_reference` holds their device path
+// to the CPU.
+
 /// A value of `v` moved slightly inside `bound` (relative 1e-3, or 1e-3 from zero).
 fn nudged(v: f64, bound: &Bound) -> f64 {
     let up = v + 1e-3 * v.abs().max(1.0);
@@ -116,7 +120,10 @@ fn sweep_params_json_lists_exactly_the_paths_a_grid_accepts() {
     let listed: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
     let paths: Vec<&str> = listed.iter().map(|e| e["path"].as_str().unwrap()).collect();
     for leaf in DrivelineParams::default().leaf_paths() {
-        assert!(paths.contains(&leaf.as_str()), "{leaf} is a parameter but not listed");
+        assert!(
+            paths.contains(&leaf.as_str()),
+            "{leaf} is a parameter but not listed"
+        );
     }
     for entry in &listed {
         let path = entry["path"].as_str().unwrap();

@@ -120,6 +120,7 @@ fn non_finite_or_non_positive_command_line_numbers_are_usage_errors() {
         &["table", "results", "--ramp-grade", "5"],
         &["table", "results", "--nvh-max", "-0.1"],
         &["table", "results", "--smooth", "inf"],
+        &["plan", "grids/quick.toml", "--batch", "0"],
     ];
     for args in cases {
         let o = sweep_within(args, 10);
@@ -219,4 +220,51 @@ fn a_plant_the_step_rule_cannot_linearise_is_an_error_not_a_hang() {
             );
         }
     }
+}
+
+/// Within rounding of the mass-matrix bound, validation and the plant's factorisation may round
+/// differently: either way the outcome is a clean result or a clean error, never a panic.
+#[test]
+fn densities_at_the_mass_matrix_bound_never_panic() {
+    use sweep::model::params::DrivelineParams;
+    use sweep::scenario::{Instance, Scenario, SteadySettings};
+    // The bound for the default geometry, from the validation message.
+    let mut p = DrivelineParams::default();
+    p.converter.density = 1e9;
+    let msg = p.validate().unwrap_err().to_string();
+    let bound: f64 = msg
+        .split("must be < ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no bound in {msg}"));
+    let mut rho = bound * (1.0 - 64.0 * f64::EPSILON);
+    let (mut ok, mut refused) = (0, 0);
+    while rho < bound * (1.0 + 64.0 * f64::EPSILON) {
+        p.converter.density = rho;
+        match Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())) {
+            Ok(_) => ok += 1,
+            Err(e) => {
+                assert!(e.to_string().contains("converter.density"), "{e}");
+                refused += 1;
+            }
+        }
+        rho = f64::from_bits(rho.to_bits() + 7);
+    }
+    assert!(ok > 0 && refused > 0, "ok {ok}, refused {refused}");
+}
+
+#[test]
+fn an_automatic_step_below_the_floor_is_refused() {
+    let g = grid(
+        "stiff-stop",
+        "[sweep]\nscenario = \"steady\"\nstep = \"auto\"\n[base]\n\"damper.k_stop_nm_per_deg\" = 1e14\n",
+    );
+    let o = sweep_within(&["plan", g.to_str().unwrap()], 60);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        e.contains("below the floor of 1e-7 s") && e.contains("fixed `step`"),
+        "{e}"
+    );
 }

@@ -106,7 +106,8 @@ pub(super) fn one_of(list: &[&str]) -> String {
 }
 
 /// Reads a text file of at most `limit` bytes. Reads through `take`, so a device that never ends
-/// (`/dev/zero`, a FIFO left open) is refused at the limit instead of filling memory.
+/// (`/dev/zero`) is refused at the limit instead of filling memory. (A FIFO whose writer never
+/// writes still blocks in `read`.)
 pub(super) fn read_bounded(path: &Path, limit: u64) -> Result<String, String> {
     use std::io::Read;
     let f = std::fs::File::open(path).map_err(|e| e.to_string())?;

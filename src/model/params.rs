@@ -87,6 +87,8 @@ component! {
     /// Hrovat–Tobler torque converter geometry and inertias (model section 2.2).
     pub struct ConverterParams {
         /// Fluid density ρ
+        /// Also bounded above by the positive-definite mass matrix of the converter:
+        /// ρ Σ S_i²/d_i < L_f/A (with the default geometry, ρ < 5.7e4 kg/m³).
         density: f64 = 850.0, unit::KG_M3, Bound::Positive, "E: hot ATF";
         /// Mean exit radius of the pump R_p
         r_pump: f64 = 0.105, unit::M, Bound::Positive, "C";
@@ -168,7 +170,7 @@ impl ConverterParams {
                 path: "converter.density".into(),
                 value: self.density,
                 bound: format!(
-                    "< {max_density:.6e} kg/m³ with these blade shapes, flow area, path length and \
+                    "< {max_density:e} kg/m³ with these blade shapes, flow area, path length and \
                      inertias: the converter's mass matrix must be positive definite, \
                      ρ Σ S_i²/d_i < L_f/A (here Σ S_i²/d_i = {coupling:.6e} m²/kg, \
                      L_f/A = {inertance_per_density:.6e} 1/m)"
@@ -512,15 +514,6 @@ impl DrivelineParams {
                         other => other,
                     })?;
             }
-        }
-        // The law's default gains fill absent ones; the declared bounds checked the given ones.
-        let (ff, kp, ki) = ct.resolved_gains();
-        for (path, v) in [
-            ("controller.k_ff", ff),
-            ("controller.kp", kp),
-            ("controller.ki", ki),
-        ] {
-            Bound::NonNegative.check(path, v, unit::NONE)?;
         }
         Ok(())
     }
@@ -903,33 +896,38 @@ mod tests {
             {
                 continue;
             }
-            let outside = match field.bound {
-                Bound::Positive => 0.0,
-                Bound::NonNegative => -1.0,
-                Bound::Range { lo, lo_open, .. } => {
-                    if lo_open {
-                        lo
-                    } else {
-                        lo - 1.0
-                    }
-                }
+            // Just outside each end of the bound (both ends of a range).
+            let outside: Vec<f64> = match field.bound {
+                Bound::Positive => vec![0.0],
+                Bound::NonNegative => vec![-1.0],
+                Bound::Range {
+                    lo,
+                    hi,
+                    lo_open,
+                    hi_open,
+                } => vec![
+                    if lo_open { lo } else { lo - 1.0 },
+                    if hi_open { hi } else { hi + 1.0 },
+                ],
                 Bound::Finite | Bound::Typed => continue,
             };
-            let mut p = DrivelineParams::default();
-            p.set_path(&info.path, json!(outside)).unwrap();
-            let msg = p
-                .validate()
-                .expect_err(&format!("{} = {outside} validated", info.path))
-                .to_string();
-            assert!(
-                msg.contains(&format!("`{}`", info.path))
-                    && msg.contains(&info.bounds.replace(" (unless rigid)", "")),
-                "{}: {msg}",
-                info.path
-            );
-            checked += 1;
+            for v in outside {
+                let mut p = DrivelineParams::default();
+                p.set_path(&info.path, json!(v)).unwrap();
+                let msg = p
+                    .validate()
+                    .expect_err(&format!("{} = {v} validated", info.path))
+                    .to_string();
+                assert!(
+                    msg.contains(&format!("`{}`", info.path))
+                        && msg.contains(&info.bounds.replace(" (unless rigid)", "")),
+                    "{}: {msg}",
+                    info.path
+                );
+                checked += 1;
+            }
         }
-        assert!(checked > 60, "only {checked} bounds checked");
+        assert!(checked > 70, "only {checked} bounds checked");
     }
 
     /// A rigid stage lifts the stiffness bound its declaration marks `unless rigid`.

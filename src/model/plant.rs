@@ -9,6 +9,7 @@
 //! hub `J_0 = I_t + J_in` the turbine row of the converter block; with the clutch stuck the plate joins
 //! the pump row (`J_ep + J_c`). The four blocks (stick × stator mode) are factored once here.
 
+use crate::error::ParamError;
 use crate::model::chain::{Chain, Vehicle};
 use crate::model::clutch::LockupClutch;
 use crate::model::control::{Eccc, Governor};
@@ -192,7 +193,14 @@ impl Plant<f64> {
     /// Compiles validated parameters with the scenario's speed reference, on a flat road: the
     /// scenario sets the grade (sin χ) from the equilibrium it finds with this plant
     /// ([`crate::model::equilibrium::equilibrium`], [`Vehicle::at_grade`]).
-    pub fn compile(p: &DrivelineParams, speed_ref: SpeedReference<f64>) -> Self {
+    ///
+    /// Fails only if the converter's mass matrix is not positive definite in floating point:
+    /// validation refuses that with its bound ([`crate::model::params::ConverterParams::check_mass_matrix`]),
+    /// but within a few ulps of the bound the factorisation's rounding can still decide it.
+    pub fn compile(
+        p: &DrivelineParams,
+        speed_ref: SpeedReference<f64>,
+    ) -> Result<Self, ParamError> {
         let converter = Converter::from_params(&p.converter);
         let clutch = LockupClutch::from_params(&p.clutch);
         let chain = Chain::from_params(p);
@@ -206,14 +214,26 @@ impl Plant<f64> {
             ])
         };
         let factor = |stick: bool, free: bool| {
-            block(stick)
-                .factor(free)
-                .expect("validated inertias give a positive-definite converter block")
+            block(stick).factor(free).ok_or_else(|| ParamError::Inconsistent {
+                path: "converter.density".into(),
+                reason: format!(
+                    "the converter's mass matrix is not positive definite (stick {stick}, stator free {free}): \
+                     ρ = {} kg/m³ lies within rounding of its bound (see the bound `converter.density` \
+                     states when it is clearly above)",
+                    p.converter.density
+                ),
+            })
         };
         let layout = Layout {
             connections: chain.connections.len(),
         };
-        Self {
+        let blocks = [
+            factor(false, false)?,
+            factor(false, true)?,
+            factor(true, false)?,
+            factor(true, true)?,
+        ];
+        Ok(Self {
             engine: Engine::from_params(&p.engine),
             converter,
             clutch,
@@ -223,12 +243,7 @@ impl Plant<f64> {
             governor: Governor::from_params(&p.governor),
             speed_ref,
             j_ep,
-            blocks: [
-                factor(false, false),
-                factor(false, true),
-                factor(true, false),
-                factor(true, true),
-            ],
+            blocks,
             layout,
             location_ratio: [
                 1.0,
@@ -239,7 +254,7 @@ impl Plant<f64> {
             chain,
             alpha_ref: p.metrics.alpha_ref,
             reference_slip: 0.0,
-        }
+        })
     }
 
     /// The same plant in another precision (the CPU f32 mirror of the device).

@@ -207,6 +207,8 @@ pub struct FieldSpec {
     pub choices: &'static [&'static str],
     /// The nested component's fields (tables and lists of tables).
     pub nested: Option<fn() -> &'static [FieldSpec]>,
+    /// The length of a fixed array (`[f64; N]`).
+    pub len: Option<usize>,
 }
 
 /// A component's parameter struct: declared with [`crate::component!`].
@@ -223,6 +225,7 @@ pub trait ParamValue {
     const KIND: Kind;
     const CHOICES: &'static [&'static str] = &[];
     const NESTED: Option<fn() -> &'static [FieldSpec]> = None;
+    const LEN: Option<usize> = None;
     fn check_bound(&self, path: &str, bound: &Bound, unit: Unit) -> Result<(), ParamError>;
 }
 
@@ -245,6 +248,7 @@ impl ParamValue for Option<f64> {
 
 impl<const N: usize> ParamValue for [f64; N] {
     const KIND: Kind = Kind::Array;
+    const LEN: Option<usize> = Some(N);
     fn check_bound(&self, path: &str, bound: &Bound, unit: Unit) -> Result<(), ParamError> {
         for (k, v) in self.iter().enumerate() {
             bound.check(&format!("{path}.{k}"), *v, unit)?;
@@ -359,6 +363,7 @@ macro_rules! component {
                             unless: $crate::component!(@unless $($flag)?),
                             choices: <$ty as ParamValue>::CHOICES,
                             nested: <$ty as ParamValue>::NESTED,
+                            len: <$ty as ParamValue>::LEN,
                         },
                     )*
                 ];
@@ -546,25 +551,35 @@ fn meaning(f: &FieldSpec) -> String {
 /// field, `transmission.stages.1.ratio` to the stage's `ratio`), if any.
 pub fn describe<C: Component>(path: &str) -> Option<&'static FieldSpec> {
     let mut fields = C::fields();
-    let mut found: Option<&'static FieldSpec> = None;
-    let mut segs = path.split('.').peekable();
-    while let Some(seg) = segs.next() {
-        if seg.parse::<usize>().is_ok() {
-            match found.map(|f| f.kind) {
-                Some(Kind::Array | Kind::List) if segs.peek().is_none() => return found,
-                Some(Kind::TableList) => continue,
-                _ => return None,
-            }
-        }
+    let mut segs = path.split('.');
+    loop {
+        let seg = segs.next()?;
         let f = fields.iter().find(|f| f.name == seg)?;
-        found = Some(f);
-        if let Some(n) = f.nested {
-            fields = n();
-        } else if segs.peek().is_some_and(|s| s.parse::<usize>().is_err()) {
-            return None;
+        match f.kind {
+            // A table is addressed by its fields, never as a whole.
+            Kind::Table => fields = (f.nested?)(),
+            // The whole list, or one entry's field: `list.k.field`.
+            Kind::TableList => match segs.next() {
+                None => return Some(f),
+                Some(k) => {
+                    k.parse::<usize>().ok()?;
+                    fields = (f.nested?)();
+                }
+            },
+            // The whole array, or one element `array.k` (within a fixed array's length).
+            Kind::Array | Kind::List => {
+                return match (segs.next(), segs.next()) {
+                    (None, _) => Some(f),
+                    (Some(k), None) => {
+                        let k: usize = k.parse().ok()?;
+                        f.len.is_none_or(|n| k < n).then_some(f)
+                    }
+                    _ => None,
+                }
+            }
+            _ => return segs.next().is_none().then_some(f),
         }
     }
-    found
 }
 
 /// `Damper φ1` → `damper φ1` (axis labels read like the metric labels); acronyms stay.
@@ -582,5 +597,117 @@ fn lower_first(s: &str) -> String {
 /// unit, `slip setpoint s_req (rpm)`; `None` for a path no component declares.
 pub fn label<C: Component>(path: &str) -> Option<String> {
     let f = describe::<C>(path)?;
-    Some(format!("{} ({})", lower_first(short_label(f)), f.unit.0))
+    // Which entry or element, so that two axes of one list get two labels.
+    let at: String = path
+        .split('.')
+        .filter(|s| s.parse::<usize>().is_ok())
+        .map(|k| format!(" [{k}]"))
+        .collect();
+    Some(format!(
+        "{}{at} ({})",
+        lower_first(short_label(f)),
+        f.unit.0
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::DrivelineParams;
+
+    #[test]
+    fn bounds_admit_and_state_every_end() {
+        let u = unit::DEG;
+        for (b, text, inside, ends, outside) in [
+            (
+                Bound::closed(0.0, 90.0),
+                "within [0, 90] deg",
+                45.0,
+                [true, true],
+                [-1e-9, 90.000001],
+            ),
+            (
+                Bound::open(0.0, 90.0),
+                "within (0, 90) deg",
+                45.0,
+                [false, false],
+                [-1.0, 91.0],
+            ),
+            (
+                Bound::closed_open(0.0, 90.0),
+                "within [0, 90) deg",
+                45.0,
+                [true, false],
+                [-1.0, 91.0],
+            ),
+            (
+                Bound::open_closed(0.0, 90.0),
+                "within (0, 90] deg",
+                45.0,
+                [false, true],
+                [-1.0, 91.0],
+            ),
+        ] {
+            assert_eq!(b.text(u), text);
+            assert!(b.admits(inside), "{text}");
+            assert_eq!([b.admits(0.0), b.admits(90.0)], ends, "{text}");
+            assert!(!b.admits(outside[0]) && !b.admits(outside[1]), "{text}");
+            assert!(!b.admits(f64::NAN) && !b.admits(f64::INFINITY), "{text}");
+        }
+        assert_eq!(Bound::Positive.text(u), "> 0");
+        assert!(!Bound::Positive.admits(0.0) && Bound::Positive.admits(1e-300));
+        assert!(Bound::NonNegative.admits(0.0) && !Bound::NonNegative.admits(-1e-300));
+        assert!(Bound::Finite.admits(-1e300) && !Bound::Finite.admits(f64::NEG_INFINITY));
+        // No unit word for dimensionless values.
+        assert_eq!(Bound::closed(0.0, 1.0).text(unit::NONE), "within [0, 1]");
+        let e = Bound::open(0.0, 90.0)
+            .check("damper.phi1_deg", 95.0, u)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "parameter `damper.phi1_deg` = 95 is out of range: must be within (0, 90) deg"
+        );
+    }
+
+    #[test]
+    fn describe_resolves_exactly_the_addressable_paths() {
+        let d = |p: &str| describe::<DrivelineParams>(p).map(|f| f.name);
+        assert_eq!(d("damper.phi1_deg"), Some("phi1_deg"));
+        assert_eq!(d("engine.order_phase_deg"), Some("order_phase_deg"));
+        assert_eq!(d("engine.order_phase_deg.2"), Some("order_phase_deg"));
+        assert_eq!(d("engine.wot_torque.12"), Some("wot_torque"));
+        assert_eq!(d("transmission.stages"), Some("stages"));
+        assert_eq!(d("transmission.stages.1.ratio"), Some("ratio"));
+        for wrong in [
+            "engine",
+            "damper",
+            "damper.phi3_deg",
+            "damper.phi1_deg.0",
+            "engine.order_phase_deg.3",
+            "engine.order_phase_deg.x",
+            "engine.order_phase_deg.1.2",
+            "transmission.stages.ratio",
+            "transmission.stages.0",
+            "transmission.stages.0.1.ratio",
+            "transmission.stages.x.ratio",
+            "transmission.stages.0.ratio.1",
+            "",
+        ] {
+            assert_eq!(d(wrong), None, "{wrong}");
+        }
+    }
+
+    #[test]
+    fn labels_name_the_entry_of_a_list_or_array() {
+        let l = |p: &str| label::<DrivelineParams>(p).unwrap();
+        assert_eq!(
+            l("transmission.stages.0.ratio"),
+            "stage speed ratio i = ω_in/ω_out [0] (–)"
+        );
+        assert_ne!(
+            l("transmission.stages.0.ratio"),
+            l("transmission.stages.1.ratio")
+        );
+        assert_eq!(l("damper.phi1_deg"), "damper φ1, stage-2 angle (deg)");
+    }
 }

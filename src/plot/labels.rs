@@ -205,11 +205,11 @@ mod tests {
         );
         assert_eq!(
             axis_label("transmission.stages.1.ratio"),
-            "stage speed ratio i = ω_in/ω_out (–)"
+            "stage speed ratio i = ω_in/ω_out [1] (–)"
         );
         assert_eq!(
             axis_label("engine.order_phase_deg.2"),
-            "phases ψ_2, ψ_4, ψ_6 of the combustion orders (deg)"
+            "phases ψ_2, ψ_4, ψ_6 of the combustion orders [2] (deg)"
         );
         assert_eq!(axis_label("window"), "engine speed, window centre (rpm)");
         // Not a declared parameter: the unit its suffix says.

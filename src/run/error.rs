@@ -28,6 +28,8 @@ pub enum RunError {
     NoFeasibleSample { sampled: usize, reason: String },
     #[error("merge: {0}")]
     Merge(String),
+    #[error("the automatic step rule gives {dt_s:e} s (|λ|max {lambda_max:e} 1/s), below the floor of {floor:e} s: some stiffness or time constant of the grid is far outside a driveline's; give a fixed `step` in [sweep] to run it anyway", floor = crate::grid::MIN_STEP_S)]
+    StepBelowFloor { dt_s: f64, lambda_max: f64 },
     /// The automatic step rule failed; the failure's index is the instance's in the plan.
     #[error("{0} (counting the plan's instances from 0); give a fixed `step` in [sweep] to run it anyway")]
     StepRule(crate::integrate::step_size::StepRuleFailure),

@@ -114,6 +114,12 @@ pub fn resolve_step(plan: &SweepPlan, examine: bool) -> Result<StepReport, RunEr
     };
     let dt_s = match (given, &choice) {
         (Some(dt), _) => dt,
+        (None, Some(c)) if c.dt_s < crate::grid::MIN_STEP_S => {
+            return Err(RunError::StepBelowFloor {
+                dt_s: c.dt_s,
+                lambda_max: c.lambda_max,
+            })
+        }
         (None, Some(c)) => c.dt_s,
         (None, None) => {
             return Err(RunError::NoFeasibleSample {
