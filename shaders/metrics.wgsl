@@ -65,7 +65,10 @@ fn add_integrands(b: f32, a: Aux) {
 fn close_revolution() {
     add_closed_to_slot();
     wsum[W_REVS] += 1.0;
-    let e = closed[IG_SLIP] / closed[IG_TIME] * RAD_S_TO_RPM - P(P_SLIP_REQ_RPM);
+    // Against the revolution's mean setpoint (closed_setpoint_rpm: the constant, or with a table
+    // ∫s_req dt / ∫dt; generated, setpoint_metrics).
+    let e = closed[IG_SLIP] / closed[IG_TIME] * RAD_S_TO_RPM - closed_setpoint_rpm();
+    add_closed_setpoint_to_slot();
     wsum[W_ERR_SUM] += e;
     wsum[W_ERR_SQ] += e * e;
     wsum[W_ERR_MAX] = max(wsum[W_ERR_MAX], abs(e));

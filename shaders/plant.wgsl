@@ -33,6 +33,8 @@ struct Aux {
     alpha_p: f32,
     // Governor speed reference ω_ref(t), rad/s.
     w_ref: f32,
+    // Slip setpoint s_req at the mean engine speed ω̄_g, rpm (slip_setpoint).
+    s_req: f32,
     // Differential acceleration (rad/s²) and speed (rad/s).
     alpha_d: f32,
     w_d: f32,
@@ -74,10 +76,11 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     // Engine (docs/model.md §2.1).
     let eng = engine_torque(ys[I_THETA], w_p, t_m);
 
-    // Slip controller (docs/model.md §3).
+    // Slip controller (docs/model.md §3), its setpoint looked up at the mean engine speed.
     let w_pf = ys[I_WPF];
     let w_tf = ys[I_WTF];
-    let cmd = eccc_command(w_pf, w_tf, ys[I_XI], t_m);
+    let s_req = slip_setpoint(lag2);
+    let cmd = eccc_command(w_pf, w_tf, ys[I_XI], t_m, s_req);
     let u = cmd.x;
     dy[I_WPF] = (w_p - w_pf) * P(P_INV_TAU_F);
     dy[I_WTF] = (w_t - w_tf) * P(P_INV_TAU_F);
@@ -165,6 +168,7 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     a.t_ss = t_ss;
     a.alpha_p = a_p;
     a.w_ref = w_ref;
+    a.s_req = s_req;
     a.alpha_d = alpha_d;
     a.w_d = w_d;
     a.sin2 = eng.y;

@@ -125,6 +125,8 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 continue;
             }
             phase = 0u;
+            // ∫s_req dt of the revolution, left-point rule (a table-driven setpoint only; codegen).
+            track_setpoint(a1.s_req, dt);
             k1_from_dy();
             let before = y[I_THETA] >= TWO_PI;
 

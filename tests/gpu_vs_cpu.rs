@@ -541,3 +541,143 @@ fn bare_tanh_clutch_matches_the_cpu_reference() {
         assert!(d32.max <= tol, "{name}: GPU−CPU32 {} > {tol}", d32.max);
     }
 }
+
+/// The table-driven setpoint on the device (`controller.table_*`, `codegen::slip_setpoint`): ramps
+/// whose setpoint is looked up at the governor's mean engine speed, against the CPU reference in
+/// f64, window by window, with both feedback laws. Tables: 2 points (held at both ends of the
+/// ramp's 1000–1060 rpm, the span its mean speed covers), 3 points inside the ramp (held ends reached from both sides), 5 points
+/// through 0 rpm slip, and 300 points (a 512-slot batch with the shorter tables padded to it, so
+/// the padding and the 9-step search are exercised on every instance).
+#[test]
+fn table_driven_ramps_match_the_cpu_reference() {
+    let Some(mut ctx) = context() else { return };
+    use sweep::model::params::ControlLaw;
+    use sweep::scenario::RampSettings;
+    let ramp = RampSettings {
+        from_rpm: 1000.0,
+        to_rpm: 1060.0,
+        duration_s: 4.0,
+        hold_s: 1.0,
+        window_rpm: 6.0,
+    };
+    let many: (Vec<f64>, Vec<f64>) = (0..300)
+        .map(|i| {
+            let n = 992.0 + 0.25 * i as f64;
+            (n, 30.0 + 10.0 * (n / 10.0).sin())
+        })
+        .unzip();
+    let tables: Vec<(&str, (Vec<f64>, Vec<f64>))> = vec![
+        ("2 points", (vec![1008.0, 1050.0], vec![45.0, 15.0])),
+        ("held ends", (vec![1020.0, 1030.0, 1040.0], vec![20.0, 50.0, 30.0])),
+        (
+            "through 0 rpm",
+            (
+                vec![1000.0, 1015.0, 1030.0, 1045.0, 1060.0],
+                vec![30.0, 10.0, 0.0, 0.0, 25.0],
+            ),
+        ),
+        ("300 points", many),
+    ];
+    let mut insts = Vec::new();
+    let mut names = Vec::new();
+    for law in [ControlLaw::Default, ControlLaw::Thesis] {
+        for (name, (ns, ss)) in &tables {
+            // The thesis law divides by s_req (e = s̄/s_req − 1): at a 0 rpm setpoint its error is
+            // ±∞ on both backends, with the integrator held by anti-windup; the device and the
+            // reference agree on that too, but a setpoint near 0 amplifies f32 rounding of s̄ by
+            // 1/s_req, so this table runs with the default law only.
+            if *name == "through 0 rpm" && law == ControlLaw::Thesis {
+                continue;
+            }
+            let mut p = DrivelineParams::default();
+            p.controller.law = law;
+            p.controller.table_speed_rpm = ns.clone();
+            p.controller.table_slip_rpm = ss.clone();
+            insts.push(Instance::prepare(&p, &Scenario::Ramp(ramp.clone())).expect("equilibrium"));
+            names.push(format!("{name}, {law:?} law"));
+        }
+    }
+    let dt = 1e-4;
+    let (g, timings) = gpu::run(&mut ctx, &insts, dt).expect("GPU run");
+    eprintln!("GPU: {timings:?}");
+    assert_eq!(timings.batches, 1, "every table in one batch of the longest table's slots");
+    let c64 = cpu::run_all::<f64>(&insts, dt);
+    let c32 = cpu::run_all::<f32>(&insts, dt);
+    let mut worst = [0.0f64; 5];
+    for (k, ((a, b), c)) in g.iter().zip(&c64).zip(&c32).enumerate() {
+        let name = &names[k];
+        assert_eq!(a.status, InstanceStatus::Completed, "{name} on the GPU");
+        assert_eq!(b.status, InstanceStatus::Completed, "{name} on the CPU");
+        assert_eq!(a.steps, b.steps, "{name}: same end time");
+        let mut compared = 0;
+        for (w, ((x, y), z)) in a.windows.iter().zip(&b.windows).zip(&c.windows).enumerate() {
+            let (Some(x), Some(y)) = (x, y) else {
+                // A revolution whose mean speed is within f32 resolution of a window edge may
+                // fall on either side: a window holds at most that one on one backend only.
+                let one = |r: &Option<WindowMetrics>| r.as_ref().map_or(0, |m| m.revolutions);
+                assert!(
+                    one(x) + one(y) <= 1,
+                    "{name} window {w}: filled on one backend only"
+                );
+                continue;
+            };
+            // A revolution within f32 resolution of a window edge may move (see the ramp test).
+            if x.revolutions != y.revolutions {
+                continue;
+            }
+            compared += 1;
+            // F, ln N, mean slip: the ramp test's tolerances, for the same reasons. The window's
+            // mean setpoint Σ∫s_req dt / Σ∫dt: s_req follows the mean speed n̄ (f32 resolves
+            // 1050 rpm to 1e-4 rpm; the steepest table slope, 3 rpm/rpm, makes that 3e-4 rpm)
+            // and is summed per step in f32 (≤ 500 steps a revolution: ≤ 500 · 2^-24 ≈ 3e-5
+            // relative, 1.5e-3 rpm at 50 rpm), plus the trajectory's own f32 departure in n̄
+            // (the mean-slip tolerance, 0.05 rpm, bounds the controller's tracking of it): 0.02 rpm.
+            // The mean slip error s̄ − s̄_req adds both: 0.07 rpm.
+            // Where the clutch sticks and slips by turns (the thesis law chasing a setpoint that
+            // swings 3 rpm per rpm), each stick event is a discontinuity that f32 rounding moves
+            // by a step: there the CPU reference in f32 departs from f64 too, and, as on the random
+            // instances, the device is allowed the tolerance plus 3× that departure (the same
+            // arithmetic in f32 departs alike; a device bug would not stay within it).
+            let metrics = |m: &WindowMetrics| {
+                [
+                    m.fuel_index,
+                    m.nvh_index.ln(),
+                    m.slip_mean_rpm,
+                    m.slip_req_rpm,
+                    m.slip_err_mean_rpm,
+                ]
+            };
+            let (mx, my) = (metrics(x), metrics(y));
+            let mz = z.as_ref().map(metrics);
+            for (m, tol) in [1e-4, 0.01, 0.05, 0.02, 0.07].into_iter().enumerate() {
+                let dm = (mx[m] - my[m]).abs();
+                let f32_departure = mz.map_or(0.0, |mz| (mz[m] - my[m]).abs());
+                let band = tol + 3.0 * f32_departure;
+                worst[m] = worst[m].max(dm);
+                assert!(
+                    dm <= band,
+                    "{name} window {w} metric {m}: GPU−CPU64 {dm} > {band} (CPU32−CPU64 \
+                     {f32_departure}; GPU {x:?} CPU {y:?})"
+                );
+            }
+        }
+        let revs = |r: &InstanceResult| -> Vec<u32> {
+            r.windows
+                .iter()
+                .map(|w| w.as_ref().map_or(0, |w| w.revolutions))
+                .collect()
+        };
+        eprintln!("{name}: revolutions GPU {:?} CPU {:?}", revs(a), revs(b));
+        assert!(compared >= 5, "{name}: only {compared} windows compared");
+    }
+    // The setpoint is the table's, not the constant (0 here): the 2-point table's windows report
+    // setpoints inside its range [15, 45] rpm, falling along the ramp.
+    let sp: Vec<f64> = g[0].windows.iter().flatten().map(|m| m.slip_req_rpm).collect();
+    assert!(sp.iter().all(|s| (15.0..=45.0).contains(s)), "{sp:?}");
+    assert!(sp[0] - sp[sp.len() - 1] > 5.0, "{sp:?}");
+    eprintln!(
+        "table-driven ramps: GPU−CPU64 max |ΔF| {:.3e}, max |Δln N| {:.3e}, max |Δ mean slip| {:.3e} rpm, \
+         max |Δ setpoint| {:.3e} rpm, max |Δ slip error| {:.3e} rpm",
+        worst[0], worst[1], worst[2], worst[3], worst[4]
+    );
+}

@@ -63,21 +63,6 @@ pub enum IntegrateError {
     Unsupported(String),
 }
 
-/// Why the device path cannot run these instances, if it cannot: the table-driven setpoint
-/// (`controller.table_*`) exists only in the CPU reference so far.
-pub fn gpu_unsupported(instances: &[Instance]) -> Option<String> {
-    let n = instances
-        .iter()
-        .filter(|i| i.plant.controller.has_table())
-        .count();
-    (n > 0).then(|| {
-        format!(
-            "{n} instance(s) take their slip setpoint from a look-up table (controller.table_*), \
-             which only the CPU reference implements"
-        )
-    })
-}
-
 /// The process-wide GPU context: opened once (adapter, device, compiled pipelines) and reused by every
 /// batch, since a software adapter takes seconds to compile the shader. `None` inside once opening
 /// failed, with the reason.
@@ -103,12 +88,6 @@ pub fn integrate(
     };
     if backend == Backend::Cpu {
         return Ok(cpu(""));
-    }
-    if let Some(why) = gpu_unsupported(instances) {
-        return match backend {
-            Backend::Gpu => Err(IntegrateError::Unsupported(why)),
-            _ => Ok(cpu(&format!(" (auto: {why})"))),
-        };
     }
     let cell = GPU_CONTEXT.get_or_init(|| {
         std::sync::Mutex::new(

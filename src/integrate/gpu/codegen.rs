@@ -28,6 +28,15 @@
 //!   select chain with constant parameter offsets: plain WGSL would be a loop with early returns,
 //!   dynamic indexing of `prm`, WOT_POINTS loop iterations per call, and on a software adapter
 //!   every branch of an if-chain executes anyway.
+//! - [`slip_setpoint`] — the ECCC setpoint `s_req(n̄)` (`Eccc::setpoint_rpm`): the constant
+//!   `P_SLIP_REQ_RPM`, or with a look-up table (`controller.table_*`) a binary search of fixed depth
+//!   log2(TABLE_POINTS), unrolled into selects, over the table padded to TABLE_POINTS (a power of
+//!   two) by repeating its last point. A loop would cost log2 or TABLE_POINTS loop iterations per
+//!   RHS evaluation (against Mesa's limit) and an if-chain executes every branch on a software
+//!   adapter; the table stays in the storage buffer (up to 2 × 4096 floats would not fit the
+//!   private copy of the parameters), read by log2(TABLE_POINTS) + 8 loads per evaluation.
+//!   [`setpoint_metrics`] carries ∫s_req dt per revolution for the slip error (as
+//!   `cpu::run_instance`). Without a table both are the constant and nothing, as before.
 //! - [`block_coeff`] — the converter block coefficient of the current modes: a select between the
 //!   four factored blocks (`Plant::blocks`, index 2·stick + stator_free) at constant offsets, where
 //!   `P(P_BLOCKS + 7·mode + c)` would index `prm` dynamically.
@@ -50,6 +59,8 @@ pub fn generated_functions(layout: &DeviceLayout, variant: ShaderVariant) -> Str
         metric_copies(layout),
         mode_counts(),
         wot_torque(layout),
+        slip_setpoint(layout),
+        setpoint_metrics(layout),
         block_coeff(layout),
         chain_rhs(layout),
     ]
@@ -67,15 +78,25 @@ fn function(signature: &str, body: &str) -> String {
 }
 
 /// The parameter read `P(k)` and `load_params(base)` of the variant.
+///
+/// With a slip table the private copy stops before the table (`P_PRIVATE` floats), and `PT(k)`
+/// reads the table from the storage buffer at the instance's block.
 pub fn parameter_access(layout: &DeviceLayout, variant: ShaderVariant) -> String {
-    match variant {
+    let table = layout.has_table();
+    let access = match variant {
         ShaderVariant::PrivateParams => format!(
             "// The instance's parameters, copied once per dispatch (load_params): constant-index reads after that.\n\
-             var<private> prm: array<f32, P_STRIDE>;\n\
+             var<private> prm: array<f32, {}>;\n{}\
              fn P(k: u32) -> f32 {{\n    return prm[k];\n}}\n{}",
+            if table { "P_PRIVATE" } else { "P_STRIDE" },
+            if table { "var<private> prm_base: u32;\n" } else { "" },
             function(
                 "load_params(base: u32)",
-                &lines(layout.param_stride, |k| format!("    prm[{k}] = params[base + {k}u];"))
+                &format!(
+                    "{}{}",
+                    if table { "    prm_base = base;\n" } else { "" },
+                    lines(layout.param_private(), |k| format!("    prm[{k}] = params[base + {k}u];"))
+                )
             )
         ),
         ShaderVariant::StorageParams => String::from(
@@ -84,6 +105,14 @@ pub fn parameter_access(layout: &DeviceLayout, variant: ShaderVariant) -> String
              fn P(k: u32) -> f32 {\n    return params[prm_base + k];\n}\n\
              fn load_params(base: u32) {\n    prm_base = base;\n}\n",
         ),
+    };
+    if table {
+        format!(
+            "{access}// The slip table (TABLE_W, TABLE_S), read from the storage buffer.\n\
+             fn PT(k: u32) -> f32 {{\n    return params[prm_base + k];\n}}\n"
+        )
+    } else {
+        access
     }
 }
 
@@ -156,22 +185,32 @@ pub fn metric_copies(layout: &DeviceLayout) -> String {
             format!("    rev[{k}] += dt * weighted[{k}];")
         }),
     );
+    // With a table, the revolution's ∫s_req dt (setpoint_metrics) goes along with `rev`.
+    let sp = |line: &str| {
+        if layout.has_table() {
+            format!("\n    {line}")
+        } else {
+            String::new()
+        }
+    };
     g += &function(
         "clear_rev()",
         &format!(
-            "{}\n{}",
+            "{}\n{}{}",
             lines(ig::COUNT, |k| format!("    rev[{k}] = 0.0;")),
-            lines(MODE_COUNTS, |c| format!("    rev_counts[{c}] = 0.0;"))
+            lines(MODE_COUNTS, |c| format!("    rev_counts[{c}] = 0.0;")),
+            sp("rev_sp = 0.0;")
         ),
     );
     g += &function(
         "rev_to_closed()",
         &format!(
-            "{}\n{}",
+            "{}\n{}{}",
             lines(ig::COUNT, |k| format!("    closed[{k}] = rev[{k}];")),
             lines(MODE_COUNTS, |c| format!(
                 "    closed_counts[{c}] = rev_counts[{c}];"
-            ))
+            )),
+            sp("closed_sp = rev_sp;")
         ),
     );
     let ws = layout.window_stride();
@@ -214,9 +253,14 @@ pub fn metric_copies(layout: &DeviceLayout) -> String {
         g += &function(
             &format!("{name}(sb: u32)"),
             &format!(
-                "{}\n{}",
+                "{}\n{}{}",
                 lines(ig::COUNT, |k| copy("rev", k, r + k)),
-                lines(MODE_COUNTS, |k| copy("rev_counts", k, rc + k))
+                lines(MODE_COUNTS, |k| copy("rev_counts", k, rc + k)),
+                sp(if load {
+                    "rev_sp = state[sb + S_REV_SP];"
+                } else {
+                    "state[sb + S_REV_SP] = rev_sp;"
+                })
             ),
         );
     }
@@ -275,6 +319,86 @@ pub fn wot_torque(layout: &DeviceLayout) -> String {
     }
     wot += &format!("    return select(t0 + (w - w0) * s, P({t}u), w <= P({w}u));\n}}\n");
     wot
+}
+
+/// `slip_setpoint(w_mean)`: the ECCC setpoint s_req in rpm at the governor's mean engine speed
+/// `w_mean` (rad/s), `Eccc::setpoint_rpm`. Without a table, the constant `P_SLIP_REQ_RPM`.
+///
+/// With a table of TABLE_POINTS = M = 2^d slots (`layout::table_fields`: n points, padded by
+/// repeating the last), `s_req(n̄) = s_i + (n̄ − n_i)(s_{i+1} − s_i)/(n_{i+1} − n_i)` on
+/// `[n_i, n_{i+1}]`, `s_0` for `n̄ ≤ n_0`, `s_{n−1}` for `n̄ ≥ n_{n−1}` (`params::interp_held`).
+/// The segment `i` — the last point with `n_i ≤ n̄`, 0 below the table — comes from d halving
+/// steps `i += h if n_{i+h} ≤ n̄` (h = M/2 … 1), each a select: the padded points equal
+/// `n_{n−1}`, so inside the table the search never enters the padding, and `min(i, M − 2)` keeps the
+/// interpolation's reads in the table at the held ends (whose value the selects take instead; the
+/// interpolation of a padded segment, 0/0, is never chosen).
+pub fn slip_setpoint(layout: &DeviceLayout) -> String {
+    let head = "// docs/model.md §3: the ECCC setpoint s_req(n̄), rpm (Eccc::setpoint_rpm).\n";
+    if !layout.has_table() {
+        return format!(
+            "{head}{}",
+            function("slip_setpoint(w_mean: f32) -> f32", "    return P(P_SLIP_REQ_RPM);")
+        );
+    }
+    let m = layout.table_points;
+    let mut body = String::from("    var i = 0u;\n");
+    let mut h = m / 2;
+    while h >= 1 {
+        body += &format!(
+            "    {{ let j = i + {h}u; i = select(i, j, PT(P_TABLE_W + j) <= w_mean); }}\n"
+        );
+        h /= 2;
+    }
+    body += &format!(
+        "    let k = min(i, {}u);\n         \x20   let w0 = PT(P_TABLE_W + k);\n         \x20   let w1 = PT(P_TABLE_W + k + 1u);\n         \x20   let s0 = PT(P_TABLE_S + k);\n         \x20   let s1 = PT(P_TABLE_S + k + 1u);\n         \x20   let f = (w_mean - w0) / (w1 - w0);\n         \x20   let inner = s0 + f * (s1 - s0);\n         \x20   let upper = select(inner, PT(P_TABLE_S + {last}u), w_mean >= PT(P_TABLE_W + {last}u));\n         \x20   return select(upper, PT(P_TABLE_S), w_mean <= PT(P_TABLE_W));",
+        m - 2,
+        last = m - 1
+    );
+    format!(
+        "{head}// Table of TABLE_POINTS slots: {} halving steps (codegen::slip_setpoint).\n{}",
+        m.trailing_zeros(),
+        function("slip_setpoint(w_mean: f32) -> f32", &body)
+    )
+}
+
+/// The setpoint the per-revolution slip error is measured against (`cpu::run_instance`,
+/// `WindowSums::add_revolution`): with a table its mean over the revolution,
+/// `s̄_req = ∫s_req dt / ∫dt` (left-point rule: s_req at each step start times dt), and a window
+/// reports `Σ∫s_req dt / Σ∫dt` over its revolutions (`W_SP_DT`, host `window_setpoints`); else the
+/// constant. `track_setpoint(s, dt)` adds a step, `closed_setpoint_rpm()` is the waiting
+/// revolution's s̄_req, `add_closed_setpoint_to_slot()` closes its ∫s_req dt into the window.
+/// The revolution's integral follows `rev` (cleared, moved to `closed`, loaded and stored with it:
+/// `metric_copies`).
+pub fn setpoint_metrics(layout: &DeviceLayout) -> String {
+    if !layout.has_table() {
+        return [
+            function("track_setpoint(s_req: f32, dt: f32)", ""),
+            function(
+                "closed_setpoint_rpm() -> f32",
+                "    return P(P_SLIP_REQ_RPM);",
+            ),
+            function("add_closed_setpoint_to_slot()", ""),
+        ]
+        .concat();
+    }
+    [
+        String::from(
+            "// ∫s_req dt (rpm·s) of the revolution in progress and of the one waiting in `closed`.\n             var<private> rev_sp: f32;\nvar<private> closed_sp: f32;\n",
+        ),
+        function(
+            "track_setpoint(s_req: f32, dt: f32)",
+            "    rev_sp += s_req * dt;",
+        ),
+        function(
+            "closed_setpoint_rpm() -> f32",
+            "    return closed_sp / closed[IG_TIME];",
+        ),
+        function(
+            "add_closed_setpoint_to_slot()",
+            "    wsum[W_SP_DT] += closed_sp;",
+        ),
+    ]
+    .concat()
 }
 
 /// `block_coeff(c, stick, free)`: coefficient c of the factored converter block of the current

@@ -186,6 +186,39 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
     ]
 }
 
+/// Table slots of an instance's slip look-up table (`controller.table_*`): its point count rounded
+/// up to a power of two (at least 2, so that every table has one segment), 0 for a constant setpoint.
+pub fn table_slots(inst: &Instance) -> usize {
+    match &inst.plant.controller.table {
+        Some(t) => t.speed.len().next_power_of_two().max(2),
+        None => 0,
+    }
+}
+
+/// The slip table of `inst` in `slots` points, padded by repeating the last point (an empty list
+/// for `slots == 0`): `TABLE_W` the speeds in rad/s, `TABLE_S` the setpoints in rpm. A padded point
+/// repeats the last speed, so the device's search (`codegen::slip_setpoint`) never stops in the
+/// padding for a speed inside the table, and a speed past it is held at the last setpoint anyway.
+pub fn table_fields(inst: &Instance, slots: usize) -> [(&'static str, Vec<f32>); 2] {
+    let mut w = Vec::with_capacity(slots);
+    let mut s = Vec::with_capacity(slots);
+    if slots > 0 {
+        let t = inst
+            .plant
+            .controller
+            .cast::<f32>()
+            .table
+            .expect("a table layout holds table-driven instances only");
+        assert!(t.speed.len() <= slots, "the layout's table slots hold the table");
+        for k in 0..slots {
+            let i = k.min(t.speed.len() - 1);
+            w.push(t.speed[i]);
+            s.push(t.slip_rpm[i]);
+        }
+    }
+    [("TABLE_W", w), ("TABLE_S", s)]
+}
+
 /// The device layout shared by every instance of a batch.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct DeviceLayout {
@@ -194,6 +227,10 @@ pub struct DeviceLayout {
     /// Parameter names with their offsets and lengths.
     pub params: Vec<(&'static str, usize, usize)>,
     pub param_stride: usize,
+    /// Slots of the slip look-up table (a power of two, [`table_slots`]), 0 when the batch runs a
+    /// constant setpoint. The table (`TABLE_W`, `TABLE_S`) ends the parameter block and stays in the
+    /// storage buffer: it is not copied into the private parameters ([`Self::param_private`]).
+    pub table_points: usize,
 }
 
 impl DeviceLayout {
@@ -209,7 +246,41 @@ impl DeviceLayout {
             windows: inst.schedule.window_count(),
             params,
             param_stride: off,
+            table_points: 0,
         }
+        .with_table_points(table_slots(inst))
+    }
+
+    /// This layout with `slots` table slots (a power of two ≥ 2, or 0 for no table).
+    pub fn with_table_points(mut self, slots: usize) -> Self {
+        assert!(slots == 0 || (slots >= 2 && slots.is_power_of_two()), "{slots} table slots");
+        self.params.retain(|p| !p.0.starts_with("TABLE_"));
+        self.param_stride = self.params.iter().map(|p| p.1 + p.2).max().unwrap_or(0);
+        self.table_points = slots;
+        if slots > 0 {
+            for name in ["TABLE_W", "TABLE_S"] {
+                self.params.push((name, self.param_stride, slots));
+                self.param_stride += slots;
+            }
+        }
+        self
+    }
+
+    /// Whether `other` runs in the same pipeline once both have the larger table: equal but for
+    /// the number of table slots, and both with a table or both without.
+    pub fn batches_with(&self, other: &Self) -> bool {
+        (self.table_points > 0) == (other.table_points > 0)
+            && self.clone().with_table_points(0) == other.clone().with_table_points(0)
+    }
+
+    /// Floats of the parameter block copied into private memory (`P_PRIVATE`): all but the table.
+    pub fn param_private(&self) -> usize {
+        self.param_stride - 2 * self.table_points
+    }
+
+    /// Whether the batch's setpoint comes from a look-up table.
+    pub fn has_table(&self) -> bool {
+        self.table_points > 0
     }
     pub fn states(&self) -> usize {
         Layout {
@@ -217,9 +288,10 @@ impl DeviceLayout {
         }
         .len()
     }
-    /// Floats per window: Kahan pairs of the integrands, mode counts, revolutions, Σe, Σe², max|e|.
+    /// Floats per window: Kahan pairs of the integrands, mode counts, revolutions, Σe, Σe², max|e|,
+    /// and with a table Σ∫s_req dt over the window's revolutions (rpm·s, `W_SP_DT`).
     pub fn window_stride(&self) -> usize {
-        self.w_revs() + 4
+        self.w_revs() + 4 + usize::from(self.has_table())
     }
     /// The compensation carried by the RK4 state update (Rk4Work::carry).
     pub fn s_carry(&self) -> usize {
@@ -234,8 +306,13 @@ impl DeviceLayout {
     pub fn s_rev_counts(&self) -> usize {
         self.s_rev() + ig::COUNT
     }
-    pub fn s_win(&self) -> usize {
+    /// With a table: ∫s_req dt of the revolution in progress, rpm·s (left-point rule, as
+    /// `cpu::run_instance`); a constant setpoint has no slot.
+    pub fn s_rev_setpoint(&self) -> usize {
         self.s_rev_counts() + MODE_COUNTS
+    }
+    pub fn s_win(&self) -> usize {
+        self.s_rev_setpoint() + usize::from(self.has_table())
     }
     pub fn state_stride(&self) -> usize {
         self.s_win() + self.windows * self.window_stride()
@@ -284,6 +361,8 @@ impl DeviceLayout {
             ("WORKGROUP_SIZE", WORKGROUP_SIZE as usize),
             ("WOT_POINTS", WOT_POINTS),
             ("P_STRIDE", self.param_stride),
+            ("P_PRIVATE", self.param_private()),
+            ("TABLE_POINTS", self.table_points),
             ("S_STRIDE", self.state_stride()),
             ("C_STRIDE", CONTROL_STRIDE),
         ]
@@ -308,6 +387,8 @@ impl DeviceLayout {
             ("W_ERR_SUM", self.w_revs() + 1),
             ("W_ERR_SQ", self.w_revs() + 2),
             ("W_ERR_MAX", self.w_revs() + 3),
+            ("W_SP_DT", self.w_revs() + 4),
+            ("S_REV_SP", self.s_rev_setpoint()),
             ("I_THETA", idx::THETA),
             ("I_W_P", idx::W_P),
             ("I_W_C", idx::W_C),
@@ -363,6 +444,23 @@ impl DeviceLayout {
         s
     }
 
+    /// The mean setpoint of each window, rpm, read back from its state block: with a table the
+    /// time-weighted mean Σ∫s_req dt / Σ∫dt over the window's revolutions (as `cpu::run_instance`
+    /// reports it), else (or for a window no revolution fell into) `constant_rpm`.
+    pub fn window_setpoints(&self, state: &[f32], constant_rpm: f64) -> Vec<f64> {
+        (0..self.windows)
+            .map(|w| {
+                let b = self.s_win() + w * self.window_stride();
+                let time = state[b + 2 * ig::TIME] as f64;
+                if self.has_table() && time > 0.0 {
+                    state[b + self.w_revs() + 4] as f64 / time
+                } else {
+                    constant_rpm
+                }
+            })
+            .collect()
+    }
+
     /// The window sums of one instance read back from its state block.
     pub fn window_sums(&self, state: &[f32]) -> Vec<WindowSums<f32>> {
         (0..self.windows)
@@ -396,7 +494,11 @@ pub fn pack_params(layout: &DeviceLayout, instances: &[Instance], dt_s: f64) -> 
         for (_, vals) in param_fields(inst, dt_s) {
             out.extend(vals);
         }
+        for (_, vals) in table_fields(inst, layout.table_points) {
+            out.extend(vals);
+        }
     }
+    debug_assert_eq!(out.len(), layout.param_stride * instances.len());
     out
 }
 

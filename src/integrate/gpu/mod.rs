@@ -77,17 +77,21 @@ pub fn run(
     instances: &[Instance],
     dt_s: f64,
 ) -> Result<(Vec<InstanceResult>, GpuTimings), IntegrateError> {
-    if let Some(why) = super::gpu_unsupported(instances) {
-        return Err(IntegrateError::Unsupported(why));
-    }
     let mut results: Vec<Option<InstanceResult>> = vec![None; instances.len()];
     let mut timings = GpuTimings::default();
-    // Group by device layout (chain length, window count): one pipeline each.
+    // Group by device layout (chain length, window count, constant or table setpoint): one
+    // pipeline each. Table-driven instances share the slots of the group's longest table (shorter
+    // tables padded, `layout::table_fields`); constant-setpoint instances never join them.
     let mut groups: Vec<(DeviceLayout, Vec<usize>)> = Vec::new();
     for (k, inst) in instances.iter().enumerate() {
         let l = DeviceLayout::of(inst);
-        match groups.iter_mut().find(|g| g.0 == l) {
-            Some(g) => g.1.push(k),
+        match groups.iter_mut().find(|g| g.0.batches_with(&l)) {
+            Some(g) => {
+                if l.table_points > g.0.table_points {
+                    g.0 = g.0.clone().with_table_points(l.table_points);
+                }
+                g.1.push(k)
+            }
             None => groups.push((l, vec![k])),
         }
     }
@@ -371,7 +375,8 @@ fn run_batch(
         let windows = layout
             .window_sums(s)
             .iter()
-            .map(|w| w.finish(inst.slip_req_rpm, inst.plant.alpha_ref))
+            .zip(layout.window_setpoints(s, inst.slip_req_rpm))
+            .map(|(w, setpoint)| w.finish(setpoint, inst.plant.alpha_ref))
             .collect();
         out.push(InstanceResult {
             status,
