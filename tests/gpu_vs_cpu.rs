@@ -676,7 +676,7 @@ fn table_driven_ramps_match_the_cpu_reference() {
     assert!(sp.iter().all(|s| (15.0..=45.0).contains(s)), "{sp:?}");
     assert!(sp[0] - sp[sp.len() - 1] > 5.0, "{sp:?}");
     eprintln!(
-        "table-driven ramps: GPU−CPU64 max |ΔF| {:.3e}, max |Δln N| {:.3e}, max |Δ mean slip| {:.3e} rpm, \
+        "table-driven ramps, device vs CPU f64: max |ΔF| {:.3e}, max |Δln N| {:.3e}, max |Δ mean slip| {:.3e} rpm, \
          max |Δ setpoint| {:.3e} rpm, max |Δ slip error| {:.3e} rpm",
         worst[0], worst[1], worst[2], worst[3], worst[4]
     );

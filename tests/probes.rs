@@ -86,17 +86,23 @@ struct Probe {
 }
 
 impl Probe {
+    /// The device layout of the parameter sets: one layout, but for the slip table's slots, which
+    /// are the longest table's (shorter tables padded, as in a batch of `gpu::run`).
+    fn layout(&self) -> DeviceLayout {
+        let mut layout = DeviceLayout::of(&self.instances[0]);
+        for inst in &self.instances {
+            let l = DeviceLayout::of(inst);
+            assert!(layout.batches_with(&l), "{}: one device layout", self.name);
+            if l.table_points > layout.table_points {
+                layout = layout.with_table_points(l.table_points);
+            }
+        }
+        layout
+    }
+
     /// The probe shader, validated with naga (no adapter needed).
     fn shader(&self) -> ProbeShader {
-        let layout = DeviceLayout::of(&self.instances[0]);
-        for inst in &self.instances {
-            assert_eq!(
-                DeviceLayout::of(inst),
-                layout,
-                "{}: one device layout",
-                self.name
-            );
-        }
+        let layout = self.layout();
         let module = module_source(&layout, ShaderVariant::PrivateParams);
         let shader = ProbeShader::new(&module, self.arguments, self.outputs, self.body);
         let parsed = naga::front::wgsl::parse_str(&shader.source)
@@ -112,7 +118,7 @@ impl Probe {
 
     /// Runs `shader` and returns the worst error in ulps with the case and output it occurred at.
     fn worst(&self, ctx: &GpuContext, shader: &ProbeShader) -> (f64, String) {
-        let layout = DeviceLayout::of(&self.instances[0]);
+        let layout = self.layout();
         let params = pack_params(&layout, &self.instances, 1e-4);
         let inputs: Vec<f32> = self
             .cases
@@ -591,7 +597,7 @@ fn probe_eccc_command() {
     Probe {
         name: "eccc_command",
         instances,
-        body: "let c = eccc_command(x[1], x[2], x[3], x[4]);
+        body: "let c = eccc_command(x[1], x[2], x[3], x[4], P(P_SLIP_REQ_RPM));
     r[0] = c.x;
     r[1] = c.y;",
         arguments: 4,
@@ -616,10 +622,7 @@ fn probe_eccc_command() {
         tolerance_ulps: 4.0,
         mutations: vec![
             // The normalised law's error with the wrong offset.
-            m(
-                "slip_rpm / P(P_SLIP_REQ_RPM) - 1.0",
-                "slip_rpm / P(P_SLIP_REQ_RPM) + 1.0",
-            ),
+            m("slip_rpm / s_req - 1.0", "slip_rpm / s_req + 1.0"),
             // The locked law opening the clutch.
             m(
                 "select(P(P_COMMAND), 1.0, law == 3u)",
@@ -627,6 +630,97 @@ fn probe_eccc_command() {
             ),
             // Anti-windup at u = 1 on the wrong error sign.
             m("(raw >= 1.0 && e > 0.0)", "(raw >= 1.0 && e < 0.0)"),
+        ],
+    }
+    .check();
+}
+
+/// The ECCC setpoint from the slip look-up table (docs/model.md §3, `Eccc::setpoint_rpm` /
+/// `SlipTable::at`, generated as an unrolled binary search, `codegen::slip_setpoint`): tables of 1,
+/// 2, 3 (through 0 rpm), 300 and 4096 points (`MAX_TABLE_POINTS`) in one layout of 4096 slots, so
+/// the shorter ones are padded by repeating their last point, on speeds below the first point,
+/// exactly at every point, inside every segment (at ¼, ½, ¾) and past the last. Both evaluate
+/// `s_i + f (s_{i+1} − s_i)` with `f = (n̄ − n_i)/(n_{i+1} − n_i)`: the subtractions round alike,
+/// the division may be 2.5 ulp off on the device (a relative error of f, so of |f (s_{i+1} − s_i)|
+/// ≤ |s_i| + |s_{i+1}|), the multiply-add may be contracted (½ ulp): with the magnitude
+/// |s_i| + |s_{i+1}| ≤ 2 max|s|, tolerance 4 ulps. Held ends and exact points are copies: 0 ulps.
+#[test]
+fn probe_slip_setpoint_table() {
+    let table = |speeds: Vec<f64>, slips: Vec<f64>| {
+        let mut p = crate::cases::steady_1250(20.0);
+        p.controller.table_speed_rpm = speeds;
+        p.controller.table_slip_rpm = slips;
+        prepare(&p)
+    };
+    let many = |n: usize, lo: f64, step: f64| -> (Vec<f64>, Vec<f64>) {
+        (0..n)
+            .map(|i| {
+                let s = lo + step * i as f64;
+                (s, 30.0 + 20.0 * (s / 37.0).sin() + 0.01 * (i % 7) as f64)
+            })
+            .unzip()
+    };
+    let (n300, s300) = many(300, 900.0, 3.0);
+    let (n4096, s4096) = many(4096, 800.0, 0.25);
+    let instances = vec![
+        table(vec![1100.0], vec![25.0]),
+        table(vec![1000.0, 1200.0], vec![40.0, 10.0]),
+        table(vec![1000.0, 1100.0, 1500.0], vec![40.0, 0.0, 20.0]),
+        table(n300, s300),
+        table(n4096, s4096),
+    ];
+    let mut cases = Vec::new();
+    for (k, inst) in instances.iter().enumerate() {
+        let t = inst.plant.controller.cast::<f32>().table.expect("a table");
+        let w = &t.speed;
+        cases.push((k, vec![w[0] * 0.5]));
+        cases.push((k, vec![w[0] - 1.0]));
+        cases.push((k, vec![w[w.len() - 1] + 1.0]));
+        cases.push((k, vec![w[w.len() - 1] * 2.0]));
+        for i in 0..w.len() {
+            cases.push((k, vec![w[i]]));
+            if i + 1 < w.len() {
+                for f in [0.25f32, 0.5, 0.75] {
+                    cases.push((k, vec![w[i] + f * (w[i + 1] - w[i])]));
+                }
+            }
+        }
+    }
+    assert!(DeviceLayout::of(&instances[0]).table_points == 2);
+    Probe {
+        name: "slip_setpoint",
+        instances,
+        body: "r[0] = slip_setpoint(x[1]);",
+        arguments: 1,
+        outputs: 1,
+        cases,
+        host: |p, x| {
+            let t = p.controller.table.as_ref().expect("a table");
+            let max = t.slip_rpm.iter().fold(0.0f32, |m, s| m.max(s.abs()));
+            vec![expect(p.controller.setpoint_rpm(x[0]), 2.0 * max)]
+        },
+        tolerance_ulps: 4.0,
+        mutations: vec![
+            // The last halving step lost: odd segments looked up as the even one below.
+            m(
+                "{ let j = i + 1u; i = select(i, j, PT(P_TABLE_W + j) <= w_mean); }",
+                "",
+            ),
+            // Interpolated from the segment's other end.
+            m(
+                "let f = (w_mean - w0) / (w1 - w0);",
+                "let f = (w_mean - w1) / (w1 - w0);",
+            ),
+            // Below the table, the second point's setpoint held instead of the first's.
+            m(
+                "return select(upper, PT(P_TABLE_S), w_mean <= PT(P_TABLE_W));",
+                "return select(upper, PT(P_TABLE_S + 1u), w_mean <= PT(P_TABLE_W));",
+            ),
+            // Past the table, the last segment extrapolated instead of held.
+            m(
+                "let upper = select(inner, PT(P_TABLE_S + 4095u), w_mean >= PT(P_TABLE_W + 4095u));",
+                "let upper = inner;",
+            ),
         ],
     }
     .check();
