@@ -10,14 +10,18 @@
 //!   `controller.table_slip_rpm`, linear, held at the ends), against a fully locked clutch and a
 //!   constant slip. Per ramp window: `F`, `N`, the slip held and its error.
 //!
-//! Both run on the CPU reference (f64): the table-driven setpoint is not on the device path, and
-//! the handful of instances takes well under a second per core.
+//! Both run on the backend the study asked for (`manifest.json`'s `backend_requested`: `auto`, `gpu`
+//! or `cpu`, resolved by [`crate::integrate::integrate`] as every batch of `sweep run` is), unless
+//! [`LoopOptions::backend`] overrides it. The table-driven setpoint runs on the device too
+//! (`codegen::slip_setpoint`); what ran is recorded in [`ClosedLoopReport::backend`]. A study that
+//! asked for `gpu` on a machine without an adapter gets a note instead of the closed loop
+//! ([`LoopError::Integrate`]), as `sweep run --backend gpu` would fail there.
 
 use serde::Serialize;
 use serde_json::Value as Json;
 
 use super::window::{f4, WindowRow, SLIP};
-use crate::integrate::cpu::run_all;
+use crate::integrate::{integrate, Backend, BackendInfo, IntegrateError};
 use crate::metrics::WindowMetrics;
 use crate::model::params::{DrivelineParams, LoadSpec};
 use crate::results::{float_cell, schema, Manifest};
@@ -33,6 +37,8 @@ pub struct LoopOptions {
     pub grade_sin: f64,
     /// Integration step, s (default: the study's).
     pub step_s: Option<f64>,
+    /// Backend of the re-simulation and the ramps (default: the study's `backend_requested`).
+    pub backend: Option<Backend>,
 }
 
 impl Default for LoopOptions {
@@ -42,6 +48,7 @@ impl Default for LoopOptions {
             ramp: RampSettings::default(),
             grade_sin: 0.0,
             step_s: None,
+            backend: None,
         }
     }
 }
@@ -81,6 +88,8 @@ pub struct RampVariant {
 pub struct ClosedLoopReport {
     pub options: LoopOptions,
     pub step_s: f64,
+    /// What integrated the re-simulation and the ramps.
+    pub backend: BackendInfo,
     pub windows_rpm: Vec<[f64; 2]>,
     /// Speed span of the table, rpm (first and last table speed, widened by half a ramp window).
     pub span_rpm: [f64; 2],
@@ -104,6 +113,8 @@ pub enum LoopError {
         "no window has both an engine speed and a chosen slip: nothing to close the loop with"
     )]
     NoTable,
+    #[error("closed loop: {0}")]
+    Integrate(#[from] IntegrateError),
 }
 
 fn cell_value(cell: &str) -> Json {
@@ -148,6 +159,10 @@ pub fn close_the_loop(
 ) -> Result<ClosedLoopReport, LoopError> {
     let (base, study_dt) = study_base(manifest)?;
     let dt = opts.step_s.unwrap_or(study_dt);
+    let backend = opts
+        .backend
+        .or(manifest.map(|m| m.backend_requested))
+        .unwrap_or_default();
     let scenario: Option<Scenario> = manifest.map(|m| m.scenario.clone());
     let (raw_n, raw_s) = table_points(windows, |w| w.raw_slip_rpm);
     let (sm_n, sm_s) = table_points(windows, |w| w.smoothed_slip_rpm);
@@ -238,13 +253,15 @@ pub fn close_the_loop(
         })
         .collect();
 
-    // Integrate everything that could be set up, together (rayon over instances).
+    // Integrate everything that could be set up, together (one call: the device batches them by
+    // layout, the CPU runs them on rayon).
     let ready: Vec<Instance> = resim_setup
         .iter()
         .filter_map(|(_, r)| r.as_ref().ok().cloned())
         .chain(ramp_setup.iter().filter_map(|r| r.as_ref().ok().cloned()))
         .collect();
-    let mut results = run_all::<f64>(&ready, dt).into_iter();
+    let (results, backend_info) = integrate(&ready, dt, backend)?;
+    let mut results = results.into_iter();
 
     let resimulated = resim_setup
         .into_iter()
@@ -355,6 +372,7 @@ pub fn close_the_loop(
     Ok(ClosedLoopReport {
         options: opts.clone(),
         step_s: dt,
+        backend: backend_info,
         windows_rpm,
         span_rpm,
         compared_windows,
@@ -396,7 +414,7 @@ pub fn markdown(r: &ClosedLoopReport) -> String {
     let mut s = String::from("\n### Closed loop\n\n");
     if !r.resimulated.is_empty() {
         s.push_str(
-            "Re-simulated at the smoothed slips (CPU f64, the study's steady scenario):\n\n\
+            "Re-simulated at the smoothed slips (the study's steady scenario):\n\n\
              | window | slip (rpm) | F interp. | F simulated | N interp. | N simulated | note |\n|---|---|---|---|---|---|---|\n",
         );
         for x in &r.resimulated {
@@ -447,6 +465,9 @@ pub fn markdown(r: &ClosedLoopReport) -> String {
             if n { "yes" } else { "NO" }
         ));
     }
-    s.push_str("\nPer window: `closed_loop.csv`.\n");
+    s.push_str(&format!(
+        "\nIntegrated on {} ({}). Per window: `closed_loop.csv`.\n",
+        r.backend.kind, r.backend.description
+    ));
     s
 }

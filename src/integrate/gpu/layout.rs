@@ -531,4 +531,33 @@ mod tests {
         // The worst case, chunks of one iteration, stays below Mesa's loop limit.
         assert!(l.loop_iterations(8192, 1) < 65_535);
     }
+
+    /// A slip table ends the parameter block, padded to a power of two by repeating its last point;
+    /// without one the layout is what it was (no table slots, no setpoint slots in the state).
+    #[test]
+    fn a_slip_table_is_padded_to_its_slots_at_the_end_of_the_block() {
+        let plain = DeviceLayout::of(&inst());
+        assert_eq!(plain.table_points, 0);
+        assert_eq!(plain.param_private(), plain.param_stride);
+        assert!(plain.params.iter().all(|p| !p.0.starts_with("TABLE_")));
+        let mut p = DrivelineParams::default();
+        p.controller.table_speed_rpm = vec![1000.0, 1200.0, 1500.0];
+        p.controller.table_slip_rpm = vec![40.0, 20.0, 10.0];
+        let t = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap();
+        let l = DeviceLayout::of(&t);
+        assert_eq!(l.table_points, 4);
+        assert_eq!(l.param_private(), plain.param_stride);
+        assert_eq!(l.param_stride, plain.param_stride + 8);
+        assert_eq!(l.window_stride(), plain.window_stride() + 1);
+        assert_eq!(l.s_win(), plain.s_win() + 1);
+        assert!(l.batches_with(&l.clone().with_table_points(64)));
+        assert!(!l.batches_with(&plain) && !plain.batches_with(&l));
+        let wide = l.clone().with_table_points(8);
+        let packed = pack_params(&wide, &[t], 1e-4);
+        let (w, s) = (wide.param_offset("TABLE_W"), wide.param_offset("TABLE_S"));
+        let rpm = |n: f64| rpm_to_rad_s(n) as f32;
+        assert_eq!(&packed[w..w + 3], &[rpm(1000.0), rpm(1200.0), rpm(1500.0)]);
+        assert!(packed[w + 3..w + 8].iter().all(|&x| x == rpm(1500.0)));
+        assert_eq!(&packed[s..s + 8], &[40.0, 20.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]);
+    }
 }

@@ -84,8 +84,18 @@ mod tests {
     #[test]
     fn module_validates_with_naga() {
         let l = DeviceLayout::of(&inst());
-        for variant in [ShaderVariant::PrivateParams, ShaderVariant::StorageParams] {
-            let src = module_source(&l, variant);
+        let mut p = DrivelineParams::default();
+        p.controller.table_speed_rpm = vec![1000.0, 1500.0];
+        p.controller.table_slip_rpm = vec![30.0, 20.0];
+        let table = Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap();
+        let lt = DeviceLayout::of(&table).with_table_points(4096);
+        for (l, variant) in [
+            (&l, ShaderVariant::PrivateParams),
+            (&l, ShaderVariant::StorageParams),
+            (&lt, ShaderVariant::PrivateParams),
+            (&lt, ShaderVariant::StorageParams),
+        ] {
+            let src = module_source(l, variant);
             let module = naga::front::wgsl::parse_str(&src)
                 .unwrap_or_else(|e| panic!("{variant:?}: {}", e.emit_to_string(&src)));
             naga::valid::Validator::new(
@@ -98,6 +108,11 @@ mod tests {
         }
         assert!(module_source(&l, ShaderVariant::StorageParams)
             .contains("return params[prm_base + k];"));
+        // The 4096-slot table: 12 halving steps, read from the storage buffer, outside `prm`.
+        let src = module_source(&lt, ShaderVariant::PrivateParams);
+        assert_eq!(src.matches("{ let j = i + ").count(), 12);
+        assert!(src.contains("var<private> prm: array<f32, P_PRIVATE>;"));
+        assert!(!module_source(&l, ShaderVariant::PrivateParams).contains("PT(P_TABLE_W"));
     }
 
     /// Nothing the contract or the layout declares is retyped in the WGSL files.
