@@ -598,6 +598,13 @@ fn table_driven_ramps_match_the_cpu_reference() {
         }
     }
     let dt = 1e-4;
+    // A constant-setpoint ramp first, on the same context: its pipeline (same connections and
+    // windows) must not be reused for the table layout, whose parameter block is longer.
+    let mut p = DrivelineParams::default();
+    p.controller.slip_rpm = 30.0;
+    let constant = Instance::prepare(&p, &Scenario::Ramp(ramp.clone())).expect("equilibrium");
+    let (r, _) = gpu::run(&mut ctx, &[constant], dt).expect("GPU run");
+    assert_eq!(r[0].status, InstanceStatus::Completed);
     let (g, timings) = gpu::run(&mut ctx, &insts, dt).expect("GPU run");
     eprintln!("GPU: {timings:?}");
     assert_eq!(timings.batches, 1, "every table in one batch of the longest table's slots");
@@ -680,4 +687,55 @@ fn table_driven_ramps_match_the_cpu_reference() {
          max |Δ setpoint| {:.3e} rpm, max |Δ slip error| {:.3e} rpm",
         worst[0], worst[1], worst[2], worst[3], worst[4]
     );
+}
+
+/// The cost of a table-driven setpoint on the device (run by hand: `cargo test --release --
+/// --ignored table_setpoint_cost --nocapture`): the same 1024 steady instances with a constant
+/// setpoint, a 2-point table (2 slots, 1 halving step), 64 points (6 steps) and 4096 points (12
+/// steps): dispatch time of each, best of three.
+#[test]
+#[ignore]
+fn table_setpoint_cost() {
+    let Some(mut ctx) = context() else { return };
+    let settings = SteadySettings {
+        settle_s: 0.3,
+        window_revs: 4,
+    };
+    let make = |table: Option<usize>| -> Vec<Instance> {
+        (0..1024)
+            .map(|k| {
+                let mut p = DrivelineParams::default();
+                p.operating.speed_rpm = 1100.0 + (k % 32) as f64 * 10.0;
+                p.controller.slip_rpm = 20.0;
+                if let Some(n) = table {
+                    p.controller.table_speed_rpm =
+                        (0..n).map(|i| 1000.0 + 500.0 * i as f64 / n as f64).collect();
+                    p.controller.table_slip_rpm =
+                        (0..n).map(|i| 20.0 + 10.0 * (i as f64 / 50.0).sin()).collect();
+                }
+                Instance::prepare(&p, &Scenario::Steady(settings.clone())).expect("equilibrium")
+            })
+            .collect()
+    };
+    for (name, table) in [
+        ("constant", None),
+        ("2 points", Some(2)),
+        ("64 points", Some(64)),
+        ("4096 points", Some(4096)),
+    ] {
+        let insts = make(table);
+        let mut best = f64::INFINITY;
+        let mut steps = 0;
+        for _ in 0..3 {
+            let (r, t) = gpu::run(&mut ctx, &insts, 1e-4).expect("GPU run");
+            let bad: Vec<_> = r.iter().enumerate().filter(|(_, r)| r.status != InstanceStatus::Completed).map(|(k, r)| (k, r.status.clone(), r.steps)).take(5).collect();
+            assert!(bad.is_empty(), "{name}: {bad:?}");
+            steps = r.iter().map(|r| r.steps).sum::<u64>();
+            best = best.min(t.dispatch_s);
+        }
+        eprintln!(
+            "table cost: {name}: dispatch {best:.3} s for {steps} instance-steps, {:.3e} instance-steps/s (best of 3)",
+            steps as f64 / best
+        );
+    }
 }

@@ -35,8 +35,10 @@ pub struct GpuContext {
     /// not depend on it; a few iterations per dispatch put steps, mode re-evaluations and waiting
     /// revolutions across dispatch boundaries.
     pub iterations_override: Option<u32>,
+    /// Keyed by the whole device layout (connections, windows, parameter offsets, table slots) and
+    /// the variant: two layouts that differ only in their slip-table slots are two pipelines.
     pipelines: HashMap<
-        (usize, usize, super::layout::ShaderVariant),
+        (DeviceLayout, super::layout::ShaderVariant),
         (wgpu::ComputePipeline, wgpu::BindGroupLayout),
     >,
 }
@@ -121,7 +123,7 @@ impl GpuContext {
         &mut self,
         layout: &DeviceLayout,
     ) -> Result<&(wgpu::ComputePipeline, wgpu::BindGroupLayout), IntegrateError> {
-        let key = (layout.connections, layout.windows, self.variant);
+        let key = (layout.clone(), self.variant);
         if !self.pipelines.contains_key(&key) {
             let src = super::shader::module_source(layout, self.variant);
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -188,7 +190,7 @@ impl GpuContext {
                     "shader/pipeline creation failed: {e}"
                 )));
             }
-            self.pipelines.insert(key, (pipeline, bgl));
+            self.pipelines.insert(key.clone(), (pipeline, bgl));
         }
         Ok(&self.pipelines[&key])
     }
