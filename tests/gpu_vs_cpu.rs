@@ -568,7 +568,10 @@ fn table_driven_ramps_match_the_cpu_reference() {
         .unzip();
     let tables: Vec<(&str, (Vec<f64>, Vec<f64>))> = vec![
         ("2 points", (vec![1008.0, 1050.0], vec![45.0, 15.0])),
-        ("held ends", (vec![1020.0, 1030.0, 1040.0], vec![20.0, 50.0, 30.0])),
+        (
+            "held ends",
+            (vec![1020.0, 1030.0, 1040.0], vec![20.0, 50.0, 30.0]),
+        ),
         (
             "through 0 rpm",
             (
@@ -607,7 +610,10 @@ fn table_driven_ramps_match_the_cpu_reference() {
     assert_eq!(r[0].status, InstanceStatus::Completed);
     let (g, timings) = gpu::run(&mut ctx, &insts, dt).expect("GPU run");
     eprintln!("GPU: {timings:?}");
-    assert_eq!(timings.batches, 1, "every table in one batch of the longest table's slots");
+    assert_eq!(
+        timings.batches, 1,
+        "every table in one batch of the longest table's slots"
+    );
     let c64 = cpu::run_all::<f64>(&insts, dt);
     let c32 = cpu::run_all::<f32>(&insts, dt);
     let mut worst = [0.0f64; 5];
@@ -679,7 +685,12 @@ fn table_driven_ramps_match_the_cpu_reference() {
     }
     // The setpoint is the table's, not the constant (0 here): the 2-point table's windows report
     // setpoints inside its range [15, 45] rpm, falling along the ramp.
-    let sp: Vec<f64> = g[0].windows.iter().flatten().map(|m| m.slip_req_rpm).collect();
+    let sp: Vec<f64> = g[0]
+        .windows
+        .iter()
+        .flatten()
+        .map(|m| m.slip_req_rpm)
+        .collect();
     assert!(sp.iter().all(|s| (15.0..=45.0).contains(s)), "{sp:?}");
     assert!(sp[0] - sp[sp.len() - 1] > 5.0, "{sp:?}");
     eprintln!(
@@ -708,10 +719,12 @@ fn table_setpoint_cost() {
                 p.operating.speed_rpm = 1100.0 + (k % 32) as f64 * 10.0;
                 p.controller.slip_rpm = 20.0;
                 if let Some(n) = table {
-                    p.controller.table_speed_rpm =
-                        (0..n).map(|i| 1000.0 + 500.0 * i as f64 / n as f64).collect();
-                    p.controller.table_slip_rpm =
-                        (0..n).map(|i| 20.0 + 10.0 * (i as f64 / 50.0).sin()).collect();
+                    p.controller.table_speed_rpm = (0..n)
+                        .map(|i| 1000.0 + 500.0 * i as f64 / n as f64)
+                        .collect();
+                    p.controller.table_slip_rpm = (0..n)
+                        .map(|i| 20.0 + 10.0 * (i as f64 / 50.0).sin())
+                        .collect();
                 }
                 Instance::prepare(&p, &Scenario::Steady(settings.clone())).expect("equilibrium")
             })
@@ -728,7 +741,13 @@ fn table_setpoint_cost() {
         let mut steps = 0;
         for _ in 0..3 {
             let (r, t) = gpu::run(&mut ctx, &insts, 1e-4).expect("GPU run");
-            let bad: Vec<_> = r.iter().enumerate().filter(|(_, r)| r.status != InstanceStatus::Completed).map(|(k, r)| (k, r.status.clone(), r.steps)).take(5).collect();
+            let bad: Vec<_> = r
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| r.status != InstanceStatus::Completed)
+                .map(|(k, r)| (k, r.status.clone(), r.steps))
+                .take(5)
+                .collect();
             assert!(bad.is_empty(), "{name}: {bad:?}");
             steps = r.iter().map(|r| r.steps).sum::<u64>();
             best = best.min(t.dispatch_s);

@@ -337,7 +337,10 @@ pub fn slip_setpoint(layout: &DeviceLayout) -> String {
     if !layout.has_table() {
         return format!(
             "{head}{}",
-            function("slip_setpoint(w_mean: f32) -> f32", "    return P(P_SLIP_REQ_RPM);")
+            function(
+                "slip_setpoint(w_mean: f32) -> f32",
+                "    return P(P_SLIP_REQ_RPM);"
+            )
         );
     }
     let m = layout.table_points;
@@ -350,7 +353,7 @@ pub fn slip_setpoint(layout: &DeviceLayout) -> String {
         h /= 2;
     }
     body += &format!(
-        "    let k = min(i, {}u);\n         \x20   let w0 = PT(P_TABLE_W + k);\n         \x20   let w1 = PT(P_TABLE_W + k + 1u);\n         \x20   let s0 = PT(P_TABLE_S + k);\n         \x20   let s1 = PT(P_TABLE_S + k + 1u);\n         \x20   let f = (w_mean - w0) / (w1 - w0);\n         \x20   let inner = s0 + f * (s1 - s0);\n         \x20   let upper = select(inner, PT(P_TABLE_S + {last}u), w_mean >= PT(P_TABLE_W + {last}u));\n         \x20   return select(upper, PT(P_TABLE_S), w_mean <= PT(P_TABLE_W));",
+        "    let k = min(i, {}u);\n    let w0 = PT(P_TABLE_W + k);\n    let w1 = PT(P_TABLE_W + k + 1u);\n    let s0 = PT(P_TABLE_S + k);\n    let s1 = PT(P_TABLE_S + k + 1u);\n    let f = (w_mean - w0) / (w1 - w0);\n    let inner = s0 + f * (s1 - s0);\n    let upper = select(inner, PT(P_TABLE_S + {last}u), w_mean >= PT(P_TABLE_W + {last}u));\n    return select(upper, PT(P_TABLE_S), w_mean <= PT(P_TABLE_W));",
         m - 2,
         last = m - 1
     );

@@ -209,7 +209,10 @@ pub fn table_fields(inst: &Instance, slots: usize) -> [(&'static str, Vec<f32>);
             .cast::<f32>()
             .table
             .expect("a table layout holds table-driven instances only");
-        assert!(t.speed.len() <= slots, "the layout's table slots hold the table");
+        assert!(
+            t.speed.len() <= slots,
+            "the layout's table slots hold the table"
+        );
         for k in 0..slots {
             let i = k.min(t.speed.len() - 1);
             w.push(t.speed[i]);
@@ -253,7 +256,10 @@ impl DeviceLayout {
 
     /// This layout with `slots` table slots (a power of two ≥ 2, or 0 for no table).
     pub fn with_table_points(mut self, slots: usize) -> Self {
-        assert!(slots == 0 || (slots >= 2 && slots.is_power_of_two()), "{slots} table slots");
+        assert!(
+            slots == 0 || (slots >= 2 && slots.is_power_of_two()),
+            "{slots} table slots"
+        );
         self.params.retain(|p| !p.0.starts_with("TABLE_"));
         self.param_stride = self.params.iter().map(|p| p.1 + p.2).max().unwrap_or(0);
         self.table_points = slots;
@@ -558,6 +564,9 @@ mod tests {
         let rpm = |n: f64| rpm_to_rad_s(n) as f32;
         assert_eq!(&packed[w..w + 3], &[rpm(1000.0), rpm(1200.0), rpm(1500.0)]);
         assert!(packed[w + 3..w + 8].iter().all(|&x| x == rpm(1500.0)));
-        assert_eq!(&packed[s..s + 8], &[40.0, 20.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]);
+        assert_eq!(
+            &packed[s..s + 8],
+            &[40.0, 20.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+        );
     }
 }
