@@ -6,11 +6,11 @@
 // real, params, engine, converter, clutch, damper, chain, control, plant, metrics, step), after a
 // generated header (the host/device contract of src/integrate/gpu/contract.rs: struct Job,
 // STATUS_*, MODE_COUNTS, RK4_B*/RK4_C*, the unit constants; the layout of
-// src/integrate/gpu/layout.rs: N_CONN, N_STATES, N_WIN, N_IG, WORKGROUP_SIZE, P_STRIDE, S_STRIDE,
-// C_STRIDE, WOT_POINTS, the offsets P_*, S_*, W_*, the indices I_*, IG_*) and followed by the
-// generated functions of src/integrate/gpu/codegen.rs (unrolled copies, wot_torque, block_coeff,
-// chain_rhs, record_mode_counts: every loop inside a step is unrolled there, so private arrays are
-// indexed by constants).
+// src/integrate/gpu/layout.rs: N_CONN, N_STATES, N_WIN, N_IG, WORKGROUP_SIZE, P_STRIDE, P_PRIVATE,
+// S_STRIDE, C_STRIDE, WOT_POINTS, TABLE_POINTS, the offsets P_*, S_*, W_*, the indices I_*, IG_*)
+// and followed by the generated functions of src/integrate/gpu/codegen.rs (unrolled copies,
+// wot_torque, slip_setpoint and the setpoint metrics, block_coeff, chain_rhs, record_mode_counts:
+// every loop inside a step is unrolled there, so private arrays are indexed by constants).
 //
 // Written for software adapters too. Mesa's lavapipe runs 8 invocations in the lanes of one SIMD
 // register and executes both sides of every branch, masked; only loops really branch (they run

@@ -1,5 +1,6 @@
 //! ECCC slip controller (docs/model.md §3) and the mean-speed governor of the scenarios (docs/model.md §4).
-//! Mirrored in `shaders/control.wgsl` (`eccc_command`, `governor_torque`).
+//! Mirrored in `shaders/control.wgsl` (`eccc_command`, `governor_torque`); the setpoint
+//! ([`Eccc::setpoint_rpm`], [`SlipTable::at`]) is generated (`slip_setpoint`, `src/integrate/gpu/codegen.rs`).
 
 use crate::model::params::{ControlLaw, ControllerParams, GovernorParams};
 use std::sync::Arc;
