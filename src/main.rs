@@ -214,6 +214,10 @@ struct TableArgs {
     /// Road grade sin χ of the closed-loop ramp (0: the thesis's flat road).
     #[arg(long, value_name = "SIN", default_value_t = 0.0, value_parser = grade_sin, allow_negative_numbers = true)]
     ramp_grade: f64,
+    /// Make a table from a single shard folder (part of the study) with a warning, instead of
+    /// refusing it.
+    #[arg(long)]
+    allow_partial: bool,
 }
 
 /// Pictures of a results folder into RESULTS_DIR/plots/: heatmaps of F, N (and --metric) over
@@ -547,6 +551,7 @@ fn cmd_table(args: TableArgs) -> Result<ExitCode> {
         no_closed_loop,
         constant_slip,
         ramp_grade,
+        allow_partial,
     } = args;
     use sweep::decide::table::{Rule, TableOptions};
     let rule = match (nvh_max, fuel_max, knee) {
@@ -566,6 +571,7 @@ fn cmd_table(args: TableArgs) -> Result<ExitCode> {
             grade_sin: ramp_grade,
             ..Default::default()
         }),
+        allow_partial,
     };
     let report = sweep::decide::table::table(&dir, &opts)?;
     print!("{}", sweep::decide::table::text(&report));
@@ -817,12 +823,13 @@ fn run_grid(
     match report.state {
         RunState::Interrupted => {
             eprintln!(
-                "interrupted after {} of {} instances; the folder is resumable: sweep run {} --out {}{} --resume",
+                "interrupted after {} of {} instances; the folder is resumable: sweep run {} --out {}{} --backend {} --resume",
                 report.done_before + report.ran,
                 report.selected,
                 grid.display(),
                 out.display(),
-                shard.map(|s| format!(" --shard {s}")).unwrap_or_default()
+                shard.map(|s| format!(" --shard {s}")).unwrap_or_default(),
+                backend_flag(backend)
             );
         }
         RunState::Complete => {
@@ -856,6 +863,15 @@ fn run_grid(
         }
     }
     Ok(ExitCode::from(report.exit_code()))
+}
+
+/// The `--backend` value that asks for `b` again.
+fn backend_flag(b: Backend) -> &'static str {
+    match b {
+        Backend::Auto => "auto",
+        Backend::Gpu => "gpu",
+        Backend::Cpu => "cpu",
+    }
 }
 
 /// Progress on stderr: one updating line on a terminal, plain log lines otherwise.

@@ -25,6 +25,15 @@ pub enum ResultsError {
         column: String,
         cell: String,
     },
+    #[error("{}:{line}: column `{column}`: {reason}", path.display())]
+    BadCell {
+        path: PathBuf,
+        line: u64,
+        column: String,
+        reason: String,
+    },
+    #[error("{}:{line}: the file ends mid-row (no newline after its last row): cut short", path.display())]
+    CutShort { path: PathBuf, line: u64 },
     #[error("{}:{line}: malformed CSV: {reason}", path.display())]
     MalformedCsv {
         path: PathBuf,
@@ -43,6 +52,14 @@ pub enum ResultsError {
         line: usize,
         column: usize,
         reason: String,
+    },
+    #[error("{} is missing from a folder whose manifest says it is complete", path.display())]
+    MissingFile { path: PathBuf },
+    #[error("{} was altered after it was written: its FNV-1a 64 is {found}, the manifest recorded {expected}", path.display())]
+    Altered {
+        path: PathBuf,
+        expected: String,
+        found: String,
     },
     #[error("{} has results schema version {found}, newer than this sweep's {supported}: read it with a newer sweep", path.display())]
     NewerSchema {

@@ -150,11 +150,15 @@ pub struct SessionOrigin {
     pub shard: Option<String>,
 }
 
-/// One `sweep run` (or `--resume`) session of the folder.
+/// One `sweep run`, `--resume` or `sweep merge` session of the folder: its provenance.
+///
+/// The fields after `timings_s` came with the lock and the journal checksums (issue 15); a
+/// folder written before has them absent, read as `None` / 0.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Session {
     /// Start, seconds since the Unix epoch.
     pub started_unix: u64,
+    /// What ran the session's instances (kind and adapter or thread count).
     pub backend: BackendRecord,
     /// Instances finished in this session.
     pub ran: usize,
@@ -163,6 +167,24 @@ pub struct Session {
     /// Set by the merge: the shard folder the session ran in.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub from: Option<SessionOrigin>,
+    /// "run", "resume" or "merge".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub command: Option<String>,
+    /// `sweep VERSION` of the binary that ran the session.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tool: Option<String>,
+    /// The commit that binary was built from (embedded at build time; `-dirty` with local changes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub git_commit: Option<String>,
+    /// End, seconds since the Unix epoch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ended_unix: Option<u64>,
+    /// Rows of metrics.csv the session's instances produced (for a merge: rows it wrote).
+    #[serde(default)]
+    pub rows: usize,
+    /// `pid@host` of the session's process (the folder lock's holder).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub process: Option<String>,
 }
 
 /// The grid's `[objectives]`.
@@ -231,11 +253,32 @@ impl From<&crate::grid::TableSpec> for TableRecord {
     }
 }
 
-/// The data files of the folder, by role.
+/// The data files of the folder, by role, and the checksum of each as written.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FilesRecord {
     pub metrics: String,
     pub summary: String,
+    /// FNV-1a 64 (16 hex digits) of each final file by name, as `sweep run` / `sweep merge` wrote
+    /// it: `metrics.csv` is verified by `--resume`, the merge and `sweep table`; `summary.md` is
+    /// recorded only (`sweep table` appends its section to it). Empty in folders written before.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub fnv1a64: BTreeMap<String, String>,
+}
+
+/// FNV-1a 64 of a file's bytes, as 16 hex digits.
+pub fn file_fnv1a64(path: &Path) -> io::Result<String> {
+    use std::io::Read;
+    let mut f = fs::File::open(path)?;
+    let mut h = crate::grid::Fnv::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = f.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        h.write(&buf[..n]);
+    }
+    Ok(format!("{:016x}", h.0))
 }
 
 /// A shard folder a merged folder was made from.
@@ -369,6 +412,36 @@ impl Manifest {
             Some(o) if o.minimise.len() == 2 => [o.minimise[0].clone(), o.minimise[1].clone()],
             _ => ["fuel_index".into(), "nvh_index".into()],
         }
+    }
+
+    /// Checks the final files of the complete folder `dir` against the checksums recorded in
+    /// [`FilesRecord::fnv1a64`] (metrics.csv must exist even in a folder older than the checksums).
+    pub fn verify_files(&self, dir: &Path) -> Result<(), ResultsError> {
+        let metrics = dir.join(&self.files.metrics);
+        if !metrics.exists() {
+            return Err(ResultsError::MissingFile { path: metrics });
+        }
+        for (name, expected) in &self.files.fnv1a64 {
+            if *name == self.files.summary {
+                continue; // `sweep table` appends to it
+            }
+            let path = dir.join(name);
+            let found = match file_fnv1a64(&path) {
+                Ok(h) => h,
+                Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                    return Err(ResultsError::MissingFile { path })
+                }
+                Err(source) => return Err(ResultsError::Io { path, source }),
+            };
+            if found != *expected {
+                return Err(ResultsError::Altered {
+                    path,
+                    expected: expected.clone(),
+                    found,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The number of instances that did not complete.

@@ -102,6 +102,42 @@ pub const METRIC_COLUMNS: [Column; 30] = [
 pub const AXIS_MEANING: &str =
     "a swept parameter at its dotted path, in the unit its name ends with (else SI)";
 
+/// The type of each column of a metrics.csv `header` (axes are [`ColumnType::Text`]: a grid may
+/// sweep text, booleans and arrays).
+pub fn metrics_types<S: AsRef<str>>(header: &[S]) -> Vec<ColumnType> {
+    header
+        .iter()
+        .map(|h| {
+            METRICS_FRAME
+                .iter()
+                .chain(METRIC_COLUMNS.iter())
+                .find(|c| c.name == h.as_ref())
+                .map_or(Text, |c| c.kind)
+        })
+        .collect()
+}
+
+/// Why `cell` is not a value of column type `kind` as this contract writes it (floats finite or
+/// empty — [`super::float_cell`] never writes NaN or ±∞ —, integers never empty, booleans
+/// `true`/`false`/empty); `None` when it is.
+pub fn cell_problem(kind: ColumnType, cell: &str) -> Option<String> {
+    match kind {
+        Float if cell.is_empty() => None,
+        Float => match cell.parse::<f64>() {
+            Ok(x) if x.is_finite() => None,
+            Ok(_) => Some(format!("`{cell}` is not a finite number")),
+            Err(_) => Some(format!("`{cell}` is not a number")),
+        },
+        Integer => cell
+            .parse::<i64>()
+            .err()
+            .map(|_| format!("`{cell}` is not a whole number")),
+        Bool => (!matches!(cell, "" | "true" | "false"))
+            .then(|| format!("`{cell}` is not true or false")),
+        Text => None,
+    }
+}
+
 /// The header of metrics.csv for a grid whose swept paths are `axes`.
 pub fn metrics_header<S: AsRef<str>>(axes: &[S]) -> Vec<String> {
     let mut h = vec![METRICS_ID.name.to_string()];

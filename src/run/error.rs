@@ -22,6 +22,10 @@ pub enum RunError {
         line: usize,
         reason: String,
     },
+    #[error("{} is marked complete, but {reason}; its journal is gone, so metrics.csv cannot be rebuilt: run the grid again into a new --out (or remove this folder)", path.display())]
+    Damaged { path: PathBuf, reason: String },
+    #[error(transparent)]
+    Lock(#[from] super::lock::LockError),
     #[error(transparent)]
     Integrate(#[from] IntegrateError),
     #[error("automatic step: none of the {sampled} sampled instances has an equilibrium to start from (first: {reason}); give `step` in seconds in [sweep]")]

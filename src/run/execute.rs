@@ -13,8 +13,10 @@ use serde_json::json;
 
 use super::error::io_err;
 use super::journal::{
-    append_durably, journal_head, label_code, plan_id, read_journal, Entry, JournalLine, LABELS,
+    append_durably, journal_head, label_code, plan_id, read_journal, sealed_record, verify_record,
+    Entry, JournalLine, LABELS,
 };
+use super::lock::FolderLock;
 use super::rows::{header, id_hex, instance_rows};
 use super::step::{estimate, prepare, resolve_step, StepReport};
 use super::summary::{summary_md, Stats};
@@ -27,36 +29,38 @@ use crate::grid::SweepPlan;
 use crate::integrate::{integrate, Backend, BackendInfo};
 use crate::metrics::{InstanceResult, InstanceStatus};
 use crate::results::manifest::{
-    AxisRecord, BackendRecord, FilesRecord, InstanceCounts, ObjectivesRecord, Problem, Session,
+    file_fnv1a64, AxisRecord, BackendRecord, FilesRecord, InstanceCounts, ObjectivesRecord, Problem, Session,
     TableRecord,
 };
 use crate::results::{write_atomic, write_atomic_with, FolderState, Manifest};
 use crate::scenario::{Instance, Scenario};
 
-/// The commit the binary was built from, `-dirty` with local changes; `None` outside a checkout.
-fn git_commit() -> Option<String> {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let out = std::process::Command::new("git")
-        .args(["-C", dir, "rev-parse", "HEAD"])
-        .output()
-        .ok()?;
-    if !out.status.success() {
-        return None;
+/// The commit the binary was built from, `-dirty` with local changes; `None` when the build was
+/// not in a git checkout. Embedded by build.rs at build time: nothing runs `git` at run time.
+pub(crate) fn git_commit() -> Option<String> {
+    match env!("SWEEP_GIT_COMMIT") {
+        "unknown" | "" => None,
+        c => Some(c.to_string()),
     }
-    let mut c = String::from_utf8(out.stdout).ok()?.trim().to_string();
-    let dirty = std::process::Command::new("git")
-        .args(["-C", dir, "status", "--porcelain", "--untracked-files=no"])
-        .output()
-        .map(|o| !o.stdout.is_empty())
-        .unwrap_or(false);
-    if dirty {
-        c.push_str("-dirty");
-    }
-    Some(c)
+}
+
+/// `sweep VERSION`.
+pub(crate) fn tool_version() -> String {
+    format!("sweep {}", env!("CARGO_PKG_VERSION"))
+}
+
+/// `pid@host` of this process.
+pub(crate) fn process_tag() -> String {
+    format!("{}@{}", std::process::id(), super::lock::host_name())
+}
+
+/// This process's command line, for the folder lock.
+pub(crate) fn command_line() -> String {
+    std::env::args().collect::<Vec<_>>().join(" ")
 }
 
 /// Seconds since the Unix epoch.
-fn now_unix() -> u64 {
+pub(crate) fn now_unix() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
@@ -107,7 +111,7 @@ fn manifest(
         .sum();
     Manifest {
         schema_version: crate::results::SCHEMA_VERSION,
-        tool: format!("sweep {}", env!("CARGO_PKG_VERSION")),
+        tool: tool_version(),
         git_commit: p.commit.clone(),
         state,
         name: plan.name.clone(),
@@ -150,6 +154,7 @@ fn manifest(
         files: FilesRecord {
             metrics: METRICS.into(),
             summary: SUMMARY.into(),
+            fnv1a64: BTreeMap::new(),
         },
         merged_from: None,
         plots: None,
@@ -241,6 +246,10 @@ pub fn run(
     let dir = &opts.out;
     let manifest_p = dir.join(MANIFEST);
     let journal_p = dir.join(JOURNAL);
+    // One writer per folder, for the whole session: taken before the folder's state is looked at,
+    // so that no two sessions act on the same view of it.
+    fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let _lock = FolderLock::acquire(dir, &command_line())?;
     let old = Manifest::read_if_exists(&manifest_p)?;
     let has_journal = journal_p.exists();
     if (old.is_some() || has_journal || dir.join(METRICS).exists()) && !opts.resume {
@@ -277,6 +286,12 @@ pub fn run(
         }
         sessions = m.sessions.clone();
         if m.state == FolderState::Complete && !has_journal {
+            // "Complete" is believed only with its metrics.csv as written; the journal is gone,
+            // so a missing or altered file cannot be rebuilt here.
+            m.verify_files(dir).map_err(|e| RunError::Damaged {
+                path: dir.clone(),
+                reason: e.to_string(),
+            })?;
             let counts = m.status_counts.clone();
             return Ok(RunReport {
                 out: dir.clone(),
@@ -292,7 +307,8 @@ pub fn run(
             });
         }
     }
-    fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let resumed = has_journal || old.is_some();
+    let mut journal_lines: usize;
     let (mut entries, dropped_tail) = if has_journal {
         let j = read_journal(&journal_p, &head, &position)?;
         let f = OpenOptions::new()
@@ -308,10 +324,12 @@ pub fn run(
                 .map_err(io_err(&journal_p))?;
             append_durably(&mut f, &journal_p, head.as_bytes())?;
         }
+        journal_lines = j.valid_lines.max(1);
         (j.entries, j.dropped_tail)
     } else {
         let mut f = File::create(&journal_p).map_err(io_err(&journal_p))?;
         append_durably(&mut f, &journal_p, head.as_bytes())?;
+        journal_lines = 1;
         (HashMap::new(), false)
     };
     let mut journal = OpenOptions::new()
@@ -354,6 +372,7 @@ pub fn run(
 
     let t_loop = Instant::now();
     let mut ran = 0usize;
+    let mut rows_made = 0usize;
     let mut interrupted = false;
     for (b, chunk) in pending.chunks(batch_size).enumerate() {
         if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst)) {
@@ -406,20 +425,24 @@ pub fn run(
                     steps: 0,
                 },
             };
-            let line = serde_json::to_string(&json!({
-                "id": id_hex(ids[k]),
-                "label": r.status.label(),
-                "status": r.status,
-                "steps": r.steps,
-                "rows": instance_rows(plan, k, ids[k], &r, &bounds),
-            }))
-            .expect("JSON")
-                + "\n";
+            let line = sealed_record(
+                &serde_json::to_string(&json!({
+                    "id": id_hex(ids[k]),
+                    "label": r.status.label(),
+                    "status": r.status,
+                    "steps": r.steps,
+                    "rows": instance_rows(plan, k, ids[k], &r, &bounds),
+                }))
+                .expect("JSON"),
+            );
+            journal_lines += 1;
+            rows_made += bounds.len();
             entries.insert(
                 ids[k],
                 Entry {
                     offset: journal_len + buf.len() as u64,
                     len: line.len() as u32,
+                    line: journal_lines as u32,
                     label: label_code(r.status.label()),
                 },
             );
@@ -448,6 +471,12 @@ pub fn run(
         interrupted,
         timings_s: *timings,
         from: None,
+        command: Some(if resumed { "resume" } else { "run" }.into()),
+        tool: Some(tool_version()),
+        git_commit: commit.clone(),
+        ended_unix: Some(now_unix()),
+        rows: rows_made,
+        process: Some(process_tag()),
     };
     if interrupted {
         sessions.push(session(&timings, true));
@@ -494,12 +523,36 @@ pub fn run(
                 .map_err(io_err(&journal_p))?;
             line.resize(e.len as usize, 0);
             src.read_exact(&mut line).map_err(io_err(&journal_p))?;
+            let corrupt = |reason: String| RunError::Corrupt {
+                path: journal_p.clone(),
+                line: e.line as usize,
+                reason,
+            };
+            verify_record(&line).map_err(corrupt)?;
             let v: JournalLine =
-                serde_json::from_slice(&line).map_err(|err| RunError::Corrupt {
-                    path: journal_p.clone(),
-                    line: 0,
-                    reason: err.to_string(),
-                })?;
+                serde_json::from_slice(&line).map_err(|err| corrupt(err.to_string()))?;
+            let want = id_hex(ids[k]);
+            if v.id != want {
+                return Err(corrupt(format!(
+                    "the record is of instance {}, the plan has instance {want} at position {k}",
+                    v.id
+                )));
+            }
+            if v.rows.len() != bounds.len() {
+                return Err(corrupt(format!(
+                    "instance {want} has {} rows, the plan gives {} (one per window)",
+                    v.rows.len(),
+                    bounds.len()
+                )));
+            }
+            if let Some(r) = v.rows.iter().find(|r| r.len() != hdr.len() || r[0] != want) {
+                return Err(corrupt(format!(
+                    "a row of instance {want} has {} cells (expected {}) and id `{}`",
+                    r.len(),
+                    hdr.len(),
+                    r.first().map_or("", String::as_str)
+                )));
+            }
             stats.instance(&v.id, &v.label, &v.status);
             for row in &v.rows {
                 stats.row(row);
@@ -508,9 +561,10 @@ pub fn run(
         }
         out.flush().map_err(io_err(&metrics_p))
     })?;
+    let metrics_sum = file_fnv1a64(&metrics_p).map_err(io_err(&metrics_p))?;
     timings.finalize = t.elapsed().as_secs_f64();
     sessions.push(session(&timings, false));
-    let m = manifest(
+    let mut m = manifest(
         &parts,
         &backend_info,
         FolderState::Complete,
@@ -519,9 +573,18 @@ pub fn run(
         &stats.problems,
         &sessions,
     );
-    m.write(&manifest_p)?;
+    // summary.md first, then the manifest that says "complete" with both files' checksums, then
+    // the journal goes: a kill anywhere before leaves a resumable folder.
     let summary = summary_md(&m, &stats);
     write_atomic(&dir.join(SUMMARY), summary.as_bytes()).map_err(io_err(&dir.join(SUMMARY)))?;
+    m.files.fnv1a64 = BTreeMap::from([
+        (METRICS.to_string(), metrics_sum),
+        (
+            SUMMARY.to_string(),
+            format!("{:016x}", crate::grid::fnv1a64(summary.as_bytes())),
+        ),
+    ]);
+    m.write(&manifest_p)?;
     fs::remove_file(&journal_p).map_err(io_err(&journal_p))?;
     Ok(RunReport {
         out: dir.clone(),

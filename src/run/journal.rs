@@ -1,7 +1,11 @@
 //! The durable journal of a run (`journal.jsonl`): a header line naming the plan, the shard and
 //! the columns, then one JSON line per finished instance — `{"id", "label", "status", "steps",
-//! "rows"}`, where `rows` are the instance's rows of metrics.csv as arrays of cells. Each batch is
-//! appended with one write and synced; `--resume` reads it back through `read_journal`.
+//! "rows", "fnv1a64"}`, where `rows` are the instance's rows of metrics.csv as arrays of cells and
+//! `fnv1a64` (always the last field) is the FNV-1a 64 checksum, 16 hex digits, of the record's
+//! canonical bytes: the line up to the `,"fnv1a64":` that ends it, closed with `}` (that is,
+//! exactly the JSON object without the checksum field). Each batch is appended with one write and
+//! synced; `--resume` reads it back through `read_journal`, and finishing verifies every record
+//! against the plan (see `verify_record`).
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -14,9 +18,46 @@ use super::error::io_err;
 use super::rows::id_hex;
 use super::{RunError, Shard};
 
-/// The journal format: 2 since rows are arrays of cells written with the contract's float format
-/// (1: rows as comma-joined text, integral floats without a decimal point).
-pub const JOURNAL_FORMAT: u32 = 2;
+/// The journal format: 3 since every record carries its checksum (2: rows as arrays of cells
+/// written with the contract's float format, no checksum; 1: rows as comma-joined text, integral
+/// floats without a decimal point).
+pub const JOURNAL_FORMAT: u32 = 3;
+
+/// What ends every record: `,"fnv1a64":"` + 16 hex digits + `"}` + newline.
+const SUM_KEY: &[u8] = b",\"fnv1a64\":\"";
+/// Bytes of the checksum field and the line's end, from its comma: `,"fnv1a64":"` 16 `"}\n`.
+const SUM_TAIL_LEN: usize = SUM_KEY.len() + 16 + 3;
+
+/// A record's line: `body` (the JSON object of the record, without the checksum) with its
+/// checksum field added at the end, and the newline.
+pub(crate) fn sealed_record(body: &str) -> String {
+    debug_assert!(body.ends_with('}'));
+    let sum = crate::grid::fnv1a64(body.as_bytes());
+    format!("{},\"fnv1a64\":\"{sum:016x}\"}}\n", &body[..body.len() - 1])
+}
+
+/// Checks a record's line (with its newline) against its checksum; the reason when it fails.
+pub(crate) fn verify_record(line: &[u8]) -> Result<(), String> {
+    let n = line.len();
+    if n < SUM_TAIL_LEN + 2 || !line.ends_with(b"\"}\n") {
+        return Err("the record does not end with its checksum".into());
+    }
+    let tail = &line[n - SUM_TAIL_LEN..];
+    if !tail.starts_with(SUM_KEY) {
+        return Err("the record does not end with its checksum".into());
+    }
+    let hex = std::str::from_utf8(&tail[SUM_KEY.len()..SUM_KEY.len() + 16]).unwrap_or("");
+    let stored = u64::from_str_radix(hex, 16).map_err(|_| "a malformed checksum".to_string())?;
+    let mut body = line[..n - SUM_TAIL_LEN].to_vec();
+    body.push(b'}');
+    let actual = crate::grid::fnv1a64(&body);
+    if actual != stored {
+        return Err(format!(
+            "checksum mismatch (stored {stored:016x}, the record hashes to {actual:016x}): the record was altered or damaged"
+        ));
+    }
+    Ok(())
+}
 
 /// Status labels of [`crate::metrics::InstanceStatus::label`], stored as an index (the journal
 /// index holds one entry per finished instance, so it is kept small: 16 bytes).
@@ -41,6 +82,8 @@ pub(crate) fn label_code(label: &str) -> u8 {
 pub(crate) struct Entry {
     pub(crate) offset: u64,
     pub(crate) len: u32,
+    /// 1-based line number in the journal (the header is line 1), for error messages.
+    pub(crate) line: u32,
     pub(crate) label: u8,
 }
 
@@ -50,6 +93,8 @@ pub(crate) struct Journal {
     pub(crate) entries: HashMap<u64, Entry>,
     /// Bytes up to the last complete, valid line.
     pub(crate) valid_len: u64,
+    /// Lines up to there (the header included; 0 when even the header is missing).
+    pub(crate) valid_lines: usize,
     /// Whether a torn or unreadable tail was dropped.
     pub(crate) dropped_tail: bool,
 }
@@ -90,7 +135,8 @@ pub(crate) fn read_journal(
         lineno += 1;
         let complete = line.last() == Some(&b'\n');
         let parsed: Result<Json, String> = if complete {
-            serde_json::from_slice(&line).map_err(|e| e.to_string())
+            let sealed = if lineno == 1 { Ok(()) } else { verify_record(&line) };
+            sealed.and_then(|()| serde_json::from_slice(&line).map_err(|e| e.to_string()))
         } else {
             Err("incomplete last line".into())
         };
@@ -100,6 +146,7 @@ pub(crate) fn read_journal(
                 return Ok(Journal {
                     entries,
                     valid_len: 0,
+                    valid_lines: 0,
                     dropped_tail: true,
                 });
             }
@@ -142,6 +189,7 @@ pub(crate) fn read_journal(
                         entries.entry(id).or_insert(Entry {
                             offset,
                             len: n as u32,
+                            line: lineno as u32,
                             label,
                         });
                     }
@@ -166,19 +214,16 @@ pub(crate) fn read_journal(
         }
         offset += n as u64;
     }
-    if lineno == 0 {
-        return Err(RunError::Mismatch {
-            path: path.to_path_buf(),
-            what: "the journal is empty (no header)".into(),
-        });
-    }
-    let (valid_len, dropped_tail) = match bad {
-        Some((_, off, _)) => (off, true),
-        None => (offset, false),
+    // An empty journal (killed right after creating it) holds nothing yet: the header is written
+    // again and the run starts from the first instance.
+    let (valid_len, valid_lines, dropped_tail) = match bad {
+        Some((l, off, _)) => (off, l - 1, true),
+        None => (offset, lineno, false),
     };
     Ok(Journal {
         entries,
         valid_len,
+        valid_lines,
         dropped_tail,
     })
 }
@@ -226,7 +271,7 @@ mod tests {
         let p = dir.join("journal.jsonl");
         let columns = vec!["id".to_string(), "status".to_string()];
         let head = journal_head("00000000000000aa", None, &columns);
-        let old_head = head.replacen("\"journal\":2", "\"journal\":1", 1);
+        let old_head = head.replacen("\"journal\":3", "\"journal\":2", 1);
         assert_ne!(old_head, head, "{head}");
         std::fs::write(&p, format!("{old_head}{{\"id\":\"0000000000000001\",\"label\":\"completed\",\"rows\":[\"1,completed\"]}}\n")).unwrap();
         let selected = HashMap::from([(1u64, 0usize)]);
@@ -235,13 +280,41 @@ mod tests {
             .expect("refused")
             .to_string();
         assert!(
-            e.contains("its journal has format 1 and this sweep writes format 2"),
+            e.contains("its journal has format 2 and this sweep writes format 3"),
             "{e}"
         );
         // The current format reads back.
-        std::fs::write(&p, format!("{head}{{\"id\":\"0000000000000001\",\"label\":\"completed\",\"rows\":[[\"1\",\"completed\"]]}}\n")).unwrap();
+        let record = sealed_record("{\"id\":\"0000000000000001\",\"label\":\"completed\",\"rows\":[[\"1\",\"completed\"]]}");
+        std::fs::write(&p, format!("{head}{record}")).unwrap();
         let j = read_journal(&p, &head, &selected).unwrap();
         assert_eq!((j.entries.len(), j.dropped_tail), (1, false));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A record's checksum covers every byte of it: one changed cell is caught, and a record
+    /// without its checksum is refused.
+    #[test]
+    fn a_journal_record_with_one_changed_byte_fails_its_checksum() {
+        let record = sealed_record("{\"id\":\"0000000000000001\",\"rows\":[[\"1\",\"0.25\"]]}");
+        assert!(record.ends_with("\"}\n"), "{record}");
+        assert_eq!(verify_record(record.as_bytes()), Ok(()));
+        let altered = record.replace("0.25", "0.26");
+        let e = verify_record(altered.as_bytes()).unwrap_err();
+        assert!(e.contains("checksum mismatch"), "{e}");
+        let e = verify_record(b"{\"id\":\"0000000000000001\"}\n").unwrap_err();
+        assert!(e.contains("does not end with its checksum"), "{e}");
+    }
+
+    /// A journal killed right after it was created (no header yet) resumes from nothing.
+    #[test]
+    fn an_empty_journal_resumes_from_the_first_instance() {
+        let dir = std::env::temp_dir().join(format!("sweep-journal-empty-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("journal.jsonl");
+        std::fs::write(&p, "").unwrap();
+        let head = journal_head("00000000000000aa", None, &["id".to_string()]);
+        let j = read_journal(&p, &head, &HashMap::new()).unwrap();
+        assert_eq!((j.entries.len(), j.valid_len, j.valid_lines), (0, 0, 0));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -1,38 +1,82 @@
 //! `sweep merge`: complete shard folders of one plan into one folder equal to an unsharded
 //! run (rows in plan order, status counts, problems and sessions of all shards).
 
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::{BTreeMap, BinaryHeap, HashMap};
 use std::fs::{self, File};
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::error::io_err;
+use super::execute::{command_line, git_commit, now_unix, process_tag, tool_version};
 use super::journal::plan_id;
+use super::lock::FolderLock;
 use super::rows::{header, id_hex};
 use super::summary::{summary_md, Stats};
 use super::MAX_PROBLEMS_LISTED;
 use super::{RunError, RunReport, RunState, Timings, JOURNAL, MANIFEST, METRICS, SUMMARY};
 use crate::grid::SweepPlan;
-use crate::results::manifest::{InstanceCounts, MergedFrom, SessionOrigin};
-use crate::results::{write_atomic, write_atomic_with, CsvReader, FolderState, Manifest};
+use crate::results::manifest::{
+    file_fnv1a64, BackendRecord, InstanceCounts, MergedFrom, Session, SessionOrigin,
+};
+use crate::results::schema::{cell_problem, metrics_types, ColumnType};
+use crate::results::{
+    write_atomic, write_atomic_with, CsvReader, FolderState, Manifest, ResultsError,
+};
 
 /// A shard's instance: its id and its rows of metrics.csv as cells.
 type InstanceRows = (u64, Vec<Vec<String>>);
 
-/// One shard's metrics.csv, read instance by instance (its rows are in plan order).
+/// One shard's metrics.csv, read instance by instance (its rows are in plan order), every cell
+/// checked against its column's type.
 struct ShardRows {
     rows: CsvReader<BufReader<File>>,
+    /// The type of each column.
+    types: Vec<ColumnType>,
     /// The first row of the next instance, read ahead.
     pending: Option<Vec<String>>,
 }
 
+/// Refuses a file that does not end with a newline (cut mid-row: a full disk, a copy cut short),
+/// naming its last line.
+fn ends_with_newline(path: &Path) -> Result<(), RunError> {
+    let bytes = fs::read(path).map_err(io_err(path))?;
+    if bytes.last().is_some_and(|&b| b != b'\n') {
+        let line = bytes.iter().filter(|&&b| b == b'\n').count() as u64 + 1;
+        return Err(ResultsError::CutShort {
+            path: path.to_path_buf(),
+            line,
+        }
+        .into());
+    }
+    Ok(())
+}
+
 impl ShardRows {
+    /// Moves to the next row and checks its cells; `false` at the end.
+    fn advance(&mut self) -> Result<bool, RunError> {
+        if !self.rows.advance()? {
+            return Ok(false);
+        }
+        for (c, kind) in self.types.iter().enumerate() {
+            if let Some(reason) = cell_problem(*kind, self.rows.cell(c)) {
+                return Err(ResultsError::BadCell {
+                    path: self.rows.path().to_path_buf(),
+                    line: self.rows.line(),
+                    column: self.rows.header()[c].clone(),
+                    reason,
+                }
+                .into());
+            }
+        }
+        Ok(true)
+    }
+
     /// The next instance's id and rows.
     fn next(&mut self) -> Result<Option<InstanceRows>, RunError> {
         let first = match self.pending.take() {
             Some(r) => r,
-            None if self.rows.advance()? => self.rows.row(),
+            None if self.advance()? => self.rows.row(),
             None => return Ok(None),
         };
         let id_of = |r: &[String]| r.first().and_then(|s| u64::from_str_radix(s, 16).ok());
@@ -44,7 +88,7 @@ impl ShardRows {
             ))
         })?;
         let mut rows = vec![first];
-        while self.rows.advance()? {
+        while self.advance()? {
             let r = self.rows.row();
             if id_of(&r) == Some(id) {
                 rows.push(r);
@@ -63,12 +107,43 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<RunReport, RunError> {
     if dirs.is_empty() {
         return Err(RunError::Merge("no folders given".into()));
     }
-    if out.join(MANIFEST).exists() || out.join(JOURNAL).exists() {
+    // As `sweep run` does: a folder holding results (with or without a manifest) is not written.
+    let taken = |out: &Path| {
+        [MANIFEST, JOURNAL, METRICS, SUMMARY]
+            .into_iter()
+            .find(|f| out.join(f).exists())
+    };
+    if let Some(what) = taken(out) {
         return Err(RunError::Exists {
             path: out.to_path_buf(),
-            what: MANIFEST.into(),
+            what: what.into(),
         });
     }
+    let created_out = !out.exists();
+    fs::create_dir_all(out).map_err(io_err(out))?;
+    let lock = FolderLock::acquire(out, &command_line())?;
+    if let Some(what) = taken(out) {
+        return Err(RunError::Exists {
+            path: out.to_path_buf(),
+            what: what.into(),
+        });
+    }
+    let started = now_unix();
+    let merged = merge_locked(dirs, out, t0, started);
+    drop(lock);
+    if merged.is_err() && created_out {
+        let _ = fs::remove_dir(out); // only if this merge created it and it is still empty
+    }
+    merged
+}
+
+/// [`merge`] with `out` locked.
+fn merge_locked(
+    dirs: &[PathBuf],
+    out: &Path,
+    t0: Instant,
+    started: u64,
+) -> Result<RunReport, RunError> {
     let mut manifests: Vec<Manifest> = Vec::new();
     for d in dirs {
         let m = Manifest::read_if_exists(&d.join(MANIFEST))?.ok_or_else(|| {
@@ -84,6 +159,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<RunReport, RunError> {
                 m.state
             )));
         }
+        m.verify_files(d)?;
         if let Some(first) = manifests.first() {
             if m.plan_id != first.plan_id {
                 return Err(RunError::Merge(format!(
@@ -114,6 +190,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<RunReport, RunError> {
     let mut readers = Vec::new();
     for d in dirs {
         let path = d.join(METRICS);
+        ends_with_newline(&path)?;
         let rows = CsvReader::open(&path)?;
         if rows.header() != hdr.as_slice() {
             return Err(RunError::Merge(format!(
@@ -123,10 +200,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<RunReport, RunError> {
         }
         readers.push(ShardRows {
             rows,
+            types: metrics_types(&hdr),
             pending: None,
         });
     }
-    fs::create_dir_all(out).map_err(io_err(out))?;
     let mut stats = Stats::new(&hdr);
     let mut seen = 0usize;
     let metrics_p = out.join(METRICS);
@@ -193,10 +270,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<RunReport, RunError> {
             )));
         }
         writer.flush().map_err(io_err(&metrics_p))
-    })
-    .inspect_err(|_| {
-        let _ = fs::remove_dir(out); // only if this merge created it and it is still empty
     })?;
+    let metrics_sum = file_fnv1a64(&metrics_p).map_err(io_err(&metrics_p))?;
     let mut problems: Vec<_> = manifests.iter().flat_map(|m| m.problems.clone()).collect();
     problems.sort_by_key(|p| {
         u64::from_str_radix(&p.id, 16)
@@ -220,7 +295,28 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<RunReport, RunError> {
     for s in &sessions {
         total.add(&s.timings_s);
     }
-    total.finalize += t0.elapsed().as_secs_f64();
+    let merge_timings = Timings {
+        finalize: t0.elapsed().as_secs_f64(),
+        ..Timings::default()
+    };
+    total.add(&merge_timings);
+    sessions.push(Session {
+        started_unix: started,
+        backend: BackendRecord {
+            kind: "none".into(),
+            description: "merge: no instances run".into(),
+        },
+        ran: 0,
+        interrupted: false,
+        timings_s: merge_timings,
+        from: None,
+        command: Some("merge".into()),
+        tool: Some(tool_version()),
+        git_commit: git_commit(),
+        ended_unix: Some(now_unix()),
+        rows: stats.rows,
+        process: Some(process_tag()),
+    });
     let mut m = m0.clone();
     m.shard = None;
     m.instances = InstanceCounts {
@@ -243,9 +339,18 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<RunReport, RunError> {
             })
             .collect(),
     );
+    m.tool = tool_version();
+    m.git_commit = git_commit();
+    let summary = summary_md(&m, &stats);
+    write_atomic(&out.join(SUMMARY), summary.as_bytes()).map_err(io_err(&out.join(SUMMARY)))?;
+    m.files.fnv1a64 = BTreeMap::from([
+        (METRICS.to_string(), metrics_sum),
+        (
+            SUMMARY.to_string(),
+            format!("{:016x}", crate::grid::fnv1a64(summary.as_bytes())),
+        ),
+    ]);
     m.write(&out.join(MANIFEST))?;
-    write_atomic(&out.join(SUMMARY), summary_md(&m, &stats).as_bytes())
-        .map_err(io_err(&out.join(SUMMARY)))?;
     Ok(RunReport {
         out: out.to_path_buf(),
         state: RunState::Complete,

@@ -38,6 +38,7 @@ use crate::integrate::{Backend, BackendInfo};
 pub mod error;
 pub mod execute;
 pub mod journal;
+pub mod lock;
 pub mod merge;
 pub mod rows;
 pub mod step;

@@ -24,6 +24,8 @@ const SUMMARY_METRICS: &[&str] = &[
 pub(crate) struct Stats {
     pub(crate) counts: BTreeMap<String, usize>,
     pub(crate) problems: Vec<Problem>,
+    /// Rows of metrics.csv seen.
+    pub(crate) rows: usize,
     status_col: usize,
     cols: Vec<(String, usize)>,
     /// Per summary metric: min, max and the number of finite values.
@@ -45,6 +47,7 @@ impl Stats {
         Self {
             counts: BTreeMap::new(),
             problems: Vec::new(),
+            rows: 0,
             status_col: header.iter().position(|h| h == "status").unwrap_or(0),
             ranges: vec![(f64::INFINITY, f64::NEG_INFINITY, 0); cols.len()],
             cols,
@@ -70,6 +73,7 @@ impl Stats {
 
     /// Takes a row's summary metrics into the ranges (completed rows only).
     pub(crate) fn row(&mut self, cells: &[String]) {
+        self.rows += 1;
         if cells.get(self.status_col).map(String::as_str) != Some("completed") {
             return;
         }
@@ -105,14 +109,31 @@ pub(crate) fn summary_md(m: &Manifest, stats: &Stats) -> String {
             String::new()
         },
     ));
+    // Every backend that produced rows, with its instances (sessions of a resume or of the shards
+    // of a merge may differ); the last batch's when no session ran any.
+    let mut producers: Vec<(String, usize)> = Vec::new();
+    for x in m.sessions.iter().filter(|x| x.ran > 0) {
+        let name = format!("{} ({})", x.backend.kind, x.backend.description);
+        match producers.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, k)) => *k += x.ran,
+            None => producers.push((name, x.ran)),
+        }
+    }
+    let backend = match producers.len() {
+        0 | 1 => format!("{} ({})", m.backend.kind, m.backend.description),
+        _ => producers
+            .iter()
+            .map(|(n, k)| format!("{n}: {k} instances"))
+            .collect::<Vec<_>>()
+            .join("; "),
+    };
     s.push_str(&format!(
-        "- scenario: {}\n- step: {} s ({})\n- backend: {} ({})\n- tool: {}{}\n\n",
+        "- scenario: {}\n- step: {} s ({})\n- backend: {}\n- tool: {}{}\n\n",
         scenario_text(&m.scenario),
         // As JSON writes it (e.g. 1e-5 as `1e-5`), as the summary always did.
         Json::from(m.step.dt_s),
         m.step.source,
-        m.backend.kind,
-        m.backend.description,
+        backend,
         m.tool,
         m.git_commit
             .as_deref()

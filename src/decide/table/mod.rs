@@ -72,6 +72,9 @@ pub enum TableError {
         context: String,
         source: SmoothError,
     },
+    /// A shard folder: only part of the grid, whose table differs from the whole study's.
+    #[error("{} holds shard {shard} of its study, not all of it: a table from part of the grid picks other slips than the whole; merge the shards first (`sweep merge`), or pass --allow-partial", dir.display())]
+    PartialStudy { dir: PathBuf, shard: String },
     #[error("cannot write {}: {source}", path.display())]
     Write {
         path: PathBuf,
@@ -117,6 +120,9 @@ pub struct TableOptions {
     /// Re-simulate the smoothed table and run the closed-loop ramp ([`crate::decide::closed_loop`]); `None`
     /// skips that stage.
     pub closed_loop: Option<LoopOptions>,
+    /// `--allow-partial`: make a table from one shard of a study (with a warning) instead of
+    /// refusing it.
+    pub allow_partial: bool,
 }
 
 /// Strides of [`HvStep`].
@@ -224,6 +230,8 @@ pub struct TableReport {
     /// Wall time of each stage, s.
     pub timings: TableTimings,
     pub files: Vec<String>,
+    /// Set for a shard folder read with `--allow-partial`: the shard, `K/N`.
+    pub partial_shard: Option<String>,
 }
 
 impl TableReport {
@@ -232,7 +240,11 @@ impl TableReport {
         let infeasible = self.windows.iter().any(|w| w.infeasible.is_some());
         let unsolved =
             self.smoothing_note.is_some() || self.smoothing.as_ref().is_some_and(|s| !s.solved);
-        if infeasible || unsolved {
+        // Every closed-loop variant failed: the stage produced nothing to compare.
+        let loop_failed = self.closed_loop.as_ref().is_some_and(|c| {
+            !c.variants.is_empty() && c.variants.iter().all(|v| v.error.is_some())
+        });
+        if infeasible || unsolved || loop_failed {
             2
         } else {
             0
@@ -318,6 +330,13 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         grouping,
         rows,
     } = read_study(dir)?;
+    let partial_shard = manifest.as_ref().and_then(|m| m.shard.clone());
+    if let (Some(shard), false) = (&partial_shard, opts.allow_partial) {
+        return Err(TableError::PartialStudy {
+            dir: dir.to_path_buf(),
+            shard: shard.clone(),
+        });
+    }
 
     // Windows.
     let by_window = rows.iter().any(|r| r.window != rows[0].window);
@@ -600,6 +619,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
 
     timings.smooth_s = t_smooth.elapsed().as_secs_f64();
     let mut report = TableReport {
+        partial_shard: partial_shard.clone(),
         dir: dir.to_path_buf(),
         objectives: objectives.clone(),
         decision: decision.clone(),

@@ -215,7 +215,14 @@ fn hv_markdown(r: &TableReport) -> String {
 
 /// A short plain-text table for stdout.
 pub fn text(r: &TableReport) -> String {
-    let mut s = format!("rule: {} ({})\n", r.rule, r.rule_source);
+    let mut s = String::new();
+    if let Some(shard) = &r.partial_shard {
+        s.push_str(&format!(
+            "warning: {} is shard {shard} of its study (--allow-partial): this table is of part of the grid, not of the study\n",
+            r.dir.display()
+        ));
+    }
+    s.push_str(&format!("rule: {} ({})\n", r.rule, r.rule_source));
     if let Some(sm) = &r.smoothing {
         s.push_str(&format!(
             "smoothing: lambda {}, [{}, {}] rpm, max step {}: {:?}, {} iterations, objective {}\n",
