@@ -126,7 +126,6 @@ fn partial() -> &'static Path {
             .status()
             .unwrap();
         assert!(st.success());
-        let _ = child.wait();
         let o = child.wait_with_output().unwrap();
         assert_eq!(o.status.code(), Some(130), "{}", text(&o));
         assert!(journal.exists() && !out.join("metrics.csv").exists());
@@ -329,7 +328,12 @@ fn rewrite_shard_metrics(dir: &Path, edit: impl FnOnce(String) -> String) {
 #[test]
 fn merge_refuses_a_shard_metrics_csv_cut_mid_row() {
     let [a, b] = shards("merge-cut");
-    rewrite_shard_metrics(&b, |t| t[..t.len() - 7].to_string());
+    // Cut inside the last cell of the last row (a full disk, a copy cut short): the cell count
+    // still matches, only the missing newline shows it.
+    rewrite_shard_metrics(&b, |t| {
+        let last_comma = t.trim_end().rfind(',').unwrap();
+        t[..last_comma + 2].to_string()
+    });
     let out = a.with_file_name("merged");
     let o = sweep(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
@@ -376,4 +380,90 @@ fn merge_refuses_an_out_folder_holding_results_without_a_manifest() {
     let o = sweep(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", good.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     assert!(fs::read(good.join("metrics.csv")).unwrap() == reference());
+}
+
+#[test]
+fn a_temporary_file_left_by_a_failed_write_is_cleaned_up_by_the_next_writer() {
+    // What a full disk (or a kill between write and rename) left behind.
+    let out = copy_partial("temp-left");
+    fs::write(out.join(".manifest.json.4242.tmp"), "{\"half").unwrap();
+    fs::write(out.join(".metrics.csv.4242.tmp"), "id,").unwrap();
+    let o = sweep(&run_args(out.to_str().unwrap(), &["--resume"]));
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let left: Vec<String> = fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+#[test]
+fn sessions_record_command_backend_version_build_commit_times_and_rows() {
+    let out = copy_partial("sessions");
+    let o = sweep(&run_args(out.to_str().unwrap(), &["--resume"]));
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let m: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let sessions = m["sessions"].as_array().unwrap();
+    assert_eq!(sessions.len(), 2, "{sessions:?}");
+    assert_eq!(sessions[0]["command"], "run");
+    assert_eq!(sessions[1]["command"], "resume");
+    let mut rows = 0;
+    for s in sessions {
+        assert_eq!(s["backend"]["kind"], "cpu-f64", "{s}");
+        assert!(s["tool"].as_str().unwrap().starts_with("sweep "), "{s}");
+        assert!(s["ended_unix"].as_u64().unwrap() >= s["started_unix"].as_u64().unwrap());
+        assert!(s["process"].as_str().unwrap().contains('@'), "{s}");
+        assert_eq!(s["git_commit"], m["git_commit"], "{s}");
+        rows += s["rows"].as_u64().unwrap();
+    }
+    assert_eq!(rows, 24, "every row of metrics.csv is accounted to a session");
+    assert!(m["files"]["fnv1a64"]["metrics.csv"].is_string(), "{}", m["files"]);
+}
+
+#[test]
+fn the_resume_hint_of_an_interrupted_run_names_its_backend() {
+    let _ = partial();
+    // The template's run was interrupted by SIGTERM; its hint is in the interrupted manifest's
+    // sibling output, so interrupt one more (a resume, stopped at once by SIGTERM).
+    let out = copy_partial("hint");
+    let args = run_args(out.to_str().unwrap(), &["--resume", "--batch", "1"]);
+    let child = Command::new(bin())
+        .args(&args)
+        .current_dir(ROOT)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let journal = out.join("journal.jsonl");
+    let before = fs::read_to_string(&journal).unwrap().lines().count();
+    let t0 = Instant::now();
+    while fs::read_to_string(&journal).unwrap().lines().count() < before + 2 {
+        assert!(t0.elapsed() < Duration::from_secs(60));
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    assert!(stderr(&o).contains("--backend cpu --resume"), "{}", text(&o));
+}
+
+#[test]
+fn table_refuses_a_single_shard_unless_allow_partial() {
+    let [a, _] = shards("table-shard");
+    let o = sweep(&["table", a.to_str().unwrap(), "--no-closed-loop"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(stderr(&o).contains("holds shard 1/2 of its study"), "{}", text(&o));
+    let o = sweep(&["table", a.to_str().unwrap(), "--no-closed-loop", "--allow-partial"]);
+    assert!(o.status.code() != Some(1), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("warning: ") && text(&o).contains("shard 1/2"),
+        "{}",
+        text(&o)
+    );
 }

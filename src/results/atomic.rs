@@ -1,6 +1,8 @@
 //! The one way a results file is written: to a temporary sibling first (`.NAME.PID.tmp`), synced,
-//! then renamed into place, so an interrupted run never leaves a half-written file that looks
-//! complete.
+//! then renamed into place and the directory synced (so the rename itself survives a power loss),
+//! so an interrupted run never leaves a half-written file that looks complete. A failed write
+//! (a full disk) removes its temporary file; one left by a killed process is removed by the next
+//! writer of the folder ([`remove_temp_siblings`], called under the folder lock).
 
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
@@ -43,12 +45,38 @@ where
             .into_inner()
             .map_err(|e| E::from((tmp.clone(), e.into_error())))?;
         f.sync_all().map_err(|e| E::from((tmp.clone(), e)))?;
-        fs::rename(&tmp, path).map_err(|e| E::from((path.to_path_buf(), e)))
+        drop(f);
+        fs::rename(&tmp, path).map_err(|e| E::from((path.to_path_buf(), e)))?;
+        sync_dir(&dir).map_err(|e| E::from((dir.clone(), e)))
     });
     if done.is_err() {
         let _ = fs::remove_file(&tmp);
     }
     done
+}
+
+/// Syncs directory `dir` (its entries: a rename or a removal in it) to disk.
+pub fn sync_dir(dir: &Path) -> io::Result<()> {
+    File::open(dir)?.sync_all()
+}
+
+/// Removes the temporary siblings (`.NAME.PID.tmp`) that a killed writer left in `dir` (the folder
+/// lock's own temporary files excepted); only safe
+/// while holding the folder's lock (no other writer is using one). Returns how many went.
+pub fn remove_temp_siblings(dir: &Path) -> io::Result<usize> {
+    let mut n = 0;
+    for e in fs::read_dir(dir)? {
+        let e = e?;
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        // A rival's lock in the making (`.sweep.lock.PID.tmp`) is not a results file: left alone.
+        let result_temp = name.starts_with('.') && name.ends_with(".tmp");
+        if result_temp && !name.starts_with(".sweep.lock.") && e.file_type()?.is_file() {
+            fs::remove_file(e.path())?;
+            n += 1;
+        }
+    }
+    Ok(n)
 }
 
 /// The error of [`write_atomic`]: the I/O error, whatever path it concerns.

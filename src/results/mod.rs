@@ -17,7 +17,7 @@ pub mod error;
 pub mod manifest;
 pub mod schema;
 
-pub use atomic::{write_atomic, write_atomic_with};
+pub use atomic::{remove_temp_siblings, sync_dir, write_atomic, write_atomic_with};
 pub use csv_file::{
     csv_text, float_cell, opt_float_cell, parse_float, write_csv, write_records, CsvReader,
     CsvTable,

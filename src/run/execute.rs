@@ -32,7 +32,7 @@ use crate::results::manifest::{
     file_fnv1a64, AxisRecord, BackendRecord, FilesRecord, InstanceCounts, ObjectivesRecord, Problem, Session,
     TableRecord,
 };
-use crate::results::{write_atomic, write_atomic_with, FolderState, Manifest};
+use crate::results::{remove_temp_siblings, sync_dir, write_atomic, write_atomic_with, FolderState, Manifest};
 use crate::scenario::{Instance, Scenario};
 
 /// The commit the binary was built from, `-dirty` with local changes; `None` when the build was
@@ -250,6 +250,7 @@ pub fn run(
     // so that no two sessions act on the same view of it.
     fs::create_dir_all(dir).map_err(io_err(dir))?;
     let _lock = FolderLock::acquire(dir, &command_line())?;
+    remove_temp_siblings(dir).map_err(io_err(dir))?;
     let old = Manifest::read_if_exists(&manifest_p)?;
     let has_journal = journal_p.exists();
     if (old.is_some() || has_journal || dir.join(METRICS).exists()) && !opts.resume {
@@ -586,6 +587,7 @@ pub fn run(
     ]);
     m.write(&manifest_p)?;
     fs::remove_file(&journal_p).map_err(io_err(&journal_p))?;
+    sync_dir(dir).map_err(io_err(dir))?;
     Ok(RunReport {
         out: dir.clone(),
         state: RunState::Complete,

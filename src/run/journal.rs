@@ -153,7 +153,7 @@ pub(crate) fn read_journal(
             if line != head.as_bytes() {
                 let what = match parsed {
                     Ok(h) if h["journal"].as_u64() != Some(JOURNAL_FORMAT.into()) => format!(
-                        "its journal has format {} and this sweep writes format {JOURNAL_FORMAT} (rows as cells in the results contract's number format); finish it with the sweep that started it, or run again into another --out",
+                        "its journal has format {} and this sweep writes format {JOURNAL_FORMAT} (every record checksummed); finish it with the sweep that started it, or run again into another --out",
                         h["journal"]
                     ),
                     Ok(h) => format!(

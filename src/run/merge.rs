@@ -122,6 +122,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<RunReport, RunError> {
     let created_out = !out.exists();
     fs::create_dir_all(out).map_err(io_err(out))?;
     let lock = FolderLock::acquire(out, &command_line())?;
+    crate::results::remove_temp_siblings(out).map_err(io_err(out))?;
     if let Some(what) = taken(out) {
         return Err(RunError::Exists {
             path: out.to_path_buf(),
