@@ -659,6 +659,53 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
 mod tests {
     use super::*;
 
+    /// A report whose closed-loop stage ran the given variants (`true`: that variant failed).
+    fn report_with_variants(failed: &[bool]) -> TableReport {
+        use super::super::closed_loop::RampVariant;
+        TableReport {
+            dir: PathBuf::from("x"),
+            objectives: ["fuel_index".into(), "nvh_index".into()],
+            decision: vec![],
+            grouping: vec![],
+            rule: Rule::Knee,
+            rule_source: "default".into(),
+            windows: vec![],
+            smoothing: None,
+            smoothing_note: None,
+            closed_loop: Some(ClosedLoopReport {
+                options: LoopOptions::default(),
+                step_s: 1e-4,
+                windows_rpm: vec![],
+                span_rpm: [900.0, 1600.0],
+                compared_windows: vec![],
+                variants: failed
+                    .iter()
+                    .map(|&f| RampVariant {
+                        name: "locked".into(),
+                        setpoint: "0 rpm".into(),
+                        status: if f { "non_finite" } else { "completed" }.into(),
+                        windows: vec![],
+                        f_mean: None,
+                        n_mean: None,
+                        error: f.then(|| "non-finite state at 0.1 s".into()),
+                    })
+                    .collect(),
+                resimulated: vec![],
+                smoothed_between: None,
+            }),
+            closed_loop_note: None,
+            timings: TableTimings::default(),
+            files: vec![],
+            partial_shard: None,
+        }
+    }
+
+    #[test]
+    fn closed_loop_variants_that_all_fail_make_the_exit_code_non_zero() {
+        assert_eq!(report_with_variants(&[true, true, true, true]).exit_code(), 2);
+        assert_eq!(report_with_variants(&[true, false, true, true]).exit_code(), 0);
+    }
+
     #[test]
     fn interp_is_linear_and_bounded() {
         let xs = [0.0, 10.0, 20.0];
