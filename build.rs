@@ -33,8 +33,8 @@ fn main() {
     }
     let commit = std::env::var("SWEEP_GIT_COMMIT").ok().or_else(|| {
         let head = git(&["rev-parse", "HEAD"]).filter(|h| !h.is_empty())?;
-        let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
-            .is_some_and(|s| !s.is_empty());
+        let dirty =
+            git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
         Some(if dirty { format!("{head}-dirty") } else { head })
     });
     println!(

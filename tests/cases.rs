@@ -201,3 +201,13 @@ pub fn tiny_study() -> &'static std::path::Path {
         out
     })
 }
+
+/// Records the current metrics.csv of the complete folder `dir` in its manifest's checksums, as a
+/// run that wrote those rows would have (for tests that plant rows of their own).
+pub fn reseal(dir: &std::path::Path) {
+    let mp = dir.join("manifest.json");
+    let mut m = json(&mp);
+    let sum = sweep::grid::fnv1a64(&std::fs::read(dir.join("metrics.csv")).unwrap());
+    m["files"]["fnv1a64"]["metrics.csv"] = format!("{sum:016x}").into();
+    std::fs::write(&mp, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+}

@@ -171,7 +171,11 @@ fn two_racing_resumes_leave_one_complete_metrics_csv_identical_to_an_uninterrupt
         let (a, b) = (spawn(), spawn());
         let outs = [a.wait_with_output().unwrap(), b.wait_with_output().unwrap()];
         let ok = outs.iter().filter(|o| o.status.code() == Some(0)).count();
-        assert!(ok >= 1, "trial {trial}: neither finished\n{}", text(&outs[0]));
+        assert!(
+            ok >= 1,
+            "trial {trial}: neither finished\n{}",
+            text(&outs[0])
+        );
         for r in &outs {
             if r.status.code() != Some(0) {
                 assert_eq!(r.status.code(), Some(1), "trial {trial}: {}", text(r));
@@ -275,7 +279,11 @@ fn a_missing_metrics_csv_is_never_reported_as_complete() {
     let o = sweep(&run_args(out.to_str().unwrap(), &["--resume"]));
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(!stderr(&o).contains("nothing to do"), "{}", text(&o));
-    assert!(stderr(&o).contains("metrics.csv is missing"), "{}", text(&o));
+    assert!(
+        stderr(&o).contains("metrics.csv is missing"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
@@ -286,14 +294,31 @@ fn an_altered_metrics_csv_is_refused_by_resume_table_and_merge() {
     fs::write(&m, t.replacen(",completed,", ",completed,1", 1)).unwrap();
     let o = sweep(&run_args(out.to_str().unwrap(), &["--resume"]));
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(stderr(&o).contains("was altered after it was written"), "{}", text(&o));
+    assert!(
+        stderr(&o).contains("was altered after it was written"),
+        "{}",
+        text(&o)
+    );
     let o = sweep(&["table", out.to_str().unwrap(), "--no-closed-loop"]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(stderr(&o).contains("was altered after it was written"), "{}", text(&o));
+    assert!(
+        stderr(&o).contains("was altered after it was written"),
+        "{}",
+        text(&o)
+    );
     let merged = out.with_file_name("merged");
-    let o = sweep(&["merge", out.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    let o = sweep(&[
+        "merge",
+        out.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(stderr(&o).contains("was altered after it was written"), "{}", text(&o));
+    assert!(
+        stderr(&o).contains("was altered after it was written"),
+        "{}",
+        text(&o)
+    );
 }
 
 /// Two shard folders of [`GRID`], complete.
@@ -335,7 +360,13 @@ fn merge_refuses_a_shard_metrics_csv_cut_mid_row() {
         t[..last_comma + 2].to_string()
     });
     let out = a.with_file_name("merged");
-    let o = sweep(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = sweep(&[
+        "merge",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let e = stderr(&o);
     assert!(e.contains("shard-2/metrics.csv:13"), "{e}");
@@ -344,7 +375,10 @@ fn merge_refuses_a_shard_metrics_csv_cut_mid_row() {
 
 #[test]
 fn merge_refuses_garbage_and_nan_in_typed_columns_naming_file_line_and_column() {
-    for (bad, what) in [("garbage", "`garbage` is not a number"), ("NaN", "`NaN` is not a finite number")] {
+    for (bad, what) in [
+        ("garbage", "`garbage` is not a number"),
+        ("NaN", "`NaN` is not a finite number"),
+    ] {
         let [a, b] = shards(&format!("merge-{bad}"));
         rewrite_shard_metrics(&a, |t| {
             let mut lines: Vec<String> = t.lines().map(str::to_string).collect();
@@ -356,10 +390,19 @@ fn merge_refuses_garbage_and_nan_in_typed_columns_naming_file_line_and_column() 
             lines.join("\n") + "\n"
         });
         let out = a.with_file_name("merged");
-        let o = sweep(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let o = sweep(&[
+            "merge",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert_eq!(o.status.code(), Some(1), "{}", text(&o));
         let e = stderr(&o);
-        assert!(e.contains("shard-1/metrics.csv:4: column `fuel_index`"), "{e}");
+        assert!(
+            e.contains("shard-1/metrics.csv:4: column `fuel_index`"),
+            "{e}"
+        );
         assert!(e.contains(what), "{e}");
         assert!(!out.join("manifest.json").exists());
     }
@@ -371,13 +414,28 @@ fn merge_refuses_an_out_folder_holding_results_without_a_manifest() {
     let out = a.with_file_name("taken");
     fs::create_dir_all(&out).unwrap();
     fs::write(out.join("metrics.csv"), "precious\n").unwrap();
-    let o = sweep(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = sweep(&[
+        "merge",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(stderr(&o).contains("already holds results"), "{}", text(&o));
-    assert_eq!(fs::read_to_string(out.join("metrics.csv")).unwrap(), "precious\n");
+    assert_eq!(
+        fs::read_to_string(out.join("metrics.csv")).unwrap(),
+        "precious\n"
+    );
     // The merge itself is byte-identical to the unsharded run.
     let good = a.with_file_name("merged");
-    let o = sweep(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", good.to_str().unwrap()]);
+    let o = sweep(&[
+        "merge",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        good.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     assert!(fs::read(good.join("metrics.csv")).unwrap() == reference());
 }
@@ -418,8 +476,15 @@ fn sessions_record_command_backend_version_build_commit_times_and_rows() {
         assert_eq!(s["git_commit"], m["git_commit"], "{s}");
         rows += s["rows"].as_u64().unwrap();
     }
-    assert_eq!(rows, 24, "every row of metrics.csv is accounted to a session");
-    assert!(m["files"]["fnv1a64"]["metrics.csv"].is_string(), "{}", m["files"]);
+    assert_eq!(
+        rows, 24,
+        "every row of metrics.csv is accounted to a session"
+    );
+    assert!(
+        m["files"]["fnv1a64"]["metrics.csv"].is_string(),
+        "{}",
+        m["files"]
+    );
 }
 
 #[test]
@@ -450,7 +515,11 @@ fn the_resume_hint_of_an_interrupted_run_names_its_backend() {
         .unwrap();
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", text(&o));
-    assert!(stderr(&o).contains("--backend cpu --resume"), "{}", text(&o));
+    assert!(
+        stderr(&o).contains("--backend cpu --resume"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
@@ -458,8 +527,17 @@ fn table_refuses_a_single_shard_unless_allow_partial() {
     let [a, _] = shards("table-shard");
     let o = sweep(&["table", a.to_str().unwrap(), "--no-closed-loop"]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(stderr(&o).contains("holds shard 1/2 of its study"), "{}", text(&o));
-    let o = sweep(&["table", a.to_str().unwrap(), "--no-closed-loop", "--allow-partial"]);
+    assert!(
+        stderr(&o).contains("holds shard 1/2 of its study"),
+        "{}",
+        text(&o)
+    );
+    let o = sweep(&[
+        "table",
+        a.to_str().unwrap(),
+        "--no-closed-loop",
+        "--allow-partial",
+    ]);
     assert!(o.status.code() != Some(1), "{}", text(&o));
     assert!(
         String::from_utf8_lossy(&o.stdout).contains("warning: ") && text(&o).contains("shard 1/2"),

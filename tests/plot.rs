@@ -319,6 +319,7 @@ fn non_finite_instances_are_drawn_as_failed_cells_and_counted() {
         .join("\n")
         + "\n";
     fs::write(dir.join("metrics.csv"), text_csv).unwrap();
+    crate::cases::reseal(&dir);
 
     let o = sweep(&["plot", s(&dir), "--format", "both"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));

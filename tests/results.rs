@@ -157,6 +157,8 @@ fn as_legacy(dir: &Path, name: &str) -> PathBuf {
     let mut m: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(d.join("manifest.json")).unwrap()).unwrap();
     m.as_object_mut().unwrap().remove("schema_version");
+    // A folder of that age has no file checksums either.
+    m["files"].as_object_mut().unwrap().remove("fnv1a64");
     fs::write(d.join("manifest.json"), m.to_string()).unwrap();
     d
 }

@@ -188,6 +188,7 @@ fn table_errors_are_clear() {
     let m = fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let header = m.lines().next().unwrap();
     fs::write(dir.join("metrics.csv"), format!("{header}\n")).unwrap();
+    crate::cases::reseal(&dir);
     let o = sweep(&["table", dir.to_str().unwrap(), "--knee"]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no completed rows"));

@@ -29,10 +29,12 @@ use crate::grid::SweepPlan;
 use crate::integrate::{integrate, Backend, BackendInfo};
 use crate::metrics::{InstanceResult, InstanceStatus};
 use crate::results::manifest::{
-    file_fnv1a64, AxisRecord, BackendRecord, FilesRecord, InstanceCounts, ObjectivesRecord, Problem, Session,
-    TableRecord,
+    file_fnv1a64, AxisRecord, BackendRecord, FilesRecord, InstanceCounts, ObjectivesRecord,
+    Problem, Session, TableRecord,
 };
-use crate::results::{remove_temp_siblings, sync_dir, write_atomic, write_atomic_with, FolderState, Manifest};
+use crate::results::{
+    remove_temp_siblings, sync_dir, write_atomic, write_atomic_with, FolderState, Manifest,
+};
 use crate::scenario::{Instance, Scenario};
 
 /// The commit the binary was built from, `-dirty` with local changes; `None` when the build was

@@ -135,7 +135,11 @@ pub(crate) fn read_journal(
         lineno += 1;
         let complete = line.last() == Some(&b'\n');
         let parsed: Result<Json, String> = if complete {
-            let sealed = if lineno == 1 { Ok(()) } else { verify_record(&line) };
+            let sealed = if lineno == 1 {
+                Ok(())
+            } else {
+                verify_record(&line)
+            };
             sealed.and_then(|()| serde_json::from_slice(&line).map_err(|e| e.to_string()))
         } else {
             Err("incomplete last line".into())

@@ -108,7 +108,10 @@ impl FolderLock {
         })();
         if let Err(e) = publish {
             let _ = fs::remove_file(&tmp);
-            return Err(LockError::Io { path: tmp, source: e });
+            return Err(LockError::Io {
+                path: tmp,
+                source: e,
+            });
         }
         let taken = Self::publish(&path, &tmp);
         let _ = fs::remove_file(&tmp);
@@ -228,7 +231,9 @@ mod tests {
     fn a_second_writer_is_refused_with_the_holders_pid_and_host() {
         let d = scratch("second");
         let first = FolderLock::acquire(&d, "sweep run a").unwrap();
-        let e = FolderLock::acquire(&d, "sweep run b").unwrap_err().to_string();
+        let e = FolderLock::acquire(&d, "sweep run b")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(&format!("pid {}", std::process::id())), "{e}");
         assert!(e.contains(&host_name()), "{e}");
         drop(first);
@@ -258,7 +263,9 @@ mod tests {
             ..stale
         };
         fs::write(d.join(LOCK), serde_json::to_string(&remote).unwrap()).unwrap();
-        let e = FolderLock::acquire(&d, "sweep run requeued").unwrap_err().to_string();
+        let e = FolderLock::acquire(&d, "sweep run requeued")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("pid 999999 on host some-other-node"), "{e}");
         fs::remove_dir_all(&d).unwrap();
     }

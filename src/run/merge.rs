@@ -219,9 +219,18 @@ fn merge_locked(
         let mut heap = BinaryHeap::new();
         let mut heads: Vec<Option<InstanceRows>> = Vec::new();
         let readers_dir = |r: usize| dirs[r].display().to_string();
-        let push = |r: usize, head: &Option<InstanceRows>, heap: &mut BinaryHeap<std::cmp::Reverse<(usize, usize)>>| -> Result<(), RunError> {
+        let push = |r: usize,
+                    head: &Option<InstanceRows>,
+                    heap: &mut BinaryHeap<std::cmp::Reverse<(usize, usize)>>|
+         -> Result<(), RunError> {
             if let Some((id, _)) = head {
-                let k = *index.get(id).ok_or_else(|| RunError::Merge(format!("{}: instance {} is not part of the plan", readers_dir(r), id_hex(*id))))?;
+                let k = *index.get(id).ok_or_else(|| {
+                    RunError::Merge(format!(
+                        "{}: instance {} is not part of the plan",
+                        readers_dir(r),
+                        id_hex(*id)
+                    ))
+                })?;
                 heap.push(std::cmp::Reverse((k, r)));
             }
             Ok(())
@@ -237,10 +246,19 @@ fn merge_locked(
             match &last {
                 Some((lk, lrows)) if *lk == k => {
                     if *lrows != rows {
-                        return Err(RunError::Merge(format!("instance {} appears twice with different rows ({})", id_hex(ids[k]), readers_dir(r))));
+                        return Err(RunError::Merge(format!(
+                            "instance {} appears twice with different rows ({})",
+                            id_hex(ids[k]),
+                            readers_dir(r)
+                        )));
                     }
                 }
-                Some((lk, _)) if *lk > k => return Err(RunError::Merge(format!("{}: rows are not in plan order", readers_dir(r)))),
+                Some((lk, _)) if *lk > k => {
+                    return Err(RunError::Merge(format!(
+                        "{}: rows are not in plan order",
+                        readers_dir(r)
+                    )))
+                }
                 _ => {
                     stats.instance_row(&rows[0]);
                     for row in &rows {
@@ -255,14 +273,20 @@ fn merge_locked(
             if let Some((id, _)) = &h {
                 let nk = index.get(id).copied().unwrap_or(usize::MAX);
                 if nk < k {
-                    return Err(RunError::Merge(format!("{}: rows are not in plan order", readers_dir(r))));
+                    return Err(RunError::Merge(format!(
+                        "{}: rows are not in plan order",
+                        readers_dir(r)
+                    )));
                 }
             }
             push(r, &h, &mut heap)?;
             heads[r] = h;
         }
         if seen != ids.len() {
-            let shards: Vec<String> = manifests.iter().map(|m| m.shard.clone().unwrap_or_else(|| "all".into())).collect();
+            let shards: Vec<String> = manifests
+                .iter()
+                .map(|m| m.shard.clone().unwrap_or_else(|| "all".into()))
+                .collect();
             return Err(RunError::Merge(format!(
                 "{} of {} instances are missing (folders hold shards {}); merge every shard of the plan",
                 ids.len() - seen,

@@ -702,8 +702,14 @@ mod tests {
 
     #[test]
     fn closed_loop_variants_that_all_fail_make_the_exit_code_non_zero() {
-        assert_eq!(report_with_variants(&[true, true, true, true]).exit_code(), 2);
-        assert_eq!(report_with_variants(&[true, false, true, true]).exit_code(), 0);
+        assert_eq!(
+            report_with_variants(&[true, true, true, true]).exit_code(),
+            2
+        );
+        assert_eq!(
+            report_with_variants(&[true, false, true, true]).exit_code(),
+            0
+        );
     }
 
     #[test]

@@ -2,7 +2,9 @@
 //! (completed, finite objectives, a slip), the decision and grouping axes, and the grid's rule.
 
 use crate::results::manifest::TableRecord;
-use crate::results::{cell_label, CsvReader, FolderState, Manifest, ResultsError, MANIFEST, METRICS};
+use crate::results::{
+    cell_label, CsvReader, FolderState, Manifest, ResultsError, MANIFEST, METRICS,
+};
 
 use super::{err, table_err, Rule, TableError, DEFAULT_DECISION, SLIP};
 
@@ -53,7 +55,10 @@ pub(super) fn read_study(dir: &std::path::Path) -> Result<Study, TableError> {
     })?;
     let manifest = Manifest::read_if_exists(&dir.join(MANIFEST)).map_err(table_err)?;
     // The rows are the run's only as its manifest recorded them.
-    if let Some(m) = manifest.as_ref().filter(|m| m.state == FolderState::Complete) {
+    if let Some(m) = manifest
+        .as_ref()
+        .filter(|m| m.state == FolderState::Complete)
+    {
         m.verify_files(dir).map_err(table_err)?;
     }
 
