@@ -72,6 +72,9 @@ pub enum TableError {
         context: String,
         source: SmoothError,
     },
+    /// A shard folder: only part of the grid, whose table differs from the whole study's.
+    #[error("{} holds shard {shard} of its study, not all of it: a table from part of the grid picks other slips than the whole; merge the shards first (`sweep merge`), or pass --allow-partial", dir.display())]
+    PartialStudy { dir: PathBuf, shard: String },
     #[error("cannot write {}: {source}", path.display())]
     Write {
         path: PathBuf,
@@ -117,6 +120,9 @@ pub struct TableOptions {
     /// Re-simulate the smoothed table and run the closed-loop ramp ([`crate::decide::closed_loop`]); `None`
     /// skips that stage.
     pub closed_loop: Option<LoopOptions>,
+    /// `--allow-partial`: make a table from one shard of a study (with a warning) instead of
+    /// refusing it.
+    pub allow_partial: bool,
 }
 
 /// Strides of [`HvStep`].
@@ -230,6 +236,8 @@ pub struct TableReport {
     /// Wall time of each stage, s.
     pub timings: TableTimings,
     pub files: Vec<String>,
+    /// Set for a shard folder read with `--allow-partial`: the shard, `K/N`.
+    pub partial_shard: Option<String>,
 }
 
 impl TableReport {
@@ -238,7 +246,11 @@ impl TableReport {
         let infeasible = self.windows.iter().any(|w| w.infeasible.is_some());
         let unsolved =
             self.smoothing_note.is_some() || self.smoothing.as_ref().is_some_and(|s| !s.solved);
-        if infeasible || unsolved {
+        // Every closed-loop variant failed: the stage produced nothing to compare.
+        let loop_failed = self.closed_loop.as_ref().is_some_and(|c| {
+            !c.variants.is_empty() && c.variants.iter().all(|v| v.error.is_some())
+        });
+        if infeasible || unsolved || loop_failed {
             2
         } else {
             0
@@ -324,6 +336,13 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
         grouping,
         rows,
     } = read_study(dir)?;
+    let partial_shard = manifest.as_ref().and_then(|m| m.shard.clone());
+    if let (Some(shard), false) = (&partial_shard, opts.allow_partial) {
+        return Err(TableError::PartialStudy {
+            dir: dir.to_path_buf(),
+            shard: shard.clone(),
+        });
+    }
 
     // Windows.
     let by_window = rows.iter().any(|r| r.window != rows[0].window);
@@ -612,6 +631,7 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
 
     timings.smooth_s = t_smooth.elapsed().as_secs_f64();
     let mut report = TableReport {
+        partial_shard: partial_shard.clone(),
         dir: dir.to_path_buf(),
         objectives: objectives.clone(),
         decision: decision.clone(),
@@ -650,6 +670,59 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A report whose closed-loop stage ran the given variants (`true`: that variant failed).
+    fn report_with_variants(failed: &[bool]) -> TableReport {
+        use super::super::closed_loop::RampVariant;
+        TableReport {
+            dir: PathBuf::from("x"),
+            objectives: ["fuel_index".into(), "nvh_index".into()],
+            decision: vec![],
+            grouping: vec![],
+            rule: Rule::Knee,
+            rule_source: "default".into(),
+            windows: vec![],
+            smoothing: None,
+            smoothing_note: None,
+            closed_loop: Some(ClosedLoopReport {
+                options: LoopOptions::default(),
+                step_s: 1e-4,
+                windows_rpm: vec![],
+                span_rpm: [900.0, 1600.0],
+                compared_windows: vec![],
+                variants: failed
+                    .iter()
+                    .map(|&f| RampVariant {
+                        name: "locked".into(),
+                        setpoint: "0 rpm".into(),
+                        status: if f { "non_finite" } else { "completed" }.into(),
+                        windows: vec![],
+                        f_mean: None,
+                        n_mean: None,
+                        error: f.then(|| "non-finite state at 0.1 s".into()),
+                    })
+                    .collect(),
+                resimulated: vec![],
+                smoothed_between: None,
+            }),
+            closed_loop_note: None,
+            timings: TableTimings::default(),
+            files: vec![],
+            partial_shard: None,
+        }
+    }
+
+    #[test]
+    fn closed_loop_variants_that_all_fail_make_the_exit_code_non_zero() {
+        assert_eq!(
+            report_with_variants(&[true, true, true, true]).exit_code(),
+            2
+        );
+        assert_eq!(
+            report_with_variants(&[true, false, true, true]).exit_code(),
+            0
+        );
+    }
 
     #[test]
     fn interp_is_linear_and_bounded() {
