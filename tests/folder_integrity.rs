@@ -101,7 +101,7 @@ fn partial() -> &'static Path {
     P.get_or_init(|| {
         let out = scratch("partial").join("run");
         let args = run_args(out.to_str().unwrap(), &["--batch", "1"]);
-        let mut child = Command::new(bin())
+        let child = Command::new(bin())
             .args(&args)
             .current_dir(ROOT)
             .stdin(Stdio::null())

@@ -313,7 +313,7 @@ fn closed_loop_puts_the_table_in_the_controller() {
 /// A look-up-table setpoint is CPU-only for now: `--backend gpu` refuses the plan before creating the
 /// folder, and `auto` takes the CPU and says why in the manifest.
 #[test]
-fn table_setpoint_runs_on_the_cpu_and_gpu_refuses_it() {
+fn table_setpoint_runs_on_the_gpu_and_the_cpu_alike() {
     let d = std::env::temp_dir().join(format!("sweep-table-gpu-{}", std::process::id()));
     let _ = fs::remove_dir_all(&d);
     fs::create_dir_all(&d).unwrap();
@@ -336,32 +336,44 @@ window_revs = 8
     )
     .unwrap();
     let g = grid.to_str().unwrap();
-    let out = d.join("gpu");
-    let o = sweep(&["run", g, "--backend", "gpu", "--out", out.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(text(&o).contains("look-up table"), "{}", text(&o));
-    assert!(!out.exists());
-
-    let out = d.join("auto");
-    let o = sweep(&[
-        "run",
-        g,
-        "--backend",
-        "auto",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    let m = json(&out.join("manifest.json"));
-    assert_eq!(m["backend"]["kind"], "cpu-f64");
-    assert!(m["backend"]["description"]
-        .as_str()
-        .unwrap()
-        .contains("look-up table"));
-    // 1250 rpm is halfway along the table: s_req = 25 rpm, held within docs/model.md §3's 0.5 rpm.
-    let (h, rows) = csv_rows(&out.join("metrics.csv"));
-    let v = |k: &str| rows[0][col(&h, k)].parse::<f64>().unwrap();
-    assert!((v("slip_req_rpm") - 25.0).abs() < 0.1, "{rows:?}");
-    assert!(v("slip_err_max_rpm") < 0.5, "{rows:?}");
+    // The device path when there is an adapter (always under CI), and the CPU reference.
+    let backends: &[&str] = if crate::gpu_vs_cpu::context().is_some() {
+        &["gpu", "cpu"]
+    } else {
+        &["cpu"]
+    };
+    let mut slip_req = Vec::new();
+    for backend in backends {
+        let out = d.join(backend);
+        let o = sweep(&[
+            "run",
+            g,
+            "--backend",
+            backend,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{backend}: {}", text(&o));
+        let m = json(&out.join("manifest.json"));
+        assert!(
+            m["backend"]["kind"].as_str().unwrap().starts_with(backend),
+            "{backend}: {}",
+            m["backend"]
+        );
+        // 1250 rpm is halfway along the table: s_req = 25 rpm, held within docs/model.md §3's 0.5 rpm.
+        let (h, rows) = csv_rows(&out.join("metrics.csv"));
+        let v = |k: &str| rows[0][col(&h, k)].parse::<f64>().unwrap();
+        assert!(
+            (v("slip_req_rpm") - 25.0).abs() < 0.1,
+            "{backend}: {rows:?}"
+        );
+        assert!(v("slip_err_max_rpm") < 0.5, "{backend}: {rows:?}");
+        slip_req.push(v("slip_req_rpm"));
+    }
+    // Device and CPU see the same setpoint: the f32 speed resolution times the table's slope
+    // (0.02 rpm/rpm) is far below 1e-3 rpm.
+    if let [gpu, cpu] = slip_req[..] {
+        assert!((gpu - cpu).abs() < 1e-3, "gpu {gpu} vs cpu {cpu}");
+    }
     fs::remove_dir_all(&d).unwrap();
 }

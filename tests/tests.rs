@@ -11,4 +11,5 @@ mod physics;
 mod plot;
 mod probes;
 mod results;
+mod slurm;
 mod table;

@@ -59,8 +59,6 @@ pub enum IntegrateError {
     NoAdapter(String),
     #[error("GPU failure: {0}")]
     Device(String),
-    #[error("not on the device path: {0}")]
-    Unsupported(String),
 }
 
 /// The process-wide GPU context: opened once (adapter, device, compiled pipelines) and reused by every

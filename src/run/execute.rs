@@ -198,34 +198,9 @@ pub fn run(
     timings.plan = t.elapsed().as_secs_f64();
 
     // Fail on a missing backend before the folder exists, and resolve `auto` once: every batch then
-    // runs on what the probe found (no silent fallback halfway through a run).
-    // A table-driven setpoint exists only on the CPU reference: `auto` takes the CPU for such a plan
-    // and says why; `gpu` fails at the first batch with the reason.
-    let uses_table = !plan.base.controller.table_speed_rpm.is_empty()
-        || plan
-            .factors
-            .iter()
-            .flat_map(|f| &f.paths)
-            .any(|p| p.starts_with("controller.table_"));
-    if uses_table && opts.backend == Backend::Gpu {
-        return Err(crate::integrate::IntegrateError::Unsupported(
-            "the plan's slip setpoint comes from a look-up table (controller.table_*), which only the \
-             CPU reference implements; use --backend cpu or auto"
-                .into(),
-        )
-        .into());
-    }
-    let auto_note = (uses_table && opts.backend == Backend::Auto).then_some(
-        " (auto: the plan's slip look-up table (controller.table_*) is only on the CPU reference)",
-    );
-    let (_, mut backend_info) = match auto_note {
-        Some(note) => {
-            let (r, mut info) = integrate(&[], dt, Backend::Cpu)?;
-            info.description += note;
-            (r, info)
-        }
-        None => integrate(&[], dt, opts.backend)?,
-    };
+    // runs on what the probe found (no silent fallback halfway through a run). Every plan the CPU
+    // runs, the device runs too (table-driven setpoints included).
+    let (_, mut backend_info) = integrate(&[], dt, opts.backend)?;
     let backend = match opts.backend {
         Backend::Auto if backend_info.kind.starts_with("cpu") => Backend::Cpu,
         Backend::Auto => Backend::Gpu,
@@ -404,9 +379,6 @@ pub fn run(
         let t = Instant::now();
         let (mut results, info) = integrate(&ok, dt, backend)?;
         backend_info = info;
-        if let Some(note) = auto_note {
-            backend_info.description += note;
-        }
         timings.integrate += t.elapsed().as_secs_f64();
         let t = Instant::now();
         let mut buf = String::new();

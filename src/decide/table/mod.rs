@@ -687,6 +687,10 @@ mod tests {
             closed_loop: Some(ClosedLoopReport {
                 options: LoopOptions::default(),
                 step_s: 1e-4,
+                backend: crate::integrate::BackendInfo {
+                    kind: "cpu-f64".into(),
+                    description: "test".into(),
+                },
                 windows_rpm: vec![],
                 span_rpm: [900.0, 1600.0],
                 compared_windows: vec![],
