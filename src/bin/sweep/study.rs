@@ -1,0 +1,448 @@
+//! A study's results folder: `run` (with its progress display), `plan`, `merge`, `table`, `plot`.
+
+use std::process::ExitCode;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use sweep::grid::SweepPlan;
+use sweep::integrate::Backend;
+use sweep::run::{Event, RunOptions, RunState, Shard};
+
+use crate::numbers::*;
+
+/// Run a sweep described by a grid file and write a results folder.
+#[derive(Args)]
+pub(crate) struct RunArgs {
+    /// The grid file (TOML; see docs/running.md).
+    pub(crate) grid: PathBuf,
+    /// Results folder (default: results/runs/<name>, or results/runs/<name>/shard-K-of-N).
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// Backend: auto, gpu or cpu (default: the grid's `backend`, else auto).
+    #[arg(long)]
+    pub(crate) backend: Option<Backend>,
+    /// Continue an interrupted or killed run in --out, skipping finished instances.
+    #[arg(long)]
+    pub(crate) resume: bool,
+    /// Run only shard K of N (instances whose id is K−1 modulo N), e.g. `--shard 2/8`.
+    #[arg(long, value_name = "K/N")]
+    pub(crate) shard: Option<Shard>,
+    /// Instances per batch (default: the grid's `batch`, else 256).
+    #[arg(long, value_parser = batch_size)]
+    pub(crate) batch: Option<usize>,
+    /// Print the plan (instances, step, estimates) and stop; writes nothing.
+    #[arg(long)]
+    pub(crate) dry_run: bool,
+    /// Do not draw the plots (RESULTS_DIR/plots/, see `sweep plot`) at the end of the run.
+    #[arg(long)]
+    pub(crate) no_plots: bool,
+}
+
+pub(crate) fn cmd_run(args: RunArgs) -> Result<ExitCode> {
+    let RunArgs {
+        grid,
+        out,
+        backend,
+        resume,
+        shard,
+        batch,
+        dry_run,
+        no_plots,
+    } = args;
+    run_grid(
+        &grid, out, backend, resume, shard, batch, dry_run, !no_plots,
+    )
+}
+
+/// `sweep run`: plan, then [`sweep::run::run`] with progress on stderr and Ctrl-C stopping cleanly;
+/// the plots of a complete folder at the end (a failure there is a warning, never the run's).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run_grid(
+    grid: &Path,
+    out: Option<PathBuf>,
+    backend: Option<Backend>,
+    resume: bool,
+    shard: Option<Shard>,
+    batch: Option<usize>,
+    dry_run: bool,
+    plots: bool,
+) -> Result<ExitCode> {
+    let plan = SweepPlan::load(grid)?;
+    let backend = backend.unwrap_or(plan.backend);
+    let batch_size = batch.unwrap_or(plan.batch_size).max(1);
+    if dry_run {
+        println!(
+            "{}",
+            sweep::run::plan_report(&plan, backend, shard, batch_size)?
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let out = out.unwrap_or_else(|| {
+        let base = PathBuf::from("results/runs").join(&plan.name);
+        match shard {
+            Some(s) => base.join(format!("shard-{}-of-{}", s.index, s.count)),
+            None => base,
+        }
+    });
+    // First Ctrl-C (or SIGTERM, as Slurm sends at its time limit): stop after the batch in flight.
+    // A second one exits at once; the journal still holds every finished batch.
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&stop))
+            .context("installing the signal handler")?;
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .context("installing the signal handler")?;
+    }
+    let opts = RunOptions {
+        out: out.clone(),
+        backend,
+        resume,
+        shard,
+        batch_size,
+        stop: Some(stop),
+    };
+    let tty = std::io::stderr().is_terminal();
+    let report = sweep::run::run(&plan, &opts, &mut |e| show(e, tty))?;
+    match report.state {
+        RunState::Interrupted => {
+            eprintln!(
+                "interrupted after {} of {} instances; the folder is resumable: sweep run {} --out {}{} --backend {} --resume",
+                report.done_before + report.ran,
+                report.selected,
+                grid.display(),
+                out.display(),
+                shard.map(|s| format!(" --shard {s}")).unwrap_or_default(),
+                backend_flag(backend)
+            );
+        }
+        RunState::Complete => {
+            if report.ran == 0 && report.done_before == report.selected {
+                eprintln!("nothing to do: {} is complete", out.display());
+            }
+            println!(
+                "results: {} ({} instances: {})",
+                out.display(),
+                report.selected,
+                counts_text(&report.counts)
+            );
+            // A grid with `[table]` gets its fronts, table and closed loop at once (a shard is
+            // only part of the study: `sweep table` runs on the merged folder).
+            if plan.table.is_some() && shard.is_none() {
+                let opts = sweep::decide::table::TableOptions {
+                    closed_loop: Some(Default::default()),
+                    ..Default::default()
+                };
+                match sweep::decide::table::table(&out, &opts) {
+                    Ok(t) => print!("{}", sweep::decide::table::text(&t)),
+                    Err(e) => eprintln!("warning: the grid's [table] stage failed: {e}"),
+                }
+            }
+            if plots {
+                eprintln!(
+                    "{}",
+                    sweep::plot::after_run(&out, sweep::plot::Format::Png).0
+                );
+            }
+        }
+    }
+    Ok(ExitCode::from(report.exit_code()))
+}
+
+/// The `--backend` value that asks for `b` again.
+pub(crate) fn backend_flag(b: Backend) -> &'static str {
+    match b {
+        Backend::Auto => "auto",
+        Backend::Gpu => "gpu",
+        Backend::Cpu => "cpu",
+    }
+}
+
+/// Progress on stderr: one updating line on a terminal, plain log lines otherwise.
+pub(crate) fn show(e: &Event, tty: bool) {
+    match e {
+        Event::Started {
+            name,
+            selected,
+            done_before,
+            to_run,
+            batches,
+            batch_size,
+            step,
+            backend,
+            estimate,
+            dropped_tail,
+        } => {
+            if *dropped_tail {
+                eprintln!("note: dropped the incomplete last journal line (the batch in flight when the run was killed)");
+            }
+            eprintln!(
+                "sweep `{name}`: {selected} instances, {done_before} finished before, {to_run} to run in {batches} batch{} of ≤ {batch_size}",
+                if *batches == 1 { "" } else { "es" }
+            );
+            eprintln!(
+                "step {:e} s ({}), backend {} ({}); estimate ≈ {} on the CPU reference. Ctrl-C stops after the current batch.",
+                step.dt_s,
+                step.source,
+                backend.kind,
+                backend.description,
+                sweep::run::human_duration(estimate.cpu_wall_s * *to_run as f64 / (*selected).max(1) as f64)
+            );
+        }
+        Event::Batch {
+            batch,
+            batches,
+            done,
+            to_run,
+            elapsed_s,
+            counts,
+        } => {
+            let frac = *done as f64 / (*to_run).max(1) as f64;
+            let eta = if *done > 0 {
+                elapsed_s * (1.0 - frac) / frac
+            } else {
+                f64::NAN
+            };
+            let line = format!(
+                "[{batch}/{batches}] {done}/{to_run} instances ({:.1} %), {} elapsed, ETA {}; {}",
+                100.0 * frac,
+                sweep::run::human_duration(*elapsed_s),
+                sweep::run::human_duration(eta),
+                counts_text(counts)
+            );
+            if tty {
+                eprint!("\r{line}\x1b[K");
+                if batch == batches {
+                    eprintln!();
+                }
+            } else {
+                eprintln!("{line}");
+            }
+        }
+        Event::Stopping { done, to_run } => {
+            if tty {
+                eprintln!();
+            }
+            eprintln!("stopping: {done} of {to_run} instances of this session are finished and journalled");
+        }
+        Event::Finalizing => {}
+    }
+}
+
+pub(crate) fn counts_text(counts: &std::collections::BTreeMap<String, usize>) -> String {
+    counts
+        .iter()
+        .map(|(k, n)| format!("{k} {n}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Print what a grid would run: instances, step, estimated time and memory.
+#[derive(Args)]
+pub(crate) struct PlanArgs {
+    /// The grid file (TOML; see docs/running.md).
+    pub(crate) grid: PathBuf,
+    #[arg(long)]
+    pub(crate) backend: Option<Backend>,
+    #[arg(long, value_name = "K/N")]
+    pub(crate) shard: Option<Shard>,
+    #[arg(long, value_parser = batch_size)]
+    pub(crate) batch: Option<usize>,
+}
+
+pub(crate) fn cmd_plan(args: PlanArgs) -> Result<ExitCode> {
+    let PlanArgs {
+        grid,
+        backend,
+        shard,
+        batch,
+    } = args;
+    let plan = SweepPlan::load(&grid)?;
+    let report = sweep::run::plan_report(
+        &plan,
+        backend.unwrap_or(plan.backend),
+        shard,
+        batch.unwrap_or(plan.batch_size),
+    )?;
+    println!("{report}");
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Merge complete shard folders of one grid into one results folder.
+#[derive(Args)]
+pub(crate) struct MergeArgs {
+    /// The shard folders.
+    #[arg(required = true)]
+    pub(crate) dirs: Vec<PathBuf>,
+    /// The merged results folder.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+}
+
+pub(crate) fn cmd_merge(args: MergeArgs) -> Result<ExitCode> {
+    let MergeArgs { dirs, out } = args;
+    let report = sweep::run::merge(&dirs, &out)?;
+    println!(
+        "merged {} folders: {} instances ({}) -> {}",
+        dirs.len(),
+        report.selected,
+        counts_text(&report.counts),
+        out.display()
+    );
+    Ok(ExitCode::from(report.exit_code()))
+}
+
+/// Pareto fronts per window and the slip look-up table (optionally QP-smoothed) of a results
+/// folder; writes pareto.csv, slip_table.csv, slip_table.json and a summary.md section.
+/// Exit 0: every window feasible; 2: some window infeasible or the QP unsolved; 1: error.
+#[derive(Args)]
+pub(crate) struct TableArgs {
+    /// A complete results folder of `sweep run`.
+    pub(crate) dir: PathBuf,
+    /// Rule: least fuel_index subject to nvh_index <= X.
+    #[arg(long, value_name = "X", group = "rule", value_parser = positive, allow_negative_numbers = true)]
+    pub(crate) nvh_max: Option<f64>,
+    /// Rule: least nvh_index subject to fuel_index <= Y.
+    #[arg(long, value_name = "Y", group = "rule", value_parser = positive, allow_negative_numbers = true)]
+    pub(crate) fuel_max: Option<f64>,
+    /// Rule: the knee of each front (the default when neither the grid nor a flag names one).
+    #[arg(long, group = "rule")]
+    pub(crate) knee: bool,
+    /// Smooth the table with weight LAMBDA on second differences (QP, docs/model.md §6).
+    #[arg(long, value_name = "LAMBDA", value_parser = non_negative, allow_negative_numbers = true)]
+    pub(crate) smooth: Option<f64>,
+    /// Rate limit between neighbouring windows, rpm (default: the grid's, else none).
+    #[arg(long, value_name = "DELTA", value_parser = positive, allow_negative_numbers = true)]
+    pub(crate) max_step: Option<f64>,
+    /// Least slip of the smoothed table, rpm (default: the grid's, else the least swept slip).
+    #[arg(long, value_name = "A", value_parser = slip_rpm, allow_negative_numbers = true)]
+    pub(crate) s_min: Option<f64>,
+    /// Greatest slip of the smoothed table, rpm (default: the grid's, else the greatest swept).
+    #[arg(long, value_name = "B", value_parser = slip_rpm, allow_negative_numbers = true)]
+    pub(crate) s_max: Option<f64>,
+    /// Skip the closing stage (re-simulation at the smoothed slips and the closed-loop ramp).
+    #[arg(long)]
+    pub(crate) no_closed_loop: bool,
+    /// Setpoint of the closed-loop ramp's constant-slip variant, rpm.
+    #[arg(long, value_name = "RPM", default_value_t = 50.0, value_parser = slip_rpm, allow_negative_numbers = true)]
+    pub(crate) constant_slip: f64,
+    /// Road grade sin χ of the closed-loop ramp (0: the thesis's flat road).
+    #[arg(long, value_name = "SIN", default_value_t = 0.0, value_parser = grade_sin, allow_negative_numbers = true)]
+    pub(crate) ramp_grade: f64,
+    /// Make a table from a single shard folder (part of the study) with a warning, instead of
+    /// refusing it.
+    #[arg(long)]
+    pub(crate) allow_partial: bool,
+}
+
+pub(crate) fn cmd_table(args: TableArgs) -> Result<ExitCode> {
+    let TableArgs {
+        dir,
+        nvh_max,
+        fuel_max,
+        knee,
+        smooth,
+        max_step,
+        s_min,
+        s_max,
+        no_closed_loop,
+        constant_slip,
+        ramp_grade,
+        allow_partial,
+    } = args;
+    use sweep::decide::table::{Rule, TableOptions};
+    let rule = match (nvh_max, fuel_max, knee) {
+        (Some(x), _, _) => Some(Rule::NvhMax(x)),
+        (_, Some(y), _) => Some(Rule::FuelMax(y)),
+        (_, _, true) => Some(Rule::Knee),
+        _ => None,
+    };
+    let opts = TableOptions {
+        rule,
+        lambda: smooth,
+        max_step,
+        s_min,
+        s_max,
+        closed_loop: (!no_closed_loop).then(|| sweep::decide::closed_loop::LoopOptions {
+            constant_slip_rpm: constant_slip,
+            grade_sin: ramp_grade,
+            ..Default::default()
+        }),
+        allow_partial,
+    };
+    let report = sweep::decide::table::table(&dir, &opts)?;
+    print!("{}", sweep::decide::table::text(&report));
+    Ok(ExitCode::from(report.exit_code()))
+}
+
+/// Pictures of a results folder into RESULTS_DIR/plots/: heatmaps of F, N (and --metric) over
+/// pairs of swept axes, order-2 level/isolation vs engine speed, and (after `sweep table`) the
+/// Pareto fronts and the slip table. With --trace, a `sweep trace` CSV as stacked time plots.
+/// Exit 0: every figure written; 2: some figure failed (warnings); 1: error.
+#[derive(Args)]
+pub(crate) struct PlotArgs {
+    /// A complete results folder of `sweep run`.
+    #[arg(required_unless_present = "trace")]
+    pub(crate) dir: Option<PathBuf>,
+    /// png, svg or both.
+    #[arg(long, default_value = "png")]
+    pub(crate) format: sweep::plot::Format,
+    /// Heatmaps of this metric column of metrics.csv too (repeatable), e.g. loss_power_w.
+    #[arg(long = "metric", value_name = "NAME")]
+    pub(crate) metrics: Vec<String>,
+    /// Only the heatmaps over these two axes (paths or unique suffixes, or `window`), x first.
+    #[arg(long, value_name = "X,Y")]
+    pub(crate) axes: Option<String>,
+    /// The axis with one isolation curve per value (default: controller.slip_rpm if swept).
+    #[arg(long, value_name = "AXIS")]
+    pub(crate) curves: Option<String>,
+    /// How a heatmap cell combines the rows that differ in other axes: mean, min or max.
+    #[arg(long, default_value = "mean")]
+    pub(crate) aggregate: sweep::plot::heatmap::Aggregate,
+    /// Plot this `sweep trace` CSV instead (to its path with the extension .png/.svg, or --out).
+    #[arg(long, value_name = "CSV", conflicts_with = "dir")]
+    pub(crate) trace: Option<PathBuf>,
+    /// With --trace: the output path without extension.
+    #[arg(long, requires = "trace")]
+    pub(crate) out: Option<PathBuf>,
+}
+
+pub(crate) fn cmd_plot(args: PlotArgs) -> Result<ExitCode> {
+    let PlotArgs {
+        dir,
+        format,
+        metrics,
+        axes,
+        curves,
+        aggregate,
+        trace,
+        out,
+    } = args;
+    if let Some(csv) = trace {
+        for f in sweep::plot::plot_trace(&csv, out.as_deref(), format)? {
+            println!("plot: {}", f.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let axes = match axes.as_deref().map(|a| a.split_once(',')) {
+        None => None,
+        Some(Some((x, y))) => Some((x.trim().to_string(), y.trim().to_string())),
+        Some(None) => bail!("--axes expects two axes, X,Y (e.g. --axes phi1_deg,phi2_deg)"),
+    };
+    let opts = sweep::plot::PlotOptions {
+        format,
+        metrics,
+        axes,
+        curves,
+        aggregate,
+    };
+    let dir = dir.expect("clap requires DIR without --trace");
+    let report = sweep::plot::plot_results(&dir, &opts)?;
+    print!("{}", sweep::plot::text(&report));
+    Ok(ExitCode::from(report.exit_code()))
+}
