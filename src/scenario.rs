@@ -137,14 +137,14 @@ impl Schedule {
     }
 }
 
-/// One prepared instance: compiled plant, initial state and schedule.
+/// One prepared instance: compiled plant, initial state and schedule. The slip setpoint is the
+/// controller's (`plant.controller.slip_req_rpm`, or its table), held in one place.
 #[derive(Clone, Debug)]
 pub struct Instance {
     pub plant: Plant<f64>,
     pub y0: Vec<f64>,
     pub modes0: Modes<f64>,
     pub schedule: Schedule,
-    pub slip_req_rpm: f64,
     /// Highest mean engine speed of the run, rpm (for the accuracy rule of the step size).
     pub max_speed_rpm: f64,
     pub equilibrium: Equilibrium,
@@ -154,7 +154,6 @@ impl Instance {
     /// Validates the parameters, finds the starting equilibrium and compiles the plant.
     pub fn prepare(p: &DrivelineParams, scenario: &Scenario) -> Result<Self, SetupError> {
         p.validate()?;
-        let slip_req_rpm = p.controller.slip_rpm;
         match scenario {
             Scenario::Steady(s) => {
                 if s.window_revs == 0 || !(s.settle_s >= 0.0) {
@@ -186,7 +185,6 @@ impl Instance {
                         revolutions: s.window_revs,
                         max_time_s: s.settle_s + 2.0 * window_time + 1.0,
                     },
-                    slip_req_rpm,
                     max_speed_rpm: speed,
                     equilibrium: eq,
                 })
@@ -221,7 +219,6 @@ impl Instance {
                         count: r.windows_rpm().len(),
                         end_s: r.duration_s + r.hold_s,
                     },
-                    slip_req_rpm,
                     max_speed_rpm: r.to_rpm,
                     equilibrium: eq,
                 })

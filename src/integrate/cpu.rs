@@ -116,7 +116,7 @@ pub fn run_instance<T: Real>(
     let n_windows = inst.schedule.window_count();
     let mut windows: Vec<WindowSums<T>> = vec![WindowSums::default(); n_windows];
     let mut rev = RevolutionSums::<T>::default();
-    let slip_req = T::c(inst.slip_req_rpm);
+    let slip_req = T::c(inst.plant.controller.slip_req_rpm);
     // A table-driven setpoint varies: the per-revolution error is taken against its mean over the
     // revolution (∫s_req dt / ∫dt, left-point rule; s_req follows the slow mean speed), and a
     // window reports the time-weighted mean setpoint.
@@ -200,7 +200,7 @@ pub fn run_instance<T: Real>(
                 let setpoint = if table && time > 0.0 {
                     s_dt / time
                 } else {
-                    inst.slip_req_rpm
+                    inst.plant.controller.slip_req_rpm
                 };
                 w.finish(setpoint, alpha_ref)
             })

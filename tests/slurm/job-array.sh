@@ -50,11 +50,14 @@ done
 if [ "$(state "${array}_1")" = RUNNING ]; then
   scontrol requeue "${array}_1"
   echo "requeued task 1 with $(wc -l < "$journal") journal lines"
-  # A requeued job waits two minutes before it is eligible again; let it go now.
+  # A requeued job waits two minutes before it is eligible again; let it go sooner. Not at once:
+  # slurmd revokes the job's credential at the requeue with one-second granularity, and a launch
+  # within that second is killed as "non-startable" (seen on this machine).
   for _ in $(seq 1 50); do
     [ "$(state "${array}_1")" = PENDING ] && break
     sleep 0.1
   done
+  sleep 3
   scontrol update jobid="${array}_1" StartTime=now
   requeued=1
 else

@@ -375,7 +375,7 @@ fn run_batch(
         let windows = layout
             .window_sums(s)
             .iter()
-            .zip(layout.window_setpoints(s, inst.slip_req_rpm))
+            .zip(layout.window_setpoints(s, inst.plant.controller.slip_req_rpm))
             .map(|(w, setpoint)| w.finish(setpoint, inst.plant.alpha_ref))
             .collect();
         out.push(InstanceResult {
