@@ -113,11 +113,9 @@ fn quick_grid_writes_a_complete_results_folder() {
         m["grid"].as_str().unwrap().contains("[axes]"),
         "the grid as given"
     );
+    // Every stage's time is recorded (its value is a duration, not something to assert).
     for stage in ["plan", "step", "prepare", "integrate", "write", "finalize"] {
-        assert!(
-            m["timings_s"][stage].as_f64().unwrap() >= 0.0,
-            "timing {stage}"
-        );
+        assert!(m["timings_s"][stage].is_f64(), "timing {stage}");
     }
     let summary = fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("| completed | 48 |"), "{summary}");

@@ -138,7 +138,7 @@ impl FolderLock {
                     })
                 }
             }
-            let existing = match OpenOptions::new().read(true).open(path) {
+            let mut existing = match OpenOptions::new().read(true).open(path) {
                 Ok(f) => f,
                 Err(e) if e.kind() == io::ErrorKind::NotFound => continue, // released meanwhile
                 Err(source) => {
@@ -148,7 +148,9 @@ impl FolderLock {
                     })
                 }
             };
-            let text = fs::read_to_string(path).unwrap_or_default();
+            // Read the holder from the handle that is try-locked below (the same inode).
+            let mut text = String::new();
+            let _ = io::Read::read_to_string(&mut existing, &mut text);
             let holder: Option<LockHolder> = serde_json::from_str(text.trim()).ok();
             let same_host = holder.as_ref().is_some_and(|h| h.host == here);
             if !same_host {

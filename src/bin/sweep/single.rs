@@ -14,9 +14,9 @@ use sweep::scenario::{Instance, RampSettings, Scenario, SteadySettings};
 
 use crate::numbers::*;
 
-/// Simulate one instance and print its metrics as JSON.
+/// The instance `point` and `trace` simulate: a scenario, parameter overrides and a step.
 #[derive(Args)]
-pub(crate) struct PointArgs {
+pub(crate) struct InstanceArgs {
     /// `steady` or `ramp`.
     #[arg(long, default_value = "steady")]
     pub(crate) scenario: String,
@@ -28,12 +28,25 @@ pub(crate) struct PointArgs {
     pub(crate) dt: f64,
 }
 
+impl InstanceArgs {
+    /// The defaults with the overrides applied, prepared for the scenario.
+    fn prepare(&self) -> Result<Instance> {
+        let mut p = DrivelineParams::default();
+        apply_overrides(&mut p, &self.set)?;
+        Instance::prepare(&p, &scenario_named(&self.scenario)?).context("preparing the instance")
+    }
+}
+
+/// Simulate one instance and print its metrics as JSON.
+#[derive(Args)]
+pub(crate) struct PointArgs {
+    #[command(flatten)]
+    pub(crate) instance: InstanceArgs,
+}
+
 pub(crate) fn cmd_point(args: PointArgs) -> Result<ExitCode> {
-    let PointArgs { scenario, set, dt } = args;
-    let mut p = DrivelineParams::default();
-    apply_overrides(&mut p, &set)?;
-    let inst =
-        Instance::prepare(&p, &scenario_named(&scenario)?).context("preparing the instance")?;
+    let inst = args.instance.prepare()?;
+    let dt = args.instance.dt;
     let eq = &inst.equilibrium;
     eprintln!(
         "equilibrium: T_m {:.2} N m, T_d {:.2} N m, u {:.4}, slip {:.3} rpm, grade {:.5}, stator free {}, stick {}",
@@ -54,13 +67,8 @@ pub(crate) fn cmd_point(args: PointArgs) -> Result<ExitCode> {
 /// Simulate one instance and write a decimated time series as CSV.
 #[derive(Args)]
 pub(crate) struct TraceArgs {
-    #[arg(long, default_value = "steady")]
-    pub(crate) scenario: String,
-    #[arg(long = "set", value_name = "PATH=VALUE")]
-    pub(crate) set: Vec<String>,
-    /// Step size, s (within [1e-7, 1e-2]).
-    #[arg(long, default_value_t = 1e-4, value_parser = step_s, allow_negative_numbers = true)]
-    pub(crate) dt: f64,
+    #[command(flatten)]
+    pub(crate) instance: InstanceArgs,
     /// Keep every n-th step.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     pub(crate) every: u64,
@@ -73,17 +81,13 @@ pub(crate) struct TraceArgs {
 
 pub(crate) fn cmd_trace(args: TraceArgs) -> Result<ExitCode> {
     let TraceArgs {
-        scenario,
-        set,
-        dt,
+        instance,
         every,
         out,
         plot,
     } = args;
-    let mut p = DrivelineParams::default();
-    apply_overrides(&mut p, &set)?;
-    let inst =
-        Instance::prepare(&p, &scenario_named(&scenario)?).context("preparing the instance")?;
+    let inst = instance.prepare()?;
+    let dt = instance.dt;
     let (r, rows) = sweep::tools::trace::trace(&inst, dt, every);
     let text = sweep::results::csv_text(&sweep::tools::trace::TRACE_COLUMNS, rows);
     sweep::results::atomic::write_atomic(&out, text.as_bytes())

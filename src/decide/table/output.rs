@@ -85,7 +85,12 @@ pub(super) fn write_outputs(
     write_atomic(&p, text.as_bytes()).map_err(io(&p))?;
 
     let p = dir.join(SUMMARY);
-    let old = fs::read_to_string(&p).unwrap_or_default();
+    // A folder without a summary gets one holding the table section; any other read error is one.
+    let old = match fs::read_to_string(&p) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(io(&p)(e)),
+    };
     let base = match old.find("\n## Slip table") {
         Some(i) => &old[..i],
         None => old.trim_end(),

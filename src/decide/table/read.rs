@@ -37,9 +37,9 @@ pub(super) struct Study {
     pub(super) rows: Vec<Row>,
 }
 
-/// A number in a cell (`None` when empty or not a number).
+/// A number in a cell (`None` when empty or not a number), by the results contract's parser.
 pub(super) fn parse_num(s: &str) -> Option<f64> {
-    s.trim().parse::<f64>().ok()
+    crate::results::parse_float(s).ok().flatten()
 }
 
 /// Reads the manifest (if any) and the usable rows of `dir`'s metrics.csv.

@@ -465,10 +465,11 @@ mod tests {
     #[test]
     fn occupancy_counts_come_from_the_one_list_in_metrics() {
         let g = mode_counts();
-        for (k, (name, condition)) in MODE_COUNT_SLOTS.iter().enumerate() {
+        // Whether each WGSL condition means what its Rust twin does is checked by running them:
+        // the device's per-window mode counts are compared with the CPU's in tests/gpu_vs_cpu.rs.
+        for (k, (name, _)) in MODE_COUNT_SLOTS.iter().enumerate() {
             assert!(g.contains(&format!("rev_counts[{k}] +=")), "slot {k}");
             assert!(g.contains(&format!("// {name}")), "{name}");
-            assert!(*condition == "true" || g.contains(condition), "{condition}");
         }
         assert_eq!(g.matches("rev_counts[").count(), MODE_COUNTS);
         let inst = Instance::prepare(

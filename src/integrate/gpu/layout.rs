@@ -297,7 +297,7 @@ impl DeviceLayout {
     /// Floats per window: Kahan pairs of the integrands, mode counts, revolutions, Σe, Σe², max|e|,
     /// and with a table Σ∫s_req dt over the window's revolutions (rpm·s, `W_SP_DT`).
     pub fn window_stride(&self) -> usize {
-        self.w_revs() + 4 + usize::from(self.has_table())
+        self.w_sp_dt() + usize::from(self.has_table())
     }
     /// The compensation carried by the RK4 state update (Rk4Work::carry).
     pub fn s_carry(&self) -> usize {
@@ -352,6 +352,11 @@ impl DeviceLayout {
     pub fn w_revs(&self) -> usize {
         self.w_counts() + MODE_COUNTS
     }
+    /// Offset of Σ∫s_req dt in a window block of a table-driven batch (after revolutions, Σe, Σe²,
+    /// max|e|).
+    pub fn w_sp_dt(&self) -> usize {
+        self.w_revs() + 4
+    }
 
     /// Every size, offset and index the shader reads, by its WGSL name (emitted as `u32` constants
     /// into the shader header by `shader.rs`).
@@ -393,7 +398,7 @@ impl DeviceLayout {
             ("W_ERR_SUM", self.w_revs() + 1),
             ("W_ERR_SQ", self.w_revs() + 2),
             ("W_ERR_MAX", self.w_revs() + 3),
-            ("W_SP_DT", self.w_revs() + 4),
+            ("W_SP_DT", self.w_sp_dt()),
             ("S_REV_SP", self.s_rev_setpoint()),
             ("I_THETA", idx::THETA),
             ("I_W_P", idx::W_P),
@@ -459,7 +464,7 @@ impl DeviceLayout {
                 let b = self.s_win() + w * self.window_stride();
                 let time = state[b + 2 * ig::TIME] as f64;
                 if self.has_table() && time > 0.0 {
-                    state[b + self.w_revs() + 4] as f64 / time
+                    state[b + self.w_sp_dt()] as f64 / time
                 } else {
                     constant_rpm
                 }
@@ -509,12 +514,13 @@ pub fn pack_params(layout: &DeviceLayout, instances: &[Instance], dt_s: f64) -> 
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::model::params::DrivelineParams;
     use crate::scenario::{Scenario, SteadySettings};
 
-    fn inst() -> Instance {
+    /// The default steady instance at a 20 rpm setpoint (also the fixture of shader.rs's tests).
+    pub(crate) fn inst() -> Instance {
         let mut p = DrivelineParams::default();
         p.controller.slip_rpm = 20.0;
         Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap()

@@ -70,14 +70,9 @@ pub fn module_source(layout: &DeviceLayout, variant: ShaderVariant) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::integrate::gpu::layout::tests::inst;
     use crate::model::params::DrivelineParams;
     use crate::scenario::{Instance, Scenario, SteadySettings};
-
-    fn inst() -> Instance {
-        let mut p = DrivelineParams::default();
-        p.controller.slip_rpm = 20.0;
-        Instance::prepare(&p, &Scenario::Steady(SteadySettings::default())).unwrap()
-    }
 
     /// The module, with its generated header, parses and validates with naga (CPU only, no adapter),
     /// in both variants.
