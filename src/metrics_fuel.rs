@@ -44,8 +44,15 @@ pub const FUEL_COLUMNS: [&str; 6] = [
 /// Whether `plan`'s instances have a fuel map, so that metrics.csv has the fuel columns: the base
 /// parameters have one, or an axis sets one of its arrays. (A map file cannot be an axis value.)
 pub fn plan_has_fuel(plan: &crate::grid::SweepPlan) -> bool {
-    !plan.base.engine.fuel_map_bsfc_g_per_kwh.is_empty()
-        || plan.axes().iter().any(|a| a.starts_with("engine.fuel_map"))
+    has_fuel(&plan.base, &plan.axes())
+}
+
+/// Whether instances of the base parameters `base` with the swept paths `axes` have a fuel map.
+pub fn has_fuel<S: AsRef<str>>(base: &DrivelineParams, axes: &[S]) -> bool {
+    !base.engine.fuel_map_bsfc_g_per_kwh.is_empty()
+        || axes
+            .iter()
+            .any(|a| a.as_ref().starts_with("engine.fuel_map"))
 }
 
 /// The fuel metrics of one window. `None`: not defined there (see the module doc).

@@ -193,3 +193,36 @@ fn quiet_never_hides_an_error() {
         text(&o)
     );
 }
+
+/// `sweep … | head -1`: a reader that closes the pipe early ends the output quietly (SIGPIPE, as
+/// other Unix tools), never with a panic (exit 101) and a backtrace on stderr. The pipe's read end
+/// is closed before the child starts, so its first write fails whatever the pipe buffer's size.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_the_output_without_a_panic() {
+    use std::os::fd::{FromRawFd, OwnedFd};
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::{Command, Stdio};
+    let mut fds = [0i32; 2];
+    // SAFETY: `fds` has room for the two descriptors pipe(2) writes.
+    assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
+    // SAFETY: both descriptors were just opened by pipe(2) and are owned here alone.
+    let (read_end, write_end) =
+        unsafe { (OwnedFd::from_raw_fd(fds[0]), OwnedFd::from_raw_fd(fds[1])) };
+    drop(read_end);
+    let o = Command::new(crate::cases::BIN)
+        .args(["params"])
+        .current_dir(crate::cases::ROOT)
+        .stdout(Stdio::from(write_end))
+        .stderr(Stdio::piped())
+        .output()
+        .expect("the sweep binary runs");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        o.status.signal(),
+        Some(libc::SIGPIPE),
+        "{:?}: {err}",
+        o.status
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}

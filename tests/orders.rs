@@ -169,3 +169,89 @@ fn the_order_list_of_a_grid_is_read_and_checked() {
         );
     }
 }
+
+/// An order level of the grid's `[sweep] orders` is a metric like the others for `[objectives]`
+/// and `[table]`; an order not in the list, and a fuel metric without a fuel map, are refused at
+/// their line with the reason. The table's pick on an order level equals a filter of metrics.csv.
+#[test]
+fn an_order_level_is_an_objective_and_a_table_metric() {
+    let grid = |orders: &str, minimise: &str| {
+        format!(
+            r#"[sweep]
+name = "order-objective"
+scenario = "steady"
+step = 1e-4
+{orders}
+[sweep.steady]
+settle_s = 0.5
+window_revs = 4
+[base]
+"operating.torque" = 150
+[axes]
+"operating.speed_rpm" = [1100, 1400]
+"controller.slip_rpm" = [0, 10, 30, 60]
+[objectives]
+minimise = ["fuel_index", "{minimise}"]
+decision = ["controller.slip_rpm"]
+[table]
+rule = "min_subject_to"
+minimise = "level_rim_o4_db"
+subject_to = {{ fuel_index = 1.03 }}
+"#
+        )
+    };
+    let p = SweepPlan::parse(&grid("", "level_rim_o4_db"), "g.toml").unwrap();
+    assert_eq!(p.objectives.unwrap().minimise[1], "level_rim_o4_db");
+    let e = SweepPlan::parse(&grid("orders = [2, 3]", "level_rim_o4_db"), "g.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("g.toml:15:") && e.contains("unknown metric `level_rim_o4_db`"),
+        "{e}"
+    );
+    let e = SweepPlan::parse(&grid("", "fuel_rate_g_per_h"), "g.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("g.toml:15:") && e.contains("no fuel map"),
+        "{e}"
+    );
+
+    let d = crate::cases::scratch_dir("orders", "objective");
+    let file = d.join("g.toml");
+    std::fs::write(&file, grid("", "level_rim_o4_db")).unwrap();
+    let out = d.join("run");
+    let o = crate::cases::sweep(&[
+        "run",
+        file.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::cases::text(&o));
+    let (h, rows) = crate::cases::csv_rows(&out.join("metrics.csv"));
+    let c = |n: &str| crate::cases::col(&h, n);
+    let (th, table) = crate::cases::csv_rows(&out.join("slip_table.csv"));
+    assert_eq!(table.len(), 2, "one row per speed");
+    let num = |r: &Vec<String>, k: usize| r[k].parse::<f64>().unwrap();
+    for t in &table {
+        let speed = num(t, crate::cases::col(&th, "speed_rpm"));
+        let best = rows
+            .iter()
+            .filter(|r| {
+                num(r, c("operating.speed_rpm")) == speed && num(r, c("fuel_index")) <= 1.03
+            })
+            .min_by(|a, b| {
+                let l = c("level_rim_o4_db");
+                num(a, l).total_cmp(&num(b, l))
+            })
+            .expect("a feasible row");
+        assert_eq!(
+            num(t, crate::cases::col(&th, "raw_slip_rpm")),
+            num(best, c("controller.slip_rpm")),
+            "{speed} rpm"
+        );
+    }
+}

@@ -227,3 +227,77 @@ fn a_search_the_grid_cannot_run_is_refused_with_its_line() {
     let ok = SweepPlan::parse(GRID, "g.toml").unwrap();
     assert_eq!(ok.search.unwrap().population, 8);
 }
+
+/// A search may minimise a fuel metric (computed on the host from the fuel map) and an order level
+/// (`[sweep] orders`): every front point is the exhaustive run's instance with the same two values.
+#[test]
+fn a_search_minimises_a_fuel_metric_and_an_order_level_as_the_exhaustive_run_has_them() {
+    let dir = scratch("fuel-order");
+    let grid = dir.join("fuel-order.toml");
+    let map = Path::new(ROOT).join("maps/bsfc-advisor-saturn-1.9l.csv");
+    fs::write(
+        &grid,
+        format!(
+            r#"
+[sweep]
+name = "search-fuel-order"
+scenario = "steady"
+step = 1e-4
+search = {{ method = "nsga2", population = 4, generations = 3, seed = 5 }}
+[sweep.steady]
+settle_s = 0.5
+window_revs = 4
+[base]
+"operating.torque" = 150
+"operating.speed_rpm" = 1250
+"engine.fuel_map" = {{ file = "{}" }}
+[axes]
+"damper.k1_nm_per_deg" = [10, 20]
+"controller.slip_rpm" = {{ range = [0, 50], step = 10 }}
+[objectives]
+minimise = ["fuel_extra_g_per_h", "level_rim_o4_db"]
+decision = ["damper.k1_nm_per_deg", "controller.slip_rpm"]
+"#,
+            map.display()
+        ),
+    )
+    .unwrap();
+    let (searched, exhaustive) = (dir.join("search"), dir.join("grid"));
+    for (out, extra) in [(&searched, None), (&exhaustive, Some("--exhaustive"))] {
+        let mut args = vec![
+            "run",
+            s(&grid),
+            "--out",
+            s(out),
+            "--backend",
+            "cpu",
+            "--no-plots",
+        ];
+        args.extend(extra);
+        let o = sweep(&args);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    }
+    let (mh, mrows) = csv_rows(&exhaustive.join("metrics.csv"));
+    let (fh, frows) = csv_rows(&searched.join("search/front.csv"));
+    assert!(!frows.is_empty());
+    let keys = [
+        "damper.k1_nm_per_deg",
+        "controller.slip_rpm",
+        "fuel_extra_g_per_h",
+        "level_rim_o4_db",
+    ];
+    for r in &frows {
+        for k in &keys[2..] {
+            let v: f64 = r[col(&fh, k)].parse().unwrap();
+            assert!(v.is_finite(), "{k} = {v} in {r:?}");
+        }
+        let hit = mrows
+            .iter()
+            .any(|m| keys.iter().all(|k| m[col(&mh, k)] == r[col(&fh, k)]));
+        assert!(
+            hit,
+            "front point {r:?} is no instance of the exhaustive run"
+        );
+    }
+    let _ = fs::remove_dir_all(&dir);
+}

@@ -85,36 +85,69 @@ fn swept_paths(cx: &Ctx, x: &Item, key: &str, axes: &[String]) -> Result<Vec<Str
     Ok(d)
 }
 
-/// The metrics an objective or a table rule may name: the window metrics and the fuel metrics
-/// (these are empty without a fuel map, and a table then has no usable rows).
-pub fn objective_names() -> Vec<&'static str> {
-    let mut v = WindowMetrics::columns_names();
-    v.extend(crate::metrics_fuel::FUEL_COLUMNS);
-    v
+/// The metrics an objective or a table rule may name: the window metrics, the order levels of
+/// the plan's `[sweep] orders` and, when the plan has a fuel map, the fuel metrics.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct MetricNames {
+    pub orders: crate::orders::OrderSet,
+    pub has_fuel: bool,
 }
 
-pub(super) fn metric_name(cx: &Ctx, v: &Item, key: &str) -> Result<String, GridError> {
-    let name = string(cx, v, key, "a metric name (a column of metrics.csv)")?;
-    let cols = objective_names();
-    if cols.contains(&name) {
-        Ok(name.to_string())
-    } else {
-        Err(cx.err(
-            v.span(),
-            key,
-            GridErrorKind::UnknownMetric {
-                name: name.into(),
-                suggestion: nearest(name, cols.iter().copied()),
-                expected: cols.join(", "),
-            },
-        ))
+impl MetricNames {
+    /// Every name a plan with these orders may name (the fuel columns included).
+    fn all(&self) -> Vec<String> {
+        let mut v: Vec<String> = WindowMetrics::columns_names()
+            .into_iter()
+            .map(String::from)
+            .collect();
+        v.extend(crate::metrics_fuel::FUEL_COLUMNS.map(String::from));
+        v.extend(self.orders.columns());
+        v
     }
+
+    /// `name` if it is one of [`Self::all`] and, for a fuel column, the plan has a fuel map.
+    fn check(
+        &self,
+        cx: &Ctx,
+        span: Range<usize>,
+        key: &str,
+        name: &str,
+    ) -> Result<String, GridError> {
+        let cols = self.all();
+        if !cols.iter().any(|c| c == name) {
+            return Err(cx.err(
+                span,
+                key,
+                GridErrorKind::UnknownMetric {
+                    name: name.into(),
+                    suggestion: nearest(name, cols.iter().map(String::as_str)),
+                    expected: cols.join(", "),
+                },
+            ));
+        }
+        if !self.has_fuel && crate::metrics_fuel::FUEL_COLUMNS.contains(&name) {
+            return Err(cx.err(
+                span,
+                key,
+                GridErrorKind::Invalid(format!(
+                    "{name} is a fuel metric, and this grid has no fuel map: give `\"engine.fuel_map\" = {{ file = \"…\" }}` in [base] or the vehicle file (docs/model.md §5.1)"
+                )),
+            ));
+        }
+        Ok(name.to_string())
+    }
+}
+
+fn metric_name(cx: &Ctx, v: &Item, key: &str, names: &MetricNames) -> Result<String, GridError> {
+    let name = string(cx, v, key, "a metric name (a column of metrics.csv)")?;
+    names.check(cx, v.span(), key, name)
 }
 
 pub(super) fn parse_objectives(
     cx: &Ctx,
     v: &Item,
     axes: &[String],
+    names: &MetricNames,
 ) -> Result<ObjectivesSpec, GridError> {
     let t = table_of(
         cx,
@@ -138,7 +171,7 @@ pub(super) fn parse_objectives(
                 }
                 minimise = Some(
                     a.iter()
-                        .map(|m| metric_name(cx, m, &key))
+                        .map(|m| metric_name(cx, m, &key, names))
                         .collect::<Result<Vec<_>, _>>()?,
                 );
             }
@@ -262,7 +295,7 @@ pub(super) fn parse_objectives(
     })
 }
 
-pub(super) fn parse_table(cx: &Ctx, v: &Item) -> Result<TableSpec, GridError> {
+pub(super) fn parse_table(cx: &Ctx, v: &Item, names: &MetricNames) -> Result<TableSpec, GridError> {
     let t = table_of(
         cx,
         v,
@@ -298,23 +331,11 @@ pub(super) fn parse_table(cx: &Ctx, v: &Item) -> Result<TableSpec, GridError> {
                     }
                 };
             }
-            "minimise" | "minimize" => spec.minimise = Some(metric_name(cx, x, &key)?),
+            "minimise" | "minimize" => spec.minimise = Some(metric_name(cx, x, &key, names)?),
             "subject_to" => {
                 let st = table_of(cx, x, &key, "a table metric = upper limit")?;
                 for (mk, mv) in entries(st) {
-                    let m = mk.get_ref().to_string();
-                    let cols = objective_names();
-                    if !cols.contains(&m.as_str()) {
-                        return Err(cx.err(
-                            mk.span(),
-                            key.clone(),
-                            GridErrorKind::UnknownMetric {
-                                suggestion: nearest(&m, cols.iter().copied()),
-                                name: m,
-                                expected: cols.join(", "),
-                            },
-                        ));
-                    }
+                    let m = names.check(cx, mk.span(), &key, mk.get_ref())?;
                     let limit = number(cx, mv, &format!("{key}.{m}"))?;
                     spec.subject_to.push((m, limit));
                 }

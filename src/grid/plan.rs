@@ -342,12 +342,16 @@ impl SweepPlan {
             .iter()
             .flat_map(|f| f.paths.iter().cloned())
             .collect();
+        let names = MetricNames {
+            orders: sw.orders,
+            has_fuel: crate::metrics_fuel::has_fuel(&base, &axes),
+        };
         let objectives = match root.get("objectives") {
-            Some(o) => Some(parse_objectives(&cx, o, &axes)?),
+            Some(o) => Some(parse_objectives(&cx, o, &axes, &names)?),
             None => None,
         };
         let table = match root.get("table") {
-            Some(t) => Some(parse_table(&cx, t)?),
+            Some(t) => Some(parse_table(&cx, t, &names)?),
             None => None,
         };
         if let Some((_, span)) = &sw.search {

@@ -34,6 +34,10 @@ pub fn metric_label(name: &str) -> String {
         }
         .to_string()
     };
+    if let Some((l, order)) = crate::orders::OrderSet::parse_column(name) {
+        let tag = crate::orders::COLUMN_TAGS[l];
+        return format!("order-{order} level, {} (dB re 1 deg/s)", loc(tag));
+    }
     if let Some(l) = name
         .strip_prefix("level_")
         .and_then(|s| s.strip_suffix("_db"))
@@ -217,6 +221,14 @@ mod tests {
         assert_eq!(
             metric_label("level_diff_db"),
             "order-2 level, differential (dB re 1 deg/s)"
+        );
+        assert_eq!(
+            metric_label("level_rim_o4_db"),
+            "order-4 level, rim (dB re 1 deg/s)"
+        );
+        assert_eq!(
+            metric_label("level_engine_o1_5_db"),
+            "order-1.5 level, engine (dB re 1 deg/s)"
         );
         assert_eq!(
             metric_label("isolation_rim_db"),

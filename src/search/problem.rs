@@ -11,8 +11,46 @@ use super::nsga2::Bounds;
 use crate::error::SetupError;
 use crate::grid::{GeneKind, SweepPlan};
 use crate::integrate::{Backend, BackendInfo, IntegrateError};
-use crate::metrics::{InstanceStatus, METRIC_COLUMNS};
+use crate::metrics::{InstanceStatus, WindowMetrics, METRIC_COLUMNS};
+use crate::metrics_fuel::{instance_fuel, FuelMetrics, FUEL_COLUMNS};
+use crate::model::params::DrivelineParams;
 use crate::scenario::Instance;
+
+/// Where an objective's value is in an instance's results: a window metric
+/// ([`METRIC_COLUMNS`]), an order level (`WindowMetrics::order_levels_db`, in the order of
+/// `OrderSet::columns`) or a fuel metric ([`FUEL_COLUMNS`], computed on the host from the
+/// instance's fuel map).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ObjectiveColumn {
+    Metric(usize),
+    Order(usize),
+    Fuel(usize),
+}
+
+impl ObjectiveColumn {
+    /// The column named `name` among `order_columns` and the metric and fuel columns (the grid
+    /// parser accepted only these names).
+    fn of(name: &str, order_columns: &[String]) -> Self {
+        if let Some(k) = METRIC_COLUMNS.iter().position(|c| *c == name) {
+            Self::Metric(k)
+        } else if let Some(k) = order_columns.iter().position(|c| c == name) {
+            Self::Order(k)
+        } else if let Some(k) = FUEL_COLUMNS.iter().position(|c| *c == name) {
+            Self::Fuel(k)
+        } else {
+            unreachable!("the grid parser accepts only metric, order and fuel columns: {name}")
+        }
+    }
+
+    /// The value in window metrics `m` with fuel metrics `fuel`; NaN where there is none.
+    fn value(self, m: &WindowMetrics, fuel: Option<&FuelMetrics>) -> f64 {
+        match self {
+            Self::Metric(k) => m.values()[k],
+            Self::Order(k) => m.order_levels_db[k],
+            Self::Fuel(k) => fuel.and_then(|f| f.values()[k]).unwrap_or(f64::NAN),
+        }
+    }
+}
 
 /// The genes, windows and objectives of a searched grid.
 #[derive(Clone, Debug)]
@@ -32,7 +70,7 @@ pub struct Problem {
     factor_gene: Vec<Option<usize>>,
     /// Each window's digit of each window factor.
     window_digits: Vec<Vec<usize>>,
-    objective_columns: [usize; 2],
+    objective_columns: [ObjectiveColumn; 2],
 }
 
 impl Problem {
@@ -87,12 +125,8 @@ impl Problem {
                     .collect()
             })
             .collect();
-        let col = |m: &str| {
-            METRIC_COLUMNS
-                .iter()
-                .position(|c| *c == m)
-                .expect("objectives are metric columns")
-        };
+        let order_columns = plan.orders.columns();
+        let col = |m: &str| ObjectiveColumn::of(m, &order_columns);
         Self {
             gene_paths,
             gene_values,
@@ -153,17 +187,27 @@ impl Problem {
         index
     }
 
+    /// The parameters of design (window `w`, `genes`).
+    fn params(
+        &self,
+        plan: &SweepPlan,
+        w: usize,
+        genes: &[f64],
+    ) -> Result<DrivelineParams, SetupError> {
+        let mut p = plan.params(self.plan_index(plan, w, genes))?;
+        if self.genes == GeneKind::Continuous {
+            for (path, &v) in self.gene_paths.iter().zip(genes) {
+                p.set_path(path, Json::from(v))?;
+            }
+        }
+        Ok(p)
+    }
+
     /// Design (window `w`, `genes`) prepared for the plan's scenario; the error (a panic too) is
     /// its `infeasible` reason.
     fn prepare(&self, plan: &SweepPlan, w: usize, genes: &[f64]) -> Result<Instance, SetupError> {
         std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            let mut p = plan.params(self.plan_index(plan, w, genes))?;
-            if self.genes == GeneKind::Continuous {
-                for (path, &v) in self.gene_paths.iter().zip(genes) {
-                    p.set_path(path, Json::from(v))?;
-                }
-            }
-            Instance::prepare(&p, &plan.scenario)
+            Instance::prepare(&self.params(plan, w, genes)?, &plan.scenario)
         }))
         .unwrap_or_else(|e| Err(SetupError::Internal(crate::error::panic_message(&*e))))
     }
@@ -183,22 +227,34 @@ impl Problem {
             .map(|(w, g)| self.prepare(plan, *w, g))
             .collect();
         let (results, info) = crate::batch::integrate_prepared(prepared, dt_s, backend, progress)?;
-        let objectives = results
+        let fuel_needed = self
+            .objective_columns
             .iter()
-            .map(
-                |r| match (&r.status, r.windows.first().and_then(Option::as_ref)) {
-                    (InstanceStatus::Completed, Some(m)) => {
-                        let v = m.values();
-                        let o = [v[self.objective_columns[0]], v[self.objective_columns[1]]];
-                        if o.iter().all(|x| x.is_finite()) {
-                            o
-                        } else {
-                            [f64::INFINITY; 2]
-                        }
-                    }
-                    _ => [f64::INFINITY; 2],
-                },
-            )
+            .any(|c| matches!(c, ObjectiveColumn::Fuel(_)));
+        let objectives = results
+            .par_iter()
+            .zip(designs)
+            .map(|(r, (w, g))| {
+                let (InstanceStatus::Completed, Some(m)) =
+                    (&r.status, r.windows.first().and_then(Option::as_ref))
+                else {
+                    return [f64::INFINITY; 2];
+                };
+                let fuel = match fuel_needed {
+                    true => self
+                        .params(plan, *w, g)
+                        .map(|p| instance_fuel(&p, &plan.scenario, &r.windows))
+                        .unwrap_or_default(),
+                    false => Vec::new(),
+                };
+                let fuel = fuel.first().and_then(Option::as_ref);
+                let o = self.objective_columns.map(|c| c.value(m, fuel));
+                if o.iter().all(|x| x.is_finite()) {
+                    o
+                } else {
+                    [f64::INFINITY; 2]
+                }
+            })
             .collect();
         Ok((objectives, info))
     }

@@ -135,6 +135,14 @@ struct CompletionsArgs {
 }
 
 fn main() -> ExitCode {
+    // `sweep … | head` closes the pipe early: end quietly, as other Unix tools do, instead of
+    // panicking in `println!` (the Rust runtime ignores SIGPIPE by default). Every results file is
+    // written atomically, so a run ended this way loses nothing it had finished.
+    #[cfg(unix)]
+    // SAFETY: called first in main, before any other thread exists; SIG_DFL is a valid handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     // Mesa's software drivers complain on stderr unless XDG_RUNTIME_DIR names a private directory.
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
         let dir = std::env::temp_dir().join(format!("sweep-xdg-{}", std::process::id()));
