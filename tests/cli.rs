@@ -161,7 +161,7 @@ fn plan_and_dry_run_report_and_write_nothing() {
     for want in [
         "instances: 255",
         "axis: controller.slip_rpm × 51",
-        "step: 1e-4 s (given)",
+        "s (default); the automatic rule gives",
         "the automatic rule gives",
         "estimate:",
         "memory:",
@@ -832,5 +832,30 @@ fn a_resume_continues_on_the_backend_it_began_with_and_records_an_explicit_switc
         summary.contains("cpu-f64") && summary.contains("gpu-f32"),
         "{summary}"
     );
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A folder made at one step is never resumed at another (instance ids include the step): a grid
+/// that gave no `step` ran at 1e-4 s before the automatic rule became the default, and resuming
+/// such a folder with the same grid now is refused with both steps named and the way to resume it.
+#[test]
+fn resume_at_another_step_is_refused_with_both_steps_named() {
+    let dir = scratch("resume-step");
+    let body = "scenario = \"steady\"\nbackend = \"cpu\"\n[sweep.steady]\nsettle_s = 0.2\nwindow_revs = 2\n[axes]\n\"controller.slip_rpm\" = [0, 20]\n";
+    let (old, new) = (dir.join("old.toml"), dir.join("new.toml"));
+    fs::write(&old, format!("[sweep]\nname = \"s\"\nstep = 1e-4\n{body}")).unwrap();
+    fs::write(&new, format!("[sweep]\nname = \"s\"\n{body}")).unwrap();
+    let out = dir.join("run");
+    let o = sweep(&["run", s(&old), "--out", s(&out), "--no-plots", "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let csv = fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let o = sweep(&["run", s(&new), "--out", s(&out), "--resume", "-q"]);
+    assert_ne!(o.status.code(), Some(0), "{}", text(&o));
+    for want in ["run at step 1e-4 s (given)", "s (default)", "give `step = 1e-4`"] {
+        assert!(text(&o).contains(want), "`{want}` in {}", text(&o));
+    }
+    assert_eq!(fs::read_to_string(out.join("metrics.csv")).unwrap(), csv, "nothing mixed in");
+    let o = sweep(&["run", s(&old), "--out", s(&out), "--resume", "-q"]);
+    assert_eq!(o.status.code(), Some(0), "the old step resumes: {}", text(&o));
     fs::remove_dir_all(&dir).unwrap();
 }

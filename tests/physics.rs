@@ -541,8 +541,8 @@ fn automatic_step_is_bound_by_the_mesh_mode_and_the_sixth_order() {
     assert!((lambda / 6850.0 - 1.0).abs() < 0.1, "|λ|max = {lambda}");
     let choice = choose_step(&[inst], 16).unwrap();
     assert!((choice.dt_stability_s - 2.5 / lambda).abs() < 1e-12);
-    // 40 steps per period of order 6 at 1250 rpm: 1/(40·125 Hz) = 2e-4 s.
-    assert!((choice.dt_accuracy_s - 2.0e-4).abs() < 1e-12);
+    // 32 steps per period of order 6 at 1250 rpm: 1/(32·125 Hz) = 2.5e-4 s.
+    assert!((choice.dt_accuracy_s - 2.5e-4).abs() < 1e-12);
     assert_eq!(choice.dt_s, choice.dt_accuracy_s.min(choice.dt_stability_s));
 }
 

@@ -4,7 +4,7 @@
 //! [sweep]
 //! name = "quick"               # results/runs/<name>; default: the file's stem
 //! scenario = "steady"          # or "ramp" ("jig" and "characteristic" are not grid scenarios yet)
-//! step = 1e-4                  # seconds, or "auto" (docs/model.md §7); default 1e-4
+//! step = 1e-4                  # seconds, or "auto" (docs/model.md §7); default: the automatic rule
 //! backend = "auto"             # auto | gpu | cpu; `--backend` overrides it
 //! batch = 256                  # instances per batch (and per durable journal append)
 //! vehicle = "../vehicles/x.toml" # a parameter file under [base] (relative to this file)
@@ -94,8 +94,10 @@ pub const MAX_INSTANCES: u128 = 100_000_000;
 pub const MAX_AXIS_VALUES: usize = 1_000_000;
 /// Most windows a ramp may define.
 pub const MAX_RAMP_WINDOWS: usize = 10_000;
-/// Step when `[sweep] step` is absent, s (docs/model.md §7: checked against 5e-5 s).
-pub const DEFAULT_STEP_S: f64 = 1e-4;
+/// Step when `[sweep] step` is absent and the automatic rule cannot be evaluated on the grid (no
+/// feasible instance in its sample, or an instance it cannot linearise), s: the step every run used
+/// by default before the automatic rule became the default (docs/model.md §7).
+pub const FALLBACK_STEP_S: f64 = 1e-4;
 /// Largest step accepted, s.
 pub const MAX_STEP_S: f64 = 1e-2;
 /// Smallest step accepted, s. The stiffest law of the model (the bare tanh clutch law) needs

@@ -119,7 +119,7 @@ pub(super) fn parse_sweep(cx: &Ctx, v: &Item, stem: &str) -> Result<SweepSection
         }
     };
     let step = match t.get("step") {
-        None => StepSize::Fixed(DEFAULT_STEP_S),
+        None => StepSize::Default,
         Some(s) => match s.get_ref() {
             DeValue::String(x) if x.as_ref() == "auto" => StepSize::Auto,
             DeValue::Integer(_) | DeValue::Float(_) => {

@@ -17,8 +17,14 @@ use crate::scenario::Instance;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StepSize {
+    /// `step = "auto"`: the automatic rule; a grid it cannot be evaluated on is an error.
     Auto,
     Fixed(f64),
+    /// No `step` given: the automatic rule, as `Auto` (docs/model.md §7; the accuracy table that
+    /// justifies it is results/2026-12-18-step-accuracy/README.md), except that a grid the rule
+    /// cannot be evaluated on (no feasible instance in the sample, a Jacobian it cannot
+    /// linearise) runs at [`crate::grid::FALLBACK_STEP_S`] instead of failing, the reason recorded.
+    Default,
 }
 
 /// Which backend integrates a batch (`--backend auto|gpu|cpu`).

@@ -11,8 +11,15 @@ use crate::scenario::Instance;
 
 /// `|λ|max·dt` allowed (docs/model.md §7).
 pub const STABILITY_PRODUCT: f64 = 2.5;
-/// Steps per period of the highest engine order (docs/model.md §7).
-pub const STEPS_PER_PERIOD: f64 = 40.0;
+/// Steps per period of the highest engine order (docs/model.md §7): the accuracy bound
+/// `dt ≤ 1/(32 · 6 n_max/60)`, 2.5e-4 s at 1250 rpm, 1.95e-4 s at 1600 rpm. This rule is the default
+/// step (a grid without `[sweep] step`). Chosen from the accuracy table of the shipped grids and
+/// vehicles against a converged reference (results/2026-12-18-step-accuracy/README.md): every grid
+/// meets ΔF ≤ 1e-4, ΔN ≤ 0.5 %, 0.05 dB (total and order levels) and 0.05 rpm up to 3.2e-4 s except
+/// the ramp's order levels, 0.038 dB at 2e-4 s (31 steps per period of the 6th order at 1600 rpm)
+/// and 0.062 dB at 2.5e-4 s (25 steps); instances whose damper hits its end stops miss the targets
+/// at every step from 5e-5 s up, the old 1e-4 s included (that table, "end-stop contact").
+pub const STEPS_PER_PERIOD: f64 = 32.0;
 
 /// Most QR sweeps the Schur decomposition of one Jacobian may take. A well-posed driveline
 /// Jacobian (about 20 × 20) converges in a few sweeps per eigenvalue; the limit only turns a

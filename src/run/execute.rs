@@ -328,6 +328,17 @@ pub fn run(
     let mut sessions: Vec<Session> = Vec::new();
     if let Some(m) = &old {
         let (their, their_shard) = (m.plan_id.as_str(), m.shard.clone());
+        // Ids include the step: a folder made at another step (e.g. the 1e-4 s every grid without
+        // `step` took before the automatic rule became the default) is refused, never mixed.
+        if their != pid && m.step.dt_s != dt {
+            return Err(RunError::Mismatch {
+                path: dir.clone(),
+                what: format!(
+                    "it was run at step {:e} s ({}), this grid gives {:e} s ({}); to resume it, give `step = {:e}` in [sweep], or use another --out",
+                    m.step.dt_s, m.step.source, dt, step.source, m.step.dt_s
+                ),
+            });
+        }
         if their != pid {
             return Err(RunError::Mismatch {
                 path: dir.clone(),

@@ -17,7 +17,9 @@ use crate::scenario::{Instance, Scenario};
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StepReport {
     pub dt_s: f64,
-    /// "given" or "auto".
+    /// "given", "auto", "default" (no `step` in the grid: the automatic rule) or
+    /// "default-fallback" (the rule could not be evaluated: [`crate::grid::FALLBACK_STEP_S`], the
+    /// reason in `first_infeasible`).
     pub source: String,
     /// The automatic rule's choice over the sample (always for "auto"; on request for "given").
     pub choice: Option<StepChoice>,
@@ -74,22 +76,39 @@ pub(crate) fn prepare(plan: &SweepPlan, k: usize) -> Result<Instance, SetupError
 
 /// The step of a run: the given one, or the automatic rule (docs/model.md §7) over the plan's sample, so
 /// every shard and every resumed session of a plan integrates with the same step. With `examine`,
-/// a given step is reported together with what the rule would choose.
+/// a given step is reported together with what the rule would choose. Without a `step` in the
+/// grid ([`StepSize::Default`]) the rule decides as for `"auto"`, but where it cannot be evaluated
+/// the run takes [`crate::grid::FALLBACK_STEP_S`] (source `default-fallback`, the reason in
+/// `first_infeasible`) rather than failing; a rule's step below [`crate::grid::MIN_STEP_S`] stays an
+/// error.
 pub fn resolve_step(plan: &SweepPlan, examine: bool) -> Result<StepReport, RunError> {
-    let given = match plan.step {
-        StepSize::Fixed(dt) => Some(dt),
-        StepSize::Auto => None,
+    let (given, source) = match plan.step {
+        StepSize::Fixed(dt) => (Some(dt), "given"),
+        StepSize::Auto => (None, "auto"),
+        StepSize::Default => (None, "default"),
     };
-    if given.is_some() && !examine || plan.is_empty() {
-        return Ok(StepReport {
-            dt_s: given.unwrap_or(crate::grid::DEFAULT_STEP_S),
-            source: if given.is_some() { "given" } else { "auto" }.into(),
-            choice: None,
-            sampled: 0,
-            sample_infeasible: 0,
-            first_infeasible: None,
-        });
+    let report = |dt_s: f64, source: &str| StepReport {
+        dt_s,
+        source: source.into(),
+        choice: None,
+        sampled: 0,
+        sample_infeasible: 0,
+        first_infeasible: None,
+    };
+    if given.is_some() && !examine {
+        return Ok(report(given.unwrap_or_default(), source));
     }
+    if plan.is_empty() {
+        return Ok(report(given.unwrap_or(crate::grid::FALLBACK_STEP_S), source));
+    }
+    let fallback = |reason: String, sampled: usize, infeasible: usize| {
+        Ok(StepReport {
+            first_infeasible: Some(reason),
+            sampled,
+            sample_infeasible: infeasible,
+            ..report(crate::grid::FALLBACK_STEP_S, "default-fallback")
+        })
+    };
     let picks = sample_indices(plan, STEP_SAMPLE);
     let prepared: Vec<Result<Instance, SetupError>> =
         picks.par_iter().map(|&k| prepare(plan, k)).collect();
@@ -111,15 +130,20 @@ pub fn resolve_step(plan: &SweepPlan, examine: bool) -> Result<StepReport, RunEr
             // A given step runs regardless; the report then has no rule to compare with.
             Err(_) if given.is_some() => None,
             Err(failure) => {
-                return Err(RunError::StepRule(StepRuleFailure {
+                let failure = RunError::StepRule(StepRuleFailure {
                     index: ok_index[failure.index],
                     reason: failure.reason,
-                }))
+                });
+                if plan.step == StepSize::Default {
+                    return fallback(failure.to_string(), picks.len(), infeasible);
+                }
+                return Err(failure);
             }
         }
     };
     let dt_s = match (given, &choice) {
         (Some(dt), _) => dt,
+        // Below the floor the fallback would be unstable: an error for the default step too.
         (None, Some(c)) if c.dt_s < crate::grid::MIN_STEP_S => {
             return Err(RunError::StepBelowFloor {
                 dt_s: c.dt_s,
@@ -128,15 +152,19 @@ pub fn resolve_step(plan: &SweepPlan, examine: bool) -> Result<StepReport, RunEr
         }
         (None, Some(c)) => c.dt_s,
         (None, None) => {
-            return Err(RunError::NoFeasibleSample {
+            let none = RunError::NoFeasibleSample {
                 sampled: picks.len(),
                 reason: first_infeasible.unwrap_or_default(),
-            });
+            };
+            if plan.step == StepSize::Default {
+                return fallback(none.to_string(), picks.len(), infeasible);
+            }
+            return Err(none);
         }
     };
     Ok(StepReport {
         dt_s,
-        source: if given.is_some() { "given" } else { "auto" }.into(),
+        source: source.into(),
         choice,
         sampled: picks.len(),
         sample_infeasible: infeasible,
@@ -287,14 +315,24 @@ pub(crate) fn scenario_text(s: &Scenario) -> String {
 }
 
 fn step_text(s: &StepReport) -> String {
-    let mut t = format!("{:e} s ({})", s.dt_s, s.source);
+    // A given step as written (1e-4), a computed one to 4 significant digits.
+    let dt = match format!("{:e}", s.dt_s) {
+        short if short.len() <= 8 => short,
+        _ => format!("{:.3e}", s.dt_s),
+    };
+    let mut t = format!("{dt} s ({})", s.source);
     if let Some(c) = &s.choice {
         t.push_str(&format!(
             "; the automatic rule gives {:.3e} s (accuracy {:.3e}, stability {:.3e}, |λ|max {:.0} 1/s over {} instances)",
             c.dt_s, c.dt_accuracy_s, c.dt_stability_s, c.lambda_max, c.examined
         ));
     }
-    if s.sample_infeasible > 0 {
+    if s.source == "default-fallback" {
+        t.push_str(&format!(
+            "\n        the automatic rule could not be evaluated ({}): the fallback step",
+            s.first_infeasible.as_deref().unwrap_or("?")
+        ));
+    } else if s.sample_infeasible > 0 {
         t.push_str(&format!(
             "\n        {} of {} sampled instances have no equilibrium (e.g. {})",
             s.sample_infeasible,
@@ -364,5 +402,55 @@ impl From<&StepReport> for StepRecord {
             sample_infeasible: s.sample_infeasible,
             first_infeasible: s.first_infeasible.clone(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan(sweep_extra: &str, base: &str) -> SweepPlan {
+        let text = format!(
+            "[sweep]\nscenario = \"steady\"\n{sweep_extra}\n[base]\n{base}\n[axes]\n\"controller.slip_rpm\" = [0, 20]\n\"operating.speed_rpm\" = [1100, 1400]\n"
+        );
+        SweepPlan::parse(&text, "t.toml").unwrap()
+    }
+
+    /// Without `step` the automatic rule decides, exactly as `step = "auto"` does; a given step is
+    /// kept (and reported beside the rule's choice on request).
+    #[test]
+    fn a_grid_without_step_takes_the_automatic_rule() {
+        let default = resolve_step(&plan("", ""), false).unwrap();
+        let auto = resolve_step(&plan("step = \"auto\"", ""), false).unwrap();
+        assert_eq!(default.source, "default");
+        assert_eq!(auto.source, "auto");
+        assert_eq!(default.dt_s, auto.dt_s);
+        assert_eq!(default.choice, auto.choice);
+        let c = default.choice.as_ref().expect("the rule ran");
+        assert_eq!(default.dt_s, c.dt_s);
+        assert!(default.dt_s > crate::grid::FALLBACK_STEP_S, "{default:?}");
+        let given = resolve_step(&plan("step = 1e-4", ""), true).unwrap();
+        assert_eq!((given.dt_s, given.source.as_str()), (1e-4, "given"));
+        assert_eq!(given.choice, default.choice);
+    }
+
+    /// Where the rule cannot be evaluated (no sampled instance has an equilibrium), the default
+    /// runs at the fallback step with the reason recorded; an explicit "auto" is an error.
+    #[test]
+    fn the_default_step_falls_back_where_the_rule_cannot_be_evaluated() {
+        let impossible = "\"operating.torque\" = 1000";
+        let d = resolve_step(&plan("", impossible), false).unwrap();
+        assert_eq!(d.source, "default-fallback");
+        assert_eq!(d.dt_s, crate::grid::FALLBACK_STEP_S);
+        assert_eq!(d.sample_infeasible, d.sampled);
+        assert!(
+            d.first_infeasible.as_deref().unwrap().contains("equilibrium"),
+            "{d:?}"
+        );
+        assert!(step_text(&d).contains("could not be evaluated"));
+        assert!(matches!(
+            resolve_step(&plan("step = \"auto\"", impossible), false),
+            Err(RunError::NoFeasibleSample { .. })
+        ));
     }
 }
