@@ -113,7 +113,11 @@ fn quick_grid_writes_a_complete_results_folder() {
     assert_eq!(m["status_counts"]["completed"], 48);
     assert_eq!(m["instances"]["plan"], 48);
     assert_eq!(m["backend"]["kind"], "cpu-f64");
-    assert_eq!(m["step"]["dt_s"], 1e-4);
+    // No `step` in grids/quick.toml: the automatic rule, its accuracy bound at 1400 rpm binding.
+    let accuracy = 1.0 / (sweep::integrate::step_size::STEPS_PER_PERIOD * 6.0 * 1400.0 / 60.0);
+    assert_eq!(m["step"]["source"], "default");
+    let dt = m["step"]["dt_s"].as_f64().unwrap();
+    assert!((dt / accuracy - 1.0).abs() < 1e-12, "{dt} vs {accuracy}");
     assert_eq!(m["resolved_base"]["operating"]["torque"], 150.0);
     assert!(
         m["grid"].as_str().unwrap().contains("[axes]"),
