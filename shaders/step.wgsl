@@ -22,7 +22,8 @@
 // Bindings:
 //   0: params  — per-instance parameters, read only (f32, layout P_*; params.wgsl).
 //   1: state   — per-instance integration state and accumulators (f32, layout S_*).
-//   2: control — per-instance counters (u32: step, status, measuring, loop iterations).
+//   2: control — per-instance counters (u32: step, status, measuring, loop iterations,
+//                steps begun at the measuring start).
 //   3: check   — two atomics per dispatch: [invocations still running that went through fewer
 //                loop iterations than asked (must stay 0), running invocations].
 //   4: job     — uniform Job (contract.rs): instance count, loop iterations to take, dt, 1.0, chunk.
@@ -89,6 +90,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     var step = control[cb + 0u];
     var status = STATUS_RUNNING;
     var measuring = control[cb + 2u];
+    var settle_steps = control[cb + 4u];
     let ss = sb + S_SETTLE;
     settle_anchor = array<f32, SETTLE_Q>(state[ss + 0u], state[ss + 1u], state[ss + 2u],
         state[ss + 3u], state[ss + 4u], state[ss + 5u], state[ss + 6u]);
@@ -243,6 +245,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                         measuring = 1u;
                         settle_time = t_end - rest;
                         settle_flag = select(0.0, 1.0, settled);
+                        settle_steps = step + select(0u, 1u, frac > 0.0);
                     }
                 }
             } else {
@@ -315,6 +318,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     control[cb + 1u] = status;
     control[cb + 2u] = measuring;
     control[cb + 3u] = iterations;
+    control[cb + 4u] = settle_steps;
     if (status == STATUS_RUNNING && iterations < job.iterations) {
         atomicAdd(&check[0], 1u);
     }

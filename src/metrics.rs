@@ -565,6 +565,11 @@ pub struct Settling {
     /// Adaptive settling: whether the instance had settled there (`false`: it reached the
     /// `settle_s` bound unsettled). `None` for a fixed settle.
     pub settled: Option<bool>,
+    /// Common-grid steps begun when measuring started: the steps the instance settled for, the
+    /// grid step the measuring start falls in counted as settling (`Integration::step` plus one
+    /// when the start lies inside a step split at a located event). The manifest's instance-steps
+    /// (`results::manifest::WorkCounts`) split there.
+    pub steps: u64,
 }
 
 #[cfg(test)]

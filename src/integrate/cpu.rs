@@ -293,6 +293,7 @@ pub fn run_instance<T: Real>(
                         settle = Some(Settling {
                             time_s: (it.time() - rest * h).f64(),
                             settled,
+                            steps: it.step + u64::from(it.frac > T::zero()),
                         });
                     }
                 }

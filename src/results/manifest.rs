@@ -143,6 +143,85 @@ impl Timings {
     }
 }
 
+/// Instance-steps: common-grid RK4 steps, split at each instance's measuring start
+/// ([`crate::metrics::Settling::steps`]; the grid step the start falls in counts as settling).
+/// A step cut into sub-steps at located events counts once (sub-steps are not counted). A steady
+/// instance that never began measuring counts all its steps as settling; a ramp has no settling
+/// phase and counts every step as measuring (the stretches between its windows included).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WorkCounts {
+    pub settling: u64,
+    pub measuring: u64,
+}
+
+impl WorkCounts {
+    /// The split of one instance's `steps` (grid steps completed, `InstanceResult::steps`) at
+    /// `settle_steps` (`Settling::steps`, `None` before measuring began) of a steady run
+    /// (`steady`) or a ramp.
+    pub fn of_instance(steps: u64, settle_steps: Option<u64>, steady: bool) -> Self {
+        let settling = match settle_steps {
+            Some(n) => n.min(steps),
+            None if steady => steps,
+            None => 0,
+        };
+        Self {
+            settling,
+            measuring: steps - settling,
+        }
+    }
+
+    pub fn total(&self) -> u64 {
+        self.settling + self.measuring
+    }
+
+    /// Adds `o` phase by phase.
+    pub fn add(&mut self, o: &Self) {
+        self.settling += o.settling;
+        self.measuring += o.measuring;
+    }
+
+    /// The larger of each phase.
+    pub fn max(&mut self, o: &Self) {
+        self.settling = self.settling.max(o.settling);
+        self.measuring = self.measuring.max(o.measuring);
+    }
+}
+
+/// The instance-steps of a folder's finished instances, per instance ([`Manifest::instance_steps`]
+/// and summary.md): how many integrated (an infeasible instance takes no step and is left out), the
+/// sums and the largest of one instance, each phase on its own.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WorkStats {
+    pub instances: u64,
+    pub sum: WorkCounts,
+    pub max: WorkCounts,
+}
+
+impl WorkStats {
+    /// Takes one instance's counts (an instance of zero steps is not counted).
+    pub fn instance(&mut self, w: &WorkCounts) {
+        if w.total() == 0 {
+            return;
+        }
+        self.instances += 1;
+        self.sum.add(w);
+        self.max.max(w);
+    }
+
+    /// Takes another folder's statistics (a merge of shards).
+    pub fn merge(&mut self, o: &Self) {
+        self.instances += o.instances;
+        self.sum.add(&o.sum);
+        self.max.max(&o.max);
+    }
+
+    /// The mean per instance of (settling, measuring).
+    pub fn mean(&self) -> (f64, f64) {
+        let n = self.instances.max(1) as f64;
+        (self.sum.settling as f64 / n, self.sum.measuring as f64 / n)
+    }
+}
+
 /// Which shard folder a merged session came from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SessionOrigin {
@@ -185,6 +264,10 @@ pub struct Session {
     /// `pid@host` of the session's process (the folder lock's holder).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub process: Option<String>,
+    /// Instance-steps the session's instances integrated, settling and measuring ([`WorkCounts`];
+    /// a merge integrates none). Absent in folders written before the counts existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance_steps: Option<WorkCounts>,
 }
 
 /// The grid's `[objectives]`.
@@ -345,6 +428,10 @@ pub struct Manifest {
     pub estimate: Estimate,
     /// Sum over the sessions.
     pub timings_s: Timings,
+    /// The finished instances' instance-steps, per instance (complete folders; absent while
+    /// running, and in folders written before the counts or merged from such).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance_steps: Option<WorkStats>,
     pub sessions: Vec<Session>,
     pub objectives: Option<ObjectivesRecord>,
     pub table: Option<TableRecord>,

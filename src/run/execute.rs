@@ -30,7 +30,7 @@ use crate::grid::SweepPlan;
 use crate::integrate::{integrate, Backend, BackendInfo};
 use crate::results::manifest::{
     AxisRecord, BackendRecord, FilesRecord, InstanceCounts, ObjectivesRecord, Problem, Session,
-    TableRecord,
+    TableRecord, WorkCounts,
 };
 use crate::results::schema::{axis_column, metrics_columns, order_columns, FileColumn};
 use crate::results::{
@@ -212,6 +212,7 @@ fn manifest(
         problems_truncated: not_completed > problems.len(),
         estimate: p.estimate.clone(),
         timings_s: total,
+        instance_steps: None,
         sessions: sessions.to_vec(),
         objectives: plan.objectives.as_ref().map(ObjectivesRecord::from),
         table: plan.table.as_ref().map(TableRecord::from),
@@ -452,6 +453,8 @@ pub fn run(
     let t_loop = Instant::now();
     let mut ran = 0usize;
     let mut rows_made = 0usize;
+    let steady = matches!(plan.scenario, Scenario::Steady(_));
+    let mut work = WorkCounts::default();
     let mut interrupted = false;
     for (b, chunk) in pending.chunks(batch_size).enumerate() {
         if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst)) {
@@ -481,12 +484,15 @@ pub fn run(
         let t = Instant::now();
         let mut buf = String::new();
         for (&k, r) in chunk.iter().zip(results) {
+            let w = WorkCounts::of_instance(r.steps, r.settle.map(|s| s.steps), steady);
+            work.add(&w);
             let line = sealed_record(
                 &serde_json::to_string(&json!({
                     "id": id_hex(ids[k]),
                     "label": r.status.label(),
                     "status": r.status,
                     "steps": r.steps,
+                    "settling_steps": w.settling,
                     "rows": instance_rows(plan, k, ids[k], &r, &bounds),
                 }))
                 .expect("JSON"),
@@ -533,6 +539,7 @@ pub fn run(
         ended_unix: Some(now_unix()),
         rows: rows_made,
         process: Some(process_tag()),
+        instance_steps: Some(work),
     };
     if interrupted {
         sessions.push(session(&timings, true));
@@ -608,6 +615,7 @@ pub fn run(
             )));
         }
         stats.instance(&v.id, &v.label, &v.status);
+        stats.work(v.work());
         for row in &v.rows {
             stats.row(row);
             tables.push(row)?;
@@ -625,6 +633,7 @@ pub fn run(
         &stats.problems,
         &sessions,
     );
+    m.instance_steps = stats.work_stats();
     // summary.md first, then the manifest that says "complete" with both files' checksums, then
     // the journal goes: a kill anywhere before leaves a resumable folder.
     let summary = summary_md(&m, &stats);

@@ -1,6 +1,8 @@
 //! The durable journal of a run (`journal.jsonl`): a header line naming the plan, the shard and
 //! the columns, then one JSON line per finished instance — `{"id", "label", "status", "steps",
-//! "rows", "fnv1a64"}`, where `rows` are the instance's rows of metrics.csv as arrays of cells and
+//! "settling_steps", "rows", "fnv1a64"}`, where `steps` are the common-grid steps it integrated,
+//! `settling_steps` those of them before its measuring start (`results::manifest::WorkCounts`;
+//! absent in records of an earlier sweep), `rows` are the instance's rows of metrics.csv as arrays of cells and
 //! `fnv1a64` (always the last field) is the FNV-1a 64 checksum, 16 hex digits, of the record's
 //! canonical bytes: the line up to the `,"fnv1a64":` that ends it, closed with `}` (that is,
 //! exactly the JSON object without the checksum field). Each batch is appended with one write and
@@ -17,6 +19,7 @@ use serde_json::{json, Value as Json};
 use super::error::io_err;
 use super::rows::id_hex;
 use super::{RunError, Shard};
+use crate::results::manifest::WorkCounts;
 
 /// The journal format: 3 since every record carries its checksum (2: rows as arrays of cells
 /// written with the contract's float format, no checksum; 1: rows as comma-joined text, integral
@@ -241,8 +244,25 @@ pub(crate) struct JournalLine {
     pub(crate) label: String,
     /// The status as serialised (`{"status": "non_finite", "t_s": …}`).
     pub(crate) status: Json,
+    /// Common-grid steps integrated, and those before the measuring start (absent in records
+    /// written before the counts existed).
+    #[serde(default)]
+    pub(crate) steps: Option<u64>,
+    #[serde(default)]
+    pub(crate) settling_steps: Option<u64>,
     /// The instance's rows of metrics.csv, as cells.
     pub(crate) rows: Vec<Vec<String>>,
+}
+
+impl JournalLine {
+    /// The record's instance-steps, when it carries them.
+    pub(crate) fn work(&self) -> Option<WorkCounts> {
+        let (steps, settling) = (self.steps?, self.settling_steps?);
+        Some(WorkCounts {
+            settling,
+            measuring: steps.saturating_sub(settling),
+        })
+    }
 }
 
 /// Appends `bytes` to the journal and syncs them to disk before returning.

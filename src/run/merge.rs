@@ -352,6 +352,7 @@ fn merge_locked(
         ended_unix: Some(now_unix()),
         rows: stats.rows,
         process: Some(process_tag()),
+        instance_steps: None,
     });
     let mut m = m0.clone();
     m.shard = None;
@@ -365,6 +366,14 @@ fn merge_locked(
     m.problems_truncated = m.not_completed() > stats.problems.len();
     m.sessions = sessions;
     m.timings_s = total;
+    // Per instance: the shards' statistics combined (unknown if one shard's are).
+    m.instance_steps = manifests.iter().try_fold(
+        crate::results::manifest::WorkStats::default(),
+        |mut acc, mm| {
+            acc.merge(mm.instance_steps.as_ref()?);
+            Some(acc)
+        },
+    );
     m.merged_from = Some(
         dirs.iter()
             .zip(&manifests)

@@ -7,7 +7,7 @@ use serde_json::Value as Json;
 
 use super::step::scenario_text;
 use super::MAX_PROBLEMS_LISTED;
-use crate::results::manifest::Problem;
+use crate::results::manifest::{Problem, Session, WorkCounts, WorkStats};
 use crate::results::{parse_float, Manifest};
 
 /// The metrics whose min and max over completed rows the summary lists.
@@ -30,6 +30,9 @@ pub(crate) struct Stats {
     cols: Vec<(String, usize)>,
     /// Per summary metric: min, max and the number of finite values.
     ranges: Vec<(f64, f64, usize)>,
+    /// Instance-steps per instance, and how many instances' records did not carry them.
+    work: WorkStats,
+    work_missing: usize,
 }
 
 impl Stats {
@@ -51,6 +54,8 @@ impl Stats {
             status_col: header.iter().position(|h| h == "status").unwrap_or(0),
             ranges: vec![(f64::INFINITY, f64::NEG_INFINITY, 0); cols.len()],
             cols,
+            work: WorkStats::default(),
+            work_missing: 0,
         }
     }
 
@@ -63,6 +68,20 @@ impl Stats {
             });
         }
         *self.counts.entry(label.to_string()).or_insert(0) += 1;
+    }
+
+    /// Takes a finished instance's instance-steps (`None`: its journal record is older than the
+    /// counts).
+    pub(crate) fn work(&mut self, w: Option<WorkCounts>) {
+        match w {
+            Some(w) => self.work.instance(&w),
+            None => self.work_missing += 1,
+        }
+    }
+
+    /// The instance-steps per instance, if every instance's record carried them.
+    pub(crate) fn work_stats(&self) -> Option<WorkStats> {
+        (self.work_missing == 0).then_some(self.work)
     }
 
     /// Counts a merged instance from its first row.
@@ -163,6 +182,7 @@ pub(crate) fn summary_md(m: &Manifest, stats: &Stats) -> String {
             }
         }
     }
+    work_section(&mut s, m);
     let t = &m.timings_s;
     s.push_str(&format!(
         "\nTimings (s, all sessions): plan {:.3}, step {:.3}, prepare {:.3}, integrate {:.3}, write {:.3}, finalize {:.3}.\n",
@@ -176,4 +196,57 @@ pub(crate) fn summary_md(m: &Manifest, stats: &Stats) -> String {
     }
     s.push_str("\nRows: `metrics.csv`, one per instance × window; empty cells are metrics a window did not produce.\n");
     s
+}
+
+/// The instance-steps of summary.md: per instance (mean, max) for settling and measuring, then
+/// each session's total and its rate over its integration time.
+fn work_section(s: &mut String, m: &Manifest) {
+    match &m.instance_steps {
+        Some(w) if w.instances > 0 => {
+            let (settle, measure) = w.mean();
+            s.push_str(&format!(
+                "\nInstance-steps per integrated instance ({} instances; common-grid RK4 steps, a step cut at located events counted once{}):\n\n| per instance | settling | measuring |\n|---|---:|---:|\n| mean | {settle:.1} | {measure:.1} |\n| max | {} | {} |\n",
+                w.instances,
+                match m.scenario {
+                    crate::scenario::Scenario::Ramp(_) => "; a ramp has no settling phase",
+                    crate::scenario::Scenario::Steady(_) => "",
+                },
+                w.max.settling,
+                w.max.measuring,
+            ));
+        }
+        Some(_) => {}
+        None => s.push_str(
+            "\nInstance-steps per instance: not counted (records written by an earlier sweep).\n",
+        ),
+    }
+    let counted: Vec<&Session> = m
+        .sessions
+        .iter()
+        .filter(|x| x.instance_steps.is_some_and(|w| w.total() > 0))
+        .collect();
+    if counted.is_empty() {
+        return;
+    }
+    s.push_str("\n| session | instances | settling | measuring | instance-steps/s (integrate) |\n|---|---:|---:|---:|---:|\n");
+    for x in counted {
+        let w = x.instance_steps.unwrap_or_default();
+        let rate = if x.timings_s.integrate > 0.0 {
+            format!("{:.3e}", w.total() as f64 / x.timings_s.integrate)
+        } else {
+            "–".into()
+        };
+        s.push_str(&format!(
+            "| {}{} | {} | {} | {} | {rate} |\n",
+            x.command.as_deref().unwrap_or("run"),
+            x.from
+                .as_ref()
+                .and_then(|f| f.shard.as_deref())
+                .map(|k| format!(" (shard {k})"))
+                .unwrap_or_default(),
+            x.ran,
+            w.settling,
+            w.measuring,
+        ));
+    }
 }

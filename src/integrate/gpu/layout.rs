@@ -31,8 +31,9 @@ pub enum ShaderVariant {
 
 /// Threads per workgroup (`WORKGROUP_SIZE` in the shader header).
 pub const WORKGROUP_SIZE: u32 = 32;
-/// u32 counters per instance: step, status, measuring, loop iterations of the last dispatch.
-pub const CONTROL_STRIDE: usize = 4;
+/// u32 counters per instance: step, status, measuring, loop iterations of the last dispatch, and
+/// the steps begun at the measuring start (`metrics::Settling::steps`).
+pub const CONTROL_STRIDE: usize = 5;
 /// The longest chunk the host sizes: iterations of the shader's inner loop between two chunk ends
 /// (`Job::chunk`), where ended revolutions are closed into their windows. On a software adapter every
 /// branch executes, masked, and every storage access is a per-lane loop, so the per-step loop touches
@@ -582,13 +583,20 @@ impl DeviceLayout {
     }
 
     /// The measuring start read back from a state block: `None` before it began (a ramp never
-    /// begins one). `adaptive` says whether the settled flag is meaningful.
-    pub fn settling(&self, state: &[f32], adaptive: bool) -> Option<crate::metrics::Settling> {
+    /// begins one). `adaptive` says whether the settled flag is meaningful; `steps` is the control
+    /// block's count of steps begun at the measuring start.
+    pub fn settling(
+        &self,
+        state: &[f32],
+        adaptive: bool,
+        steps: u32,
+    ) -> Option<crate::metrics::Settling> {
         let q = crate::integrate::settle::QUANTITIES;
         let t = state[self.s_settle() + q + 1];
         (t >= 0.0).then(|| crate::metrics::Settling {
             time_s: t as f64,
             settled: adaptive.then(|| state[self.s_settle() + q + 2] > 0.5),
+            steps: steps as u64,
         })
     }
 

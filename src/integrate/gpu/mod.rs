@@ -397,7 +397,7 @@ fn run_batch(
             status,
             windows,
             steps: c[0] as u64,
-            settle: layout.settling(s, adaptive),
+            settle: layout.settling(s, adaptive, c[4]),
         });
     }
     timings.reduce_s += t3.elapsed().as_secs_f64();
