@@ -54,7 +54,7 @@ fn sweep_quick(c: &mut Criterion) {
                     backend: Backend::Cpu,
                     resume: false,
                     shard: None,
-                    batch_size: plan.batch_size,
+                    batch: None,
                     format: Default::default(),
                     backend_explicit: true,
                     force: false,

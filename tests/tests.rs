@@ -1,6 +1,7 @@
 //! Integration tests, built as one binary (`autotests = false`).
 //! Run with `cargo test --release` (the physics cases integrate ~10⁵ RK4 steps each).
 
+mod batch_size;
 mod campbell;
 mod cases;
 mod cli;

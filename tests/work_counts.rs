@@ -166,7 +166,10 @@ fn device_step_counts_equal_the_cpu_reference() {
             );
             near += 1;
         } else {
-            assert!(k >= 48, "instance {k}: a fixed settle starts at the same boundary");
+            assert!(
+                k >= 48,
+                "instance {k}: a fixed settle starts at the same boundary"
+            );
         }
     }
     let n = insts.len();
@@ -238,7 +241,10 @@ fn sessions_count_what_they_integrated_and_summary_md_shows_it_per_instance() {
         .iter()
         .map(|r| steps_begun(r[ct].parse().unwrap(), dt))
         .sum();
-    let measured: f64 = rows.iter().map(|r| r[cd].parse::<f64>().unwrap() / dt).sum();
+    let measured: f64 = rows
+        .iter()
+        .map(|r| r[cd].parse::<f64>().unwrap() / dt)
+        .sum();
     assert_eq!(whole.settling, settling);
     assert!(
         (whole.measuring as f64 - measured).abs() <= rows.len() as f64,
@@ -275,7 +281,10 @@ fn sessions_count_what_they_integrated_and_summary_md_shows_it_per_instance() {
         .unwrap();
     let t0 = Instant::now();
     while journal_lines(&out) < 1 + 3 * 16 {
-        assert!(child.try_wait().unwrap().is_none(), "ended before 3 batches");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "ended before 3 batches"
+        );
         assert!(t0.elapsed() < Duration::from_secs(60), "no progress");
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -300,7 +309,11 @@ fn sessions_count_what_they_integrated_and_summary_md_shows_it_per_instance() {
         settling: whole.settling - first.settling,
         measuring: whole.measuring - first.measuring,
     };
-    assert_eq!(sessions, vec![first, rest], "the resume counts only its own");
+    assert_eq!(
+        sessions,
+        vec![first, rest],
+        "the resume counts only its own"
+    );
     assert_eq!(m2.sessions[1].ran, 480 - first_n);
     assert_eq!(m2.instance_steps, m.instance_steps);
 

@@ -103,7 +103,7 @@ fn run(
         backend_explicit: backend_name.is_some(),
         resume,
         shard: None,
-        batch_size: batch_size.unwrap_or(plan.batch_size).max(1),
+        batch: batch_size,
         format: sweep::results::TableFormat::default(),
         force: false,
         stop: None,

@@ -6,7 +6,7 @@
 //! scenario = "steady"          # or "ramp" ("jig" and "characteristic" are not grid scenarios yet)
 //! step = 1e-4                  # seconds, or "auto" (docs/model.md §7); default 1e-4
 //! backend = "auto"             # auto | gpu | cpu; `--backend` overrides it
-//! batch = 256                  # instances per batch (and per durable journal append)
+//! batch = 256                  # instances per batch; default: sized for the backend (run::batching)
 //! vehicle = "../vehicles/x.toml" # a parameter file under [base] (relative to this file)
 //! [sweep.steady]               # optional: settle_s (default 4), window_revs (default 40)
 //! [sweep.ramp]                 # optional: from_rpm, to_rpm, duration_s, hold_s, window_rpm
@@ -104,8 +104,6 @@ pub const MAX_STEP_S: f64 = 1e-2;
 pub const MIN_STEP_S: f64 = 1e-7;
 /// Largest grid file read, bytes (a grid is a short text; this only stops a runaway read).
 pub const MAX_GRID_BYTES: u64 = 16 << 20;
-/// Default instances per batch.
-pub const DEFAULT_BATCH: usize = 256;
 /// Version of the canonical form hashed into instance ids; bump it to change the id scheme on purpose.
 pub const ID_VERSION: u32 = 1;
 

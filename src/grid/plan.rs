@@ -71,7 +71,8 @@ pub struct SweepPlan {
     pub scenario: Scenario,
     pub step: StepSize,
     pub backend: Backend,
-    pub batch_size: usize,
+    /// `[sweep] batch`; `None`: sized for the backend (`run::batching`).
+    pub batch_size: Option<usize>,
     /// `[sweep] orders`: the engine orders every instance analyses (one set per run: they are columns).
     pub orders: crate::orders::OrderSet,
     /// Defaults with the vehicle file and `[base]` applied.

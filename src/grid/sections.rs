@@ -8,7 +8,7 @@ pub(super) struct SweepSection {
     pub(super) scenario: Scenario,
     pub(super) step: StepSize,
     pub(super) backend: Backend,
-    pub(super) batch: usize,
+    pub(super) batch: Option<usize>,
     /// `vehicle = "…"`: the parameter file as written and the span of its value.
     pub(super) vehicle: Option<(String, Range<usize>)>,
     /// `orders = [...]`: the engine orders analysed (default [`crate::orders::DEFAULT_ORDERS`]).
@@ -164,7 +164,7 @@ pub(super) fn parse_sweep(cx: &Ctx, v: &Item, stem: &str) -> Result<SweepSection
         }
     };
     let batch = match t.get("batch") {
-        None => DEFAULT_BATCH,
+        None => None,
         Some(b) => {
             let n = integer(cx, b, "[sweep] batch")?;
             if !(1..=1_000_000).contains(&n) {
@@ -175,7 +175,7 @@ pub(super) fn parse_sweep(cx: &Ctx, v: &Item, stem: &str) -> Result<SweepSection
                     "a batch size within [1, 1000000] instances",
                 ));
             }
-            n as usize
+            Some(n as usize)
         }
     };
     let vehicle = match t.get("vehicle") {

@@ -77,6 +77,13 @@ pub static INSTANCES_DONE: std::sync::atomic::AtomicU64 = std::sync::atomic::Ato
 /// Integrates all `instances` with step `dt_s` on the chosen backend. `Auto` takes a hardware adapter
 /// if present, else a software one, else the CPU reference, and says which (and why) in
 /// [`BackendInfo`].
+/// `f` of the device context, once [`integrate`] has opened it (on `gpu` or `auto`); `None`
+/// before, or when there is no adapter.
+pub fn with_gpu_context<R>(f: impl FnOnce(&gpu::GpuContext) -> R) -> Option<R> {
+    let guard = GPU_CONTEXT.get()?.lock().ok()?;
+    guard.as_ref().ok().map(f)
+}
+
 pub fn integrate(
     instances: &[Instance],
     dt_s: f64,

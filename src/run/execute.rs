@@ -285,7 +285,8 @@ pub fn run(
         Backend::Auto => Backend::Gpu,
         b => b,
     };
-    let batch_size = opts.batch_size.max(1);
+    let batch = super::batching::for_plan(plan, opts.batch, backend_info.kind.starts_with("gpu"));
+    let batch_size = batch.size;
     let est = estimate(plan, dt, selected.len(), batch_size);
     if !opts.force {
         check_size(&est)?;
@@ -435,7 +436,7 @@ pub fn run(
         done_before,
         to_run: pending.len(),
         batches,
-        batch_size,
+        batch: &batch,
         step: &step,
         backend: &backend_info,
         estimate: &est,
@@ -482,7 +483,10 @@ pub fn run(
         backend_info = info;
         timings.integrate += t.elapsed().as_secs_f64();
         let t = Instant::now();
+        // Durable per group of finished results (batching::JOURNAL_GROUP): a large device batch
+        // is appended and synced group by group as soon as it returns.
         let mut buf = String::new();
+        let mut in_group = 0;
         for (&k, r) in chunk.iter().zip(results) {
             let w = WorkCounts::of_instance(r.steps, r.settle.map(|s| s.steps), steady);
             work.add(&w);
@@ -510,9 +514,18 @@ pub fn run(
             );
             *counts.entry(r.status.label().to_string()).or_insert(0) += 1;
             buf.push_str(&line);
+            in_group += 1;
+            if in_group == super::batching::JOURNAL_GROUP {
+                append_durably(&mut journal, &journal_p, buf.as_bytes())?;
+                journal_len += buf.len() as u64;
+                buf.clear();
+                in_group = 0;
+            }
         }
-        append_durably(&mut journal, &journal_p, buf.as_bytes())?;
-        journal_len += buf.len() as u64;
+        if !buf.is_empty() {
+            append_durably(&mut journal, &journal_p, buf.as_bytes())?;
+            journal_len += buf.len() as u64;
+        }
         timings.write += t.elapsed().as_secs_f64();
         ran += chunk.len();
         on(&Event::Batch {

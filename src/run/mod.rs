@@ -10,9 +10,9 @@
 //! A results folder holds, while a run is going on,
 //!
 //! * `journal.jsonl` — a header line, then one JSON line per finished instance (its id, status and
-//!   its rows of metrics.csv). Each batch's lines are appended with one write and `fsync`ed before
-//!   the next batch starts, so a SIGKILL loses at most the batch in flight; a torn last line is
-//!   dropped on `--resume`.
+//!   its rows of metrics.csv). A batch's lines are appended as soon as it returns, in groups of at
+//!   most [`batching::JOURNAL_GROUP`] records, each one write and `fsync`ed before the next, so a
+//!   SIGKILL loses at most the batch in flight; a torn last line is dropped on `--resume`.
 //! * `manifest.json` — written at the start (`"state": "running"`), on Ctrl-C (`"interrupted"`) and
 //!   at the end (`"complete"`).
 //!
@@ -21,7 +21,7 @@
 //! removed. `metrics.csv` exists only in a complete folder.
 //!
 //! The stage by concept: [`step`] (the step rule, estimates, `sweep plan`), [`rows`] (an instance's
-//! rows of metrics.csv), [`journal`] (the durable journal and `--resume`), [`execute`] (the batch
+//! rows of metrics.csv), [`batching`] (how many instances a batch holds), [`journal`] (the durable journal and `--resume`), [`execute`] (the batch
 //! loop and the manifest it keeps), [`summary`] (summary.md), [`mod@merge`] (shard folders into one).
 
 #![allow(clippy::result_large_err)] // RunError carries a GridError (see grid.rs)
@@ -35,6 +35,7 @@ use serde::Serialize;
 
 use crate::integrate::{Backend, BackendInfo};
 
+pub mod batching;
 pub mod error;
 pub mod execute;
 pub mod journal;
@@ -127,7 +128,8 @@ pub struct RunOptions {
     pub backend_explicit: bool,
     pub resume: bool,
     pub shard: Option<Shard>,
-    pub batch_size: usize,
+    /// `--batch`; `None`: the grid's `[sweep] batch`, else sized for the backend ([`batching`]).
+    pub batch: Option<usize>,
     /// Which files hold the metrics: metrics.csv, metrics.parquet or both.
     pub format: crate::results::TableFormat,
     /// Run a grid above [`step::MAX_INSTANCE_STEPS`] (`--force`).
@@ -152,7 +154,7 @@ pub enum Event<'a> {
         done_before: usize,
         to_run: usize,
         batches: usize,
-        batch_size: usize,
+        batch: &'a batching::BatchChoice,
         step: &'a StepReport,
         backend: &'a BackendInfo,
         estimate: &'a Estimate,

@@ -230,7 +230,8 @@ pub struct PlanReport {
     pub selected: usize,
     pub step: StepReport,
     pub backend: Backend,
-    pub batch_size: usize,
+    /// Instances per batch and where the number came from (`--batch`, the grid, the adapter).
+    pub batch: super::batching::BatchChoice,
     pub estimate: Estimate,
 }
 
@@ -238,9 +239,17 @@ pub fn plan_report(
     plan: &SweepPlan,
     backend: Backend,
     shard: Option<Shard>,
-    batch_size: usize,
+    batch: Option<usize>,
 ) -> Result<PlanReport, RunError> {
     let step = resolve_step(plan, true)?;
+    // The device batch needs the adapter: opened here as the run would open it (`auto` without
+    // one runs on the CPU).
+    let on_device = batch.is_none()
+        && plan.batch_size.is_none()
+        && backend != Backend::Cpu
+        && crate::integrate::integrate(&[], step.dt_s, backend)
+            .is_ok_and(|(_, b)| b.kind.starts_with("gpu"));
+    let batch = super::batching::for_plan(plan, batch, on_device);
     let selected = match shard {
         Some(s) => plan
             .ids(step.dt_s)
@@ -261,10 +270,10 @@ pub fn plan_report(
         instances: plan.len(),
         shard,
         selected,
-        estimate: estimate(plan, step.dt_s, selected, batch_size),
+        estimate: estimate(plan, step.dt_s, selected, batch.size),
         step,
         backend,
-        batch_size,
+        batch,
     })
 }
 
@@ -327,7 +336,11 @@ impl std::fmt::Display for PlanReport {
             Backend::Gpu => "gpu",
             Backend::Cpu => "cpu",
         };
-        writeln!(f, "backend: {backend}, batches of {}", self.batch_size)?;
+        writeln!(
+            f,
+            "backend: {backend}, batches of {} (from {})",
+            self.batch.size, self.batch
+        )?;
         let e = &self.estimate;
         writeln!(
             f,

@@ -114,7 +114,7 @@ impl Progress {
                 done_before,
                 to_run,
                 batches,
-                batch_size,
+                batch,
                 step,
                 backend,
                 estimate,
@@ -124,8 +124,9 @@ impl Progress {
                     self.say("note: dropped the incomplete last journal line (the batch in flight when the run was killed)");
                 }
                 self.say(&format!(
-                    "sweep `{name}`: {selected} instances, {done_before} finished before, {to_run} to run in {batches} batch{} of ≤ {batch_size}",
-                    if *batches == 1 { "" } else { "es" }
+                    "sweep `{name}`: {selected} instances, {done_before} finished before, {to_run} to run in {batches} batch{} of ≤ {} (from {batch})",
+                    if *batches == 1 { "" } else { "es" },
+                    batch.size
                 ));
                 self.say(&format!(
                     "step {:e} s ({}), backend {} ({}); estimate ≈ {} on the CPU reference. Ctrl-C stops after the current batch.",

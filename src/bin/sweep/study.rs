@@ -37,7 +37,8 @@ pub(crate) struct RunArgs {
     /// Run only shard K of N (instances whose id is K−1 modulo N), e.g. `--shard 2/8`.
     #[arg(long, value_name = "K/N")]
     pub(crate) shard: Option<Shard>,
-    /// Instances per batch (default: the grid's `batch`, else 256).
+    /// Instances per batch (default: the grid's `batch`, else sized for the backend: the device
+    /// adapter's limits, or 256 on the CPU).
     #[arg(long, value_parser = batch_size)]
     pub(crate) batch: Option<usize>,
     /// Print the plan (instances, step, estimates) and stop; writes nothing.
@@ -116,12 +117,8 @@ pub(crate) fn run_grid(
     let searching = plan.search.is_some() && !exhaustive;
     let backend_explicit = backend.is_some();
     let backend = backend.unwrap_or(plan.backend);
-    let batch_size = batch.unwrap_or(plan.batch_size).max(1);
     if dry_run {
-        println!(
-            "{}",
-            sweep::run::plan_report(&plan, backend, shard, batch_size)?
-        );
+        println!("{}", sweep::run::plan_report(&plan, backend, shard, batch)?);
         if searching {
             println!(
                 "{}",
@@ -158,7 +155,7 @@ pub(crate) fn run_grid(
         backend_explicit,
         resume,
         shard,
-        batch_size,
+        batch,
         format,
         force,
         stop: Some(stop),
@@ -300,12 +297,7 @@ pub(crate) fn cmd_plan(args: PlanArgs) -> Result<ExitCode> {
         json,
     } = args;
     let plan = SweepPlan::load(&grid)?;
-    let report = sweep::run::plan_report(
-        &plan,
-        backend.unwrap_or(plan.backend),
-        shard,
-        batch.unwrap_or(plan.batch_size),
-    )?;
+    let report = sweep::run::plan_report(&plan, backend.unwrap_or(plan.backend), shard, batch)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

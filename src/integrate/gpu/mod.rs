@@ -74,6 +74,27 @@ pub fn max_iterations(max_steps: u64, revs_per_step: f64, chunk: u32) -> u64 {
     per_step * max_steps + revolutions * chunk as u64
 }
 
+/// Bytes of one instance in a storage binding: the larger of its parameter and state blocks.
+pub fn binding_bytes_per_instance(layout: &DeviceLayout) -> u64 {
+    layout.state_stride().max(layout.param_stride) as u64 * 4
+}
+
+/// The largest binding `limits` allow: the smaller of `max_storage_buffer_binding_size` and
+/// `max_buffer_size`, bytes.
+pub fn binding_limit_bytes(limits: &wgpu::Limits) -> u64 {
+    limits
+        .max_storage_buffer_binding_size
+        .min(limits.max_buffer_size)
+}
+
+/// The most instances of `layout` one batch can hold within `limits`: its buffers' bindings and one
+/// dispatch's workgroups.
+pub fn max_batch_instances(limits: &wgpu::Limits, layout: &DeviceLayout) -> usize {
+    let by_binding = binding_limit_bytes(limits) / binding_bytes_per_instance(layout);
+    let by_groups = limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
+    (by_binding.min(by_groups) as usize).max(1)
+}
+
 /// Integrates `instances` on the device, splitting into batches that fit the adapter's limits.
 pub fn run(
     ctx: &mut GpuContext,
@@ -97,14 +118,7 @@ pub fn run(
         }
     }
     for (layout, members) in groups {
-        let per_instance = layout.state_stride().max(layout.param_stride) as u64 * 4;
-        let limit = ctx
-            .limits
-            .max_storage_buffer_binding_size
-            .min(ctx.limits.max_buffer_size);
-        let max_groups =
-            ctx.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
-        let mut batch = ((limit / per_instance).min(max_groups) as usize).max(1);
+        let mut batch = max_batch_instances(&ctx.limits, &layout);
         let mut start = 0;
         while start < members.len() {
             let end = (start + batch).min(members.len());
