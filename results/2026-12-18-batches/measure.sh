@@ -3,6 +3,7 @@
 # one (from the adapter), and `sweep bench` at the same instance count and steps, alternated,
 # twice, on lavapipe; `uptime` before each. Run from the repository root after `cargo build --release`.
 set -u
+BIN=${BIN:-target/release/sweep}
 G=results/2026-12-18-batches/grid-1e5.toml
 OUT=${OUT:-/tmp/sweep-batches}
 STEPS=${STEPS:-4300}
@@ -17,11 +18,11 @@ for rep in 1 2; do
     d="$OUT/run-$batch-$rep"
     flag=(); [ "$batch" = 256 ] && flag=(--batch 256)
     t0=$(date +%s.%N)
-    target/release/sweep run "$G" --out "$d" --no-plots "${flag[@]}" 2>&1 | grep -E "batch|results:"
+    "$BIN" run "$G" --out "$d" --no-plots "${flag[@]}" 2>&1 | grep -E "batch|results:"
     t1=$(date +%s.%N)
     rate "$d" "$(python3 -c "print(f'{$t1-$t0:.1f}')")"
   done
   echo "== rep $rep: sweep bench; $(uptime)"
-  target/release/sweep bench --backend gpu --instances 1e5 --steps "$STEPS" --cpu-max 0 -q
+  "$BIN" bench --backend gpu --instances 1e5 --steps "$STEPS" --cpu-max 0 -q
 done
 echo "== end; $(uptime)"
