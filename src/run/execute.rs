@@ -30,7 +30,7 @@ use crate::grid::SweepPlan;
 use crate::integrate::{integrate, Backend, BackendInfo};
 use crate::results::manifest::{
     AxisRecord, BackendRecord, FilesRecord, InstanceCounts, ObjectivesRecord, Problem, Session,
-    TableRecord,
+    TableRecord, WorkCounts,
 };
 use crate::results::schema::{axis_column, metrics_columns, order_columns, FileColumn};
 use crate::results::{
@@ -212,6 +212,7 @@ fn manifest(
         problems_truncated: not_completed > problems.len(),
         estimate: p.estimate.clone(),
         timings_s: total,
+        instance_steps: None,
         sessions: sessions.to_vec(),
         objectives: plan.objectives.as_ref().map(ObjectivesRecord::from),
         table: plan.table.as_ref().map(TableRecord::from),
@@ -284,7 +285,8 @@ pub fn run(
         Backend::Auto => Backend::Gpu,
         b => b,
     };
-    let batch_size = opts.batch_size.max(1);
+    let batch = super::batching::for_plan(plan, opts.batch, backend_info.kind.starts_with("gpu"));
+    let batch_size = batch.size;
     let est = estimate(plan, dt, selected.len(), batch_size);
     if !opts.force {
         check_size(&est)?;
@@ -445,7 +447,7 @@ pub fn run(
         done_before,
         to_run: pending.len(),
         batches,
-        batch_size,
+        batch: &batch,
         step: &step,
         backend: &backend_info,
         estimate: &est,
@@ -463,6 +465,8 @@ pub fn run(
     let t_loop = Instant::now();
     let mut ran = 0usize;
     let mut rows_made = 0usize;
+    let steady = matches!(plan.scenario, Scenario::Steady(_));
+    let mut work = WorkCounts::default();
     let mut interrupted = false;
     for (b, chunk) in pending.chunks(batch_size).enumerate() {
         if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst)) {
@@ -490,14 +494,20 @@ pub fn run(
         backend_info = info;
         timings.integrate += t.elapsed().as_secs_f64();
         let t = Instant::now();
+        // Durable per group of finished results (batching::JOURNAL_GROUP): a large device batch
+        // is appended and synced group by group as soon as it returns.
         let mut buf = String::new();
+        let mut in_group = 0;
         for (&k, r) in chunk.iter().zip(results) {
+            let w = WorkCounts::of_instance(r.steps, r.settle.map(|s| s.steps), steady);
+            work.add(&w);
             let line = sealed_record(
                 &serde_json::to_string(&json!({
                     "id": id_hex(ids[k]),
                     "label": r.status.label(),
                     "status": r.status,
                     "steps": r.steps,
+                    "settling_steps": w.settling,
                     "rows": instance_rows(plan, k, ids[k], &r, &bounds),
                 }))
                 .expect("JSON"),
@@ -515,9 +525,18 @@ pub fn run(
             );
             *counts.entry(r.status.label().to_string()).or_insert(0) += 1;
             buf.push_str(&line);
+            in_group += 1;
+            if in_group == super::batching::JOURNAL_GROUP {
+                append_durably(&mut journal, &journal_p, buf.as_bytes())?;
+                journal_len += buf.len() as u64;
+                buf.clear();
+                in_group = 0;
+            }
         }
-        append_durably(&mut journal, &journal_p, buf.as_bytes())?;
-        journal_len += buf.len() as u64;
+        if !buf.is_empty() {
+            append_durably(&mut journal, &journal_p, buf.as_bytes())?;
+            journal_len += buf.len() as u64;
+        }
         timings.write += t.elapsed().as_secs_f64();
         ran += chunk.len();
         on(&Event::Batch {
@@ -544,6 +563,7 @@ pub fn run(
         ended_unix: Some(now_unix()),
         rows: rows_made,
         process: Some(process_tag()),
+        instance_steps: Some(work),
     };
     if interrupted {
         sessions.push(session(&timings, true));
@@ -619,6 +639,7 @@ pub fn run(
             )));
         }
         stats.instance(&v.id, &v.label, &v.status);
+        stats.work(v.work());
         for row in &v.rows {
             stats.row(row);
             tables.push(row)?;
@@ -636,6 +657,7 @@ pub fn run(
         &stats.problems,
         &sessions,
     );
+    m.instance_steps = stats.work_stats();
     // summary.md first, then the manifest that says "complete" with both files' checksums, then
     // the journal goes: a kill anywhere before leaves a resumable folder.
     let summary = summary_md(&m, &stats);
