@@ -68,7 +68,9 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     let lag1 = ys[I_GOV1];
     let lag2 = ys[I_GOV2];
     let w_ref = P(P_W0) + P(P_RATE) * min(t, P(P_T_RAMP));
-    let gov = governor_torque(ys[I_XG], lag2, w_ref, wot_torque(lag2));
+    // A tip-in's load step r(t) (LoadStep): feedforward on the governor, grade on the road.
+    let tip = clamp((t - P(P_TIP_T_STEP)) * P(P_TIP_INV_RISE), 0.0, 1.0);
+    let gov = governor_torque(ys[I_XG] + tip * P(P_TIP_D_TORQUE), lag2, w_ref, wot_torque(lag2));
     let t_m = gov.x;
     dy[I_GOV1] = (w_p - lag1) * P(P_G_INV_TAU);
     dy[I_GOV2] = (lag1 - lag2) * P(P_G_INV_TAU);
@@ -114,13 +116,13 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     let w_rim = ys[I_RIM];
     let veh_v = ys[I_V];
     if (P(P_RIGID_TYRES) > 0.5) {
-        let a_rim = (t_ss - P(P_RW) * road_force(P(P_RW) * w_rim)) * P(P_INV_INERTIA + N_CONN);
+        let a_rim = (t_ss - P(P_RW) * (road_force(P(P_RW) * w_rim) + tip * P(P_TIP_D_GRADE_F))) * P(P_INV_INERTIA + N_CONN);
         dy[I_RIM] = a_rim;
         dy[I_V] = P(P_RW) * a_rim;
     } else {
         let t_tyre = tyre_torque(w_rim, veh_v);
         dy[I_RIM] = (t_ss - t_tyre) * P(P_INV_INERTIA + N_CONN);
-        dy[I_V] = (t_tyre * P(P_INV_RW) - road_force(veh_v)) * P(P_INV_MASS);
+        dy[I_V] = (t_tyre * P(P_INV_RW) - (road_force(veh_v) + tip * P(P_TIP_D_GRADE_F))) * P(P_INV_MASS);
     }
 
     // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (docs/model.md §2.1–2.3, FactoredBlock::solve).

@@ -245,6 +245,23 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                         settle_flag = select(0.0, 1.0, settled);
                     }
                 }
+            } else if (P(P_SCHED) > 1.5) {
+                // A tip-in's time windows (Schedule::tip_in_window), by the revolution's start
+                // and end times: 0 before the step, 1 after the transient, 2 + k its bins.
+                let t_end = f32(step) * dt + frac * dt - rest;
+                let t_start = t_end - rev[IG_TIME];
+                let t_step = P(P_WIN_LO);
+                let kb = floor((t_end - t_step) / P(P_WIN_WIDTH));
+                if (t_start >= t_step - P(P_TIP_WINDOW) && t_end <= t_step) {
+                    keep = true;
+                    kw = 0u;
+                } else if (t_start >= P(P_TIP_AFTER)) {
+                    keep = true;
+                    kw = 1u;
+                } else if (t_end > t_step && t_end < P(P_TIP_AFTER) && kb + 2.0 < P(P_N_WIN_USED)) {
+                    keep = true;
+                    kw = 2u + u32(kb);
+                }
             } else {
                 let n_rev = rev[IG_ANGLE] / rev[IG_TIME];
                 let kwf = floor((n_rev - P(P_WIN_LO)) / P(P_WIN_WIDTH));

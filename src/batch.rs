@@ -133,6 +133,8 @@ pub enum BatchError {
     Step(f64),
     #[error(transparent)]
     Integrate(#[from] IntegrateError),
+    #[error("a batch runs the steady or the ramp scenario, not tip_in (its per-revolution windows depend on each row's speed: run it with `sweep point --scenario tip_in`)")]
+    TipIn,
 }
 
 impl ParamBatch {
@@ -147,6 +149,9 @@ impl ParamBatch {
     ) -> Result<Self, BatchError> {
         if !(1e-7..=1e-2).contains(&dt_s) {
             return Err(BatchError::Step(dt_s));
+        }
+        if matches!(scenario, Scenario::TipIn(_)) {
+            return Err(BatchError::TipIn);
         }
         for p in &paths {
             match base.get_path(p)? {
@@ -180,6 +185,7 @@ impl ParamBatch {
         match &self.scenario {
             Scenario::Steady(_) => 1,
             Scenario::Ramp(r) => r.windows_rpm().len(),
+            Scenario::TipIn(_) => unreachable!("ParamBatch::new refuses tip_in"),
         }
     }
 

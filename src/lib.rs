@@ -49,6 +49,7 @@ pub mod grid;
 pub mod integrate;
 pub mod metrics;
 pub mod metrics_fuel;
+pub mod metrics_tip_in;
 pub mod model;
 pub mod orders;
 pub mod plot;

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::SetupError;
 use crate::model::equilibrium::{equilibrium, Equilibrium, Load};
 use crate::model::params::DrivelineParams;
-use crate::model::plant::{Modes, Plant, SpeedReference};
+use crate::model::plant::{LoadStep, Modes, Plant, SpeedReference};
 
 use crate::units::RPM_TO_RAD_S as RPM;
 
@@ -133,12 +133,89 @@ impl RampSettings {
     }
 }
 
+/// A tip-in: a torque step at constant speed (docs/model.md §4 "tip_in"). The run starts as
+/// `steady` does, cruising at `operating.speed_rpm` under the load of `operating` (the same
+/// equilibrium); at `step_s` the road grade moves over `rise_s` to the one at which the driveline
+/// holds `to_torque_nm` at the same speed (solved as the start grade is), and the governor's
+/// integrator gets the equilibria's torque difference as feedforward, so that the mean speed stays
+/// at the reference and the governor corrects only the residual.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TipInSettings {
+    /// Mean engine torque after the step, N m. Default 175 (the default operating point's 150 N m
+    /// plus 25; full load at its 1250 rpm is 185 N m).
+    pub to_torque_nm: f64,
+    /// Time of the step, s; also the settling time before the `before` window. Default 5.
+    pub step_s: f64,
+    /// Rise time of the load step, s (> 0: a linear ramp of the grade). Default 0.1.
+    pub rise_s: f64,
+    /// Time after the step that the transient is given, s: the `after` window starts there.
+    /// Default 3.
+    pub after_s: f64,
+    /// Length of the `before` and `after` windows, s. Default 1.
+    pub window_s: f64,
+}
+
+impl Default for TipInSettings {
+    fn default() -> Self {
+        Self {
+            to_torque_nm: 175.0,
+            step_s: 5.0,
+            rise_s: 0.1,
+            after_s: 3.0,
+            window_s: 1.0,
+        }
+    }
+}
+
+impl TipInSettings {
+    /// Bounds of each setting (what [`Instance::prepare`] enforces), with its key.
+    pub const BOUNDS: [(&'static str, f64, f64); 5] = [
+        ("to_torque_nm", 0.0, 5000.0),
+        ("step_s", 0.1, 600.0),
+        ("rise_s", 1e-3, 60.0),
+        ("after_s", 0.1, 600.0),
+        ("window_s", 0.01, 600.0),
+    ];
+
+    fn values(&self) -> [f64; 5] {
+        [
+            self.to_torque_nm,
+            self.step_s,
+            self.rise_s,
+            self.after_s,
+            self.window_s,
+        ]
+    }
+
+    /// Every setting within its bound and the `before` window after the start (`window_s ≤
+    /// step_s`), or the first violation, naming the key and the bound.
+    pub fn validate(&self) -> Result<(), String> {
+        for ((key, lo, hi), x) in Self::BOUNDS.iter().zip(self.values()) {
+            if !(x >= *lo && x <= *hi) {
+                return Err(format!(
+                    "tip_in.{key} = {x} is outside [{lo}, {hi}]"
+                ));
+            }
+        }
+        if self.window_s > self.step_s {
+            return Err(format!(
+                "tip_in.window_s = {} must not exceed tip_in.step_s = {} (the `before` window \
+                 lies between the start and the step)",
+                self.window_s, self.step_s
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A driveline scenario.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Scenario {
     Steady(SteadySettings),
     Ramp(RampSettings),
+    TipIn(TipInSettings),
 }
 
 /// When and where revolutions are measured.
@@ -161,13 +238,54 @@ pub enum Schedule {
         count: usize,
         end_s: f64,
     },
+    /// A tip-in's time windows (docs/model.md §4 "tip_in"), by the revolution's start and end
+    /// times: window 0 `before` holds the revolutions inside `[step_s − window_s, step_s]`, window 1
+    /// `after` those starting at or after `step_s + after_s`, and window `2 + k` the one revolution
+    /// ending in `[step_s + k·bin_s, step_s + (k + 1)·bin_s)` before `step_s + after_s` (bins of
+    /// half a nominal revolution: one revolution each, so that the transient is seen revolution by
+    /// revolution). Stops at `end_s = step_s + after_s + window_s`.
+    TipIn {
+        step_s: f64,
+        after_s: f64,
+        window_s: f64,
+        bin_s: f64,
+        bins: usize,
+        end_s: f64,
+    },
 }
 
 impl Schedule {
+    /// The tip-in window of a revolution from `start_s` to `end_s`, if any (see [`Schedule::TipIn`]).
+    pub fn tip_in_window(&self, start_s: f64, end_s: f64) -> Option<usize> {
+        let Schedule::TipIn {
+            step_s,
+            after_s,
+            window_s,
+            bin_s,
+            bins,
+            ..
+        } = *self
+        else {
+            return None;
+        };
+        if start_s >= step_s - window_s && end_s <= step_s {
+            return Some(0);
+        }
+        if start_s >= step_s + after_s {
+            return Some(1);
+        }
+        if end_s > step_s && end_s < step_s + after_s {
+            let k = ((end_s - step_s) / bin_s).floor() as usize;
+            return (k < bins).then_some(2 + k);
+        }
+        None
+    }
+
     pub fn window_count(&self) -> usize {
         match self {
             Schedule::Steady { .. } => 1,
             Schedule::Ramp { count, .. } => *count,
+            Schedule::TipIn { bins, .. } => 2 + *bins,
         }
     }
     /// Steps of `dt_s` the run may take at most.
@@ -178,6 +296,7 @@ impl Schedule {
     pub fn window_of(&self, n_rpm: f64) -> Option<usize> {
         match self {
             Schedule::Steady { .. } => Some(0),
+            Schedule::TipIn { .. } => None,
             Schedule::Ramp {
                 lo_rpm,
                 width_rpm,
@@ -193,7 +312,7 @@ impl Schedule {
     pub fn max_time_s(&self) -> f64 {
         match self {
             Schedule::Steady { max_time_s, .. } => *max_time_s,
-            Schedule::Ramp { end_s, .. } => *end_s,
+            Schedule::Ramp { end_s, .. } | Schedule::TipIn { end_s, .. } => *end_s,
         }
     }
 }
@@ -233,17 +352,7 @@ impl Instance {
                 }
                 let speed = p.operating.speed_rpm;
                 let w = speed * RPM;
-                let mut plant = Plant::compile(
-                    p,
-                    SpeedReference {
-                        w0: w,
-                        rate: 0.0,
-                        t_ramp: 0.0,
-                    },
-                )?;
-                let eq = equilibrium(&plant, p, speed, Load::of(p))?;
-                plant.vehicle = plant.vehicle.at_grade(eq.grade_sin);
-                plant.reference_slip = eq.slip;
+                let (plant, eq) = cruise(p)?;
                 // Generous limit: settle plus twice the nominal window duration.
                 let window_time = s.window_revs as f64 * 2.0 * std::f64::consts::PI / w;
                 Ok(Self {
@@ -255,6 +364,46 @@ impl Instance {
                         revolutions: s.window_revs,
                         max_time_s: s.settle_s + 2.0 * window_time + 1.0,
                         adaptive: s.adaptive,
+                    },
+                    max_speed_rpm: speed,
+                    equilibrium: eq,
+                })
+            }
+            Scenario::TipIn(s) => {
+                s.validate().map_err(SetupError::Settings)?;
+                let speed = p.operating.speed_rpm;
+                let (mut plant, eq) = cruise(p)?;
+                // The load after the step: the grade at which the same driveline holds
+                // to_torque_nm at the same speed (as the start grade is solved).
+                let to = equilibrium(&plant, p, speed, Load::EngineTorque(s.to_torque_nm))
+                    .map_err(|e| {
+                        SetupError::Settings(format!(
+                            "tip_in.to_torque_nm = {} N m at {speed} rpm: {e}",
+                            s.to_torque_nm
+                        ))
+                    })?;
+                let x_g = plant.layout.governor_integrator();
+                plant.load_step = LoadStep {
+                    t_step: s.step_s,
+                    inv_rise: 1.0 / s.rise_s,
+                    d_grade_force: plant.vehicle.weight * (to.grade_sin - eq.grade_sin),
+                    d_torque: to.y[x_g] - eq.y[x_g],
+                };
+                // Half a nominal revolution: every transient bin holds at most one revolution
+                // while the speed stays below twice the reference.
+                let bin_s = 0.5 * 2.0 * std::f64::consts::PI / (speed * RPM);
+                let end_s = s.step_s + s.after_s + s.window_s;
+                Ok(Self {
+                    plant,
+                    y0: eq.y.clone(),
+                    modes0: eq.modes,
+                    schedule: Schedule::TipIn {
+                        step_s: s.step_s,
+                        after_s: s.after_s,
+                        window_s: s.window_s,
+                        bin_s,
+                        bins: (s.after_s / bin_s).ceil() as usize,
+                        end_s,
                     },
                     max_speed_rpm: speed,
                     equilibrium: eq,
@@ -296,4 +445,23 @@ impl Instance {
             }
         }
     }
+}
+
+/// The plant of a cruise at the operating point's speed and load (`steady`, and a tip-in before
+/// its step): the governor's reference constant at `operating.speed_rpm`, the road on the grade of
+/// the equilibrium there, the downstream locations referred to its slip.
+fn cruise(p: &DrivelineParams) -> Result<(Plant<f64>, Equilibrium), SetupError> {
+    let speed = p.operating.speed_rpm;
+    let mut plant = Plant::compile(
+        p,
+        SpeedReference {
+            w0: speed * RPM,
+            rate: 0.0,
+            t_ramp: 0.0,
+        },
+    )?;
+    let eq = equilibrium(&plant, p, speed, Load::of(p))?;
+    plant.vehicle = plant.vehicle.at_grade(eq.grade_sin);
+    plant.reference_slip = eq.slip;
+    Ok((plant, eq))
 }

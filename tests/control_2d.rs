@@ -394,3 +394,75 @@ fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
     assert!(out.join("plots/closed_loop.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The tip-in replays of the closed loop on the 2-D map of `grids/slip-map-2d.toml` (issue 13 item
+/// 4): `closed_loop_tip_in.csv` has, at the map's speeds, tip-ins between its torque rows as
+/// `locked`, `constant` and `map`. The locked clutch never slips (stuck in every revolution after
+/// the step, and its mean ω_p − ω_t, the damper's twist rate, back to 0 after the transient); the
+/// map-driven controller recovers: its per-revolution slip error is back within 0.5 rpm of the
+/// setpoint for good, and that setpoint is the map's at the operating point after the step (the
+/// reference speed, which the governor holds, and the new torque) within 0.3 rpm: the mean speed
+/// and torque of the `after` window differ from those of a settled cruise by the governor's slow
+/// residual (< 0.4 N m, < 0.3 rpm at 3 s after the step, tests/tip_in.rs), worth < 0.1 rpm at the
+/// map's gradients.
+#[test]
+fn the_2d_map_recovers_from_tip_ins_in_the_closed_loop_of_slip_map_2d() {
+    use crate::cases::{col, csv_rows, sweep, text};
+    let dir = scratch("closed-loop-tip-in");
+    let out = dir.join("run");
+    let o = sweep(&[
+        "run",
+        "grids/slip-map-2d.toml",
+        "--backend",
+        "cpu",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(matches!(o.status.code(), Some(0 | 2)), "{}", text(&o));
+    let (h, rows) = csv_rows(&out.join("closed_loop_tip_in.csv"));
+    let c = |name: &str| col(&h, name);
+    let map = sweep::results::calibration::read_dcm(&out.join("slip_table.dcm")).unwrap();
+    let mut p = DrivelineParams::default();
+    p.controller.table_speed_rpm = map.x.points.clone();
+    p.controller.table_torque_nm = map.y.as_ref().unwrap().points.clone();
+    p.controller.table_slip_rpm = map.values.iter().map(|v| v.unwrap()).collect();
+    let (mut locked, mut mapped) = (0, 0);
+    for r in &rows {
+        let v = |name: &str| r[c(name)].parse::<f64>().unwrap();
+        if r[c("status")] != "completed" {
+            continue;
+        }
+        match r[c("variant")].as_str() {
+            "locked" => {
+                locked += 1;
+                assert_eq!(v("stick_fraction_max"), 1.0, "{r:?}");
+                assert!(v("slip_mean_after_rpm").abs() <= 0.01, "{r:?}");
+            }
+            "map" => {
+                mapped += 1;
+                assert_eq!(r[c("recovered")], "true", "{r:?}");
+                assert!(
+                    (v("slip_mean_after_rpm") - v("slip_req_after_rpm")).abs() <= 0.5,
+                    "{r:?}"
+                );
+                let want = map_at(&p, v("speed_rpm"), v("to_torque_nm"));
+                assert!((v("slip_req_after_rpm") - want).abs() <= 0.3, "{want}: {r:?}");
+                // The step moved the slip (the map's setpoint changes with the torque, and the
+                // transient disturbs it), so the recovery is a measurement, not a formality.
+                assert!(v("slip_err_peak_rpm").abs() > 0.5, "{r:?}");
+                eprintln!(
+                    "map tip-in at {} rpm, {} → {} N m: setpoint {:.2} → {:.2} rpm, peak error {:+.2} rpm, min slip {:.2} rpm, recovered after {} s",
+                    v("speed_rpm"), v("from_torque_nm"), v("to_torque_nm"),
+                    v("slip_req_before_rpm"), v("slip_req_after_rpm"), v("slip_err_peak_rpm"),
+                    v("slip_min_rpm"), v("recovery_s")
+                );
+            }
+            _ => {}
+        }
+    }
+    assert!(locked >= 3 && mapped >= 3, "locked {locked}, map {mapped}: {rows:?}");
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("Tip-ins (a torque step at constant speed"), "{summary}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -24,3 +24,4 @@ mod results;
 mod search;
 mod slurm;
 mod table;
+mod tip_in;

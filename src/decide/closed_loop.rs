@@ -32,6 +32,7 @@ use crate::model::params::{DrivelineParams, LoadSpec};
 use crate::results::calibration::CalibrationTable;
 use crate::results::{float_cell, schema, Manifest};
 use crate::scenario::{Instance, RampSettings, Scenario};
+use super::closed_loop_tip_in::TipInReport;
 
 /// Settings of the closed-loop ramp.
 #[derive(Clone, Debug, Serialize)]
@@ -106,6 +107,8 @@ pub struct ClosedLoopReport {
     /// Whether the smoothed table's mean `F` and mean `N` both lie between the locked and the
     /// constant-slip variants' (`None` when a variant is missing).
     pub smoothed_between: Option<[bool; 2]>,
+    /// The tip-in replays (`closed_loop_tip_in`), or why they could not run.
+    pub tip_in: Result<TipInReport, String>,
 }
 
 /// Why the closing stage cannot run.
@@ -290,6 +293,19 @@ pub fn close_the_loop(
     if raw_n.is_empty() {
         return Err(LoopError::NoTable);
     }
+    // The tip-ins replay the map, or the smoothed 1-D table (the raw one without smoothing).
+    let tip_in = {
+        let (n, s) = if sm_n.is_empty() { (&raw_n, &raw_s) } else { (&sm_n, &sm_s) };
+        super::closed_loop_tip_in::replay(
+            &base,
+            map,
+            (n, s),
+            opts.constant_slip_rpm,
+            dt,
+            backend,
+        )
+        .map_err(|e| e.to_string())
+    };
 
     // Re-simulation (steady studies only: a ramp study's windows are not operating points).
     let mut resim_setup: Vec<(usize, Result<Instance, String>)> = Vec::new();
@@ -530,6 +546,7 @@ pub fn close_the_loop(
         variants,
         resimulated,
         smoothed_between,
+        tip_in,
     })
 }
 
@@ -630,5 +647,9 @@ pub fn markdown(r: &ClosedLoopReport) -> String {
         "\nIntegrated on {} ({}). Per window: `closed_loop.csv`.\n",
         r.backend.kind, r.backend.description
     ));
+    match &r.tip_in {
+        Ok(t) => s.push_str(&super::closed_loop_tip_in::markdown(t)),
+        Err(e) => s.push_str(&format!("\nTip-ins not run: {e}\n")),
+    }
     s
 }

@@ -11,6 +11,7 @@
 //! The imports go one way: `table` → `closed_loop` → `window` → `smooth`, `pareto`.
 
 pub mod closed_loop;
+pub mod closed_loop_tip_in;
 pub mod pareto;
 pub mod smooth;
 pub mod table;

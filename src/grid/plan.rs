@@ -468,6 +468,7 @@ impl SweepPlan {
         match &self.scenario {
             Scenario::Ramp(r) => r.windows_rpm(),
             Scenario::Steady(_) => vec![[f64::NAN, f64::NAN]],
+            Scenario::TipIn(_) => unreachable!("the grid reader (grid::sections) offers no tip_in"),
         }
     }
 
@@ -476,6 +477,7 @@ impl SweepPlan {
         match self.scenario {
             Scenario::Steady(_) => "steady",
             Scenario::Ramp(_) => "ramp",
+            Scenario::TipIn(_) => "tip_in",
         }
     }
 }

@@ -220,7 +220,7 @@ pub fn run_instance<T: Real>(
     let status = loop {
         if it.step >= max_steps {
             break match inst.schedule {
-                Schedule::Ramp { .. } => InstanceStatus::Completed,
+                Schedule::Ramp { .. } | Schedule::TipIn { .. } => InstanceStatus::Completed,
                 Schedule::Steady { .. } => InstanceStatus::StepLimit {
                     t_s: it.time().f64(),
                 },
@@ -300,6 +300,12 @@ pub fn run_instance<T: Real>(
             Schedule::Ramp { .. } => {
                 let n_rpm = rad_s_to_rpm(rev.mean_speed().f64());
                 if let Some(k) = inst.schedule.window_of(n_rpm) {
+                    close(k, &mut windows);
+                }
+            }
+            Schedule::TipIn { .. } => {
+                let end = (it.time() - rest * h).f64();
+                if let Some(k) = inst.schedule.tip_in_window(end - rev_time.f64(), end) {
                     close(k, &mut windows);
                 }
             }

@@ -142,6 +142,27 @@ impl<T: Real> SpeedReference<T> {
     }
 }
 
+/// A tip-in's road-load step (docs/model.md §4 "tip_in"): from `t_step` the grade force and the
+/// governor's feedforward move linearly over `1/inv_rise` seconds by `d_grade_force` (N) and
+/// `d_torque` (N m), `r(t) = clamp((t − t_step)·inv_rise, 0, 1)`; `F_road += r ΔF_grade`,
+/// `T_m = clamp(x_g + r ΔT + K_g,P (ω_ref − ω̄_g), 0, T_wot)`. All zero (no step) outside a tip-in:
+/// adding `0·r` leaves the steady and ramp scenarios' arithmetic unchanged.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LoadStep<T> {
+    pub t_step: T,
+    pub inv_rise: T,
+    pub d_grade_force: T,
+    pub d_torque: T,
+}
+
+impl<T: Real> LoadStep<T> {
+    /// The step's progress r(t) ∈ [0, 1].
+    #[inline(always)]
+    pub fn fraction(&self, t: T) -> T {
+        ((t - self.t_step) * self.inv_rise).max(T::zero()).min(T::one())
+    }
+}
+
 /// Algebraic quantities of one RHS evaluation, used by mode switches, metrics and traces.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Aux<T> {
@@ -190,6 +211,8 @@ pub struct Plant<T> {
     pub controller: Eccc<T>,
     pub governor: Governor<T>,
     pub speed_ref: SpeedReference<T>,
+    /// The tip-in's load step (zero outside a tip-in).
+    pub load_step: LoadStep<T>,
     /// J_ep = J_e + I_p, kg m².
     pub j_ep: T,
     /// Converter blocks factored per mode, index `2·stick + stator_free`.
@@ -267,6 +290,7 @@ impl Plant<f64> {
             controller: Eccc::from_params(&p.controller, p.clutch.capacity),
             governor: Governor::from_params(&p.governor),
             speed_ref,
+            load_step: LoadStep::default(),
             j_ep,
             blocks,
             layout,
@@ -304,6 +328,12 @@ impl Plant<f64> {
                 w0: T::c(self.speed_ref.w0),
                 rate: T::c(self.speed_ref.rate),
                 t_ramp: T::c(self.speed_ref.t_ramp),
+            },
+            load_step: LoadStep {
+                t_step: T::c(self.load_step.t_step),
+                inv_rise: T::c(self.load_step.inv_rise),
+                d_grade_force: T::c(self.load_step.d_grade_force),
+                d_torque: T::c(self.load_step.d_torque),
             },
             j_ep: T::c(self.j_ep),
             blocks: [
@@ -345,7 +375,8 @@ impl<T: Real> Plant<T> {
         let g = &self.governor;
         let (lag1, lag2) = (y[l.governor_lag1()], y[l.governor_lag2()]);
         let w_ref = self.speed_ref.at(t);
-        let (t_m, dx_g) = self.governor_torque(w_ref, y);
+        let tip = self.load_step.fraction(t);
+        let (t_m, dx_g) = self.governor_torque(tip, w_ref, y);
         dy[l.governor_lag1()] = (w_p - lag1) * g.inv_tau;
         dy[l.governor_lag2()] = (lag1 - lag2) * g.inv_tau;
         dy[l.governor_integrator()] = dx_g;
@@ -410,7 +441,7 @@ impl<T: Real> Plant<T> {
         let w_rim = y[l.rim()];
         let v = y[l.vehicle_speed()];
         if veh.rigid_tyres {
-            let a_rim = (t_ss - veh.wheel_radius * veh.road_force(veh.wheel_radius * w_rim))
+            let a_rim = (t_ss - veh.wheel_radius * (veh.road_force(veh.wheel_radius * w_rim) + tip * self.load_step.d_grade_force))
                 * ch.inv_inertia[n];
             dy[l.rim()] = a_rim;
             dy[l.vehicle_speed()] = veh.wheel_radius * a_rim;
@@ -418,7 +449,9 @@ impl<T: Real> Plant<T> {
             let t_tyre = veh.tyre_torque(w_rim, v);
             dy[l.rim()] = (t_ss - t_tyre) * ch.inv_inertia[n];
             dy[l.vehicle_speed()] =
-                (t_tyre * veh.inv_wheel_radius - veh.road_force(v)) * veh.inv_mass;
+                (t_tyre * veh.inv_wheel_radius
+                    - (veh.road_force(v) + tip * self.load_step.d_grade_force))
+                    * veh.inv_mass;
         }
 
         // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (docs/model.md §2.1–2.3).
@@ -553,20 +586,22 @@ impl<T: Real> Plant<T> {
     /// The slip setpoint s_req (rpm) at time `t` in state `y`: the controller's, at the governor's
     /// mean engine speed ω̄_g and mean engine torque T_m (as [`Self::rhs`] evaluates it).
     pub fn setpoint_rpm(&self, t: T, y: &[T]) -> T {
-        let (t_m, _) = self.governor_torque(self.speed_ref.at(t), y);
+        let tip = self.load_step.fraction(t);
+        let (t_m, _) = self.governor_torque(tip, self.speed_ref.at(t), y);
         self.controller
             .setpoint_rpm(y[self.layout.governor_lag2()], t_m)
     }
 
     /// The governor's mean engine torque T_m and its integrator's rate in state `y` against the
     /// speed reference `w_ref` (rad/s): PI on the lagged speed ω̄_g, clamped by the full-load curve
-    /// at ω̄_g (docs/model.md §4).
+    /// at ω̄_g (docs/model.md §4); `tip` is the tip-in's progress r(t), whose feedforward
+    /// `r ΔT` adds to the integrator ([`LoadStep`]).
     #[inline(always)]
-    fn governor_torque(&self, w_ref: T, y: &[T]) -> (T, T) {
+    fn governor_torque(&self, tip: T, w_ref: T, y: &[T]) -> (T, T) {
         let l = &self.layout;
         let lag2 = y[l.governor_lag2()];
         self.governor.torque(
-            y[l.governor_integrator()],
+            y[l.governor_integrator()] + tip * self.load_step.d_torque,
             lag2,
             w_ref,
             self.engine.wot(lag2),
@@ -577,7 +612,8 @@ impl<T: Real> Plant<T> {
     fn can_transmit(&self, t: T, y: &[T]) -> bool {
         let l = &self.layout;
         let lag2 = y[l.governor_lag2()];
-        let (t_m, _) = self.governor_torque(self.speed_ref.at(t), y);
+        let tip = self.load_step.fraction(t);
+        let (t_m, _) = self.governor_torque(tip, self.speed_ref.at(t), y);
         let (u, _) = self.controller.command(
             y[l.w_p_filtered()],
             y[l.w_t_filtered()],

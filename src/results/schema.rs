@@ -272,6 +272,65 @@ pub const CLOSED_LOOP_COLUMNS: [Column; 12] = [
     col("engine_torque_mean", "N m", Float, "as in metrics.csv"),
 ];
 
+/// closed_loop_tip_in.csv of `sweep table --close-loop`: one row per tip-in replay
+/// (`decide::closed_loop_tip_in`; the transient metrics of `metrics_tip_in`).
+pub const CLOSED_LOOP_TIP_IN_CSV: &str = "closed_loop_tip_in.csv";
+
+/// The columns of [`CLOSED_LOOP_TIP_IN_CSV`].
+pub const CLOSED_LOOP_TIP_IN_COLUMNS: [Column; 21] = [
+    col(
+        "variant",
+        "-",
+        Text,
+        "the controller: locked, constant (slip), map (2-D) or table (1-D)",
+    ),
+    col("speed_rpm", "rpm", Float, "the governor's constant reference"),
+    col("from_torque_nm", "N m", Float, "mean engine torque before the step (the equilibrium's)"),
+    col("to_torque_nm", "N m", Float, "mean engine torque the load steps to"),
+    col("status", "-", Text, "completed, another instance status, or not_run (no equilibrium at a torque)"),
+    col("slip_req_before_rpm", "rpm", Float, "mean setpoint over the `before` window"),
+    col("slip_mean_before_rpm", "rpm", Float, "mean slip ω_p − ω_t over the `before` window"),
+    col("engine_torque_before_nm", "N m", Float, "mean engine torque over the `before` window"),
+    col("fuel_index_before", "1", Float, "F over the `before` window"),
+    col("nvh_index_before", "1", Float, "N over the `before` window"),
+    col("slip_req_after_rpm", "rpm", Float, "mean setpoint over the `after` window"),
+    col("slip_mean_after_rpm", "rpm", Float, "mean slip over the `after` window"),
+    col("engine_torque_after_nm", "N m", Float, "mean engine torque over the `after` window"),
+    col("fuel_index_after", "1", Float, "F over the `after` window"),
+    col("nvh_index_after", "1", Float, "N over the `after` window"),
+    col(
+        "slip_err_peak_rpm",
+        "rpm",
+        Float,
+        "after the step, the per-revolution slip error (mean slip − mean setpoint) of largest magnitude, signed",
+    ),
+    col("slip_min_rpm", "rpm", Float, "after the step, the smallest per-revolution mean slip"),
+    col(
+        "stick_fraction_max",
+        "1",
+        Float,
+        "after the step, the largest fraction of a revolution the clutch was stuck (1: locked in)",
+    ),
+    col(
+        "speed_dev_max_rpm",
+        "rpm",
+        Float,
+        "after the step, the largest |per-revolution mean engine speed − reference|",
+    ),
+    col(
+        "recovered",
+        "-",
+        Bool,
+        "whether the per-revolution slip error is back within 0.5 rpm for good (the `after` window included)",
+    ),
+    col(
+        "recovery_s",
+        "s",
+        Float,
+        "from the step to the end of the last revolution beyond 0.5 rpm (half a revolution's resolution); empty when not recovered",
+    ),
+];
+
 /// designs.csv of `sweep table` on a design study: one row per design.
 pub const DESIGNS_CSV: &str = "designs.csv";
 
@@ -434,6 +493,7 @@ mod tests {
             .chain([&PARETO_IDS])
             .chain(&SLIP_TABLE_COLUMNS)
             .chain(&CLOSED_LOOP_COLUMNS)
+            .chain(&CLOSED_LOOP_TIP_IN_COLUMNS)
             .chain(&DESIGNS_LEAD)
             .chain(&DESIGNS_COLUMNS);
         for c in all {

@@ -188,7 +188,7 @@ fn manifest(
         scenario: plan.scenario.clone(),
         windows_rpm: match plan.scenario {
             Scenario::Ramp(_) => Some(plan.window_bounds()),
-            Scenario::Steady(_) => None,
+            Scenario::Steady(_) | Scenario::TipIn(_) => None,
         },
         step: p.step.into(),
         backend_requested: p.backend_requested,

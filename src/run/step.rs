@@ -167,6 +167,7 @@ pub fn check_size(est: &Estimate) -> Result<(), RunError> {
 pub fn estimate(plan: &SweepPlan, dt_s: f64, instances: usize, batch: usize) -> Estimate {
     let steps_per_instance = match &plan.scenario {
         Scenario::Ramp(r) => (r.duration_s + r.hold_s) / dt_s,
+        Scenario::TipIn(s) => (s.step_s + s.after_s + s.window_s) / dt_s,
         Scenario::Steady(s) => {
             let picks = sample_indices(plan, STEP_SAMPLE);
             let speeds: Vec<f64> = picks
@@ -282,6 +283,10 @@ pub(crate) fn scenario_text(s: &Scenario) -> String {
             r.hold_s,
             r.windows_rpm().len(),
             r.window_rpm
+        ),
+        Scenario::TipIn(s) => format!(
+            "tip_in (to {} N m at {} s over {} s, transient {} s, windows of {} s)",
+            s.to_torque_nm, s.step_s, s.rise_s, s.after_s, s.window_s
         ),
     }
 }

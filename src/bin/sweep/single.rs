@@ -38,7 +38,7 @@ impl ParamsFileArg {
 pub(crate) struct InstanceArgs {
     #[command(flatten)]
     pub(crate) file: ParamsFileArg,
-    /// `steady` or `ramp`.
+    /// `steady`, `ramp` or `tip_in` (each with its default settings; docs/model.md §4).
     #[arg(long, default_value = "steady")]
     pub(crate) scenario: String,
     /// Parameter overrides `path=value` (e.g. `controller.slip_rpm=20`).
@@ -75,7 +75,14 @@ pub(crate) fn cmd_point(args: PointArgs) -> Result<ExitCode> {
         eq.converter.stator_free, eq.modes.stick
     );
     let r = cpu::run_instance::<f64>(&inst, dt, |_| {});
-    println!("{}", serde_json::to_string_pretty(&r)?);
+    match sweep::metrics_tip_in::TipInMetrics::of(&inst, &r) {
+        // A tip-in: its transient metrics beside the windows (docs/results.md "tip-in").
+        Some(tip) => println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "result": r, "tip_in": tip }))?
+        ),
+        None => println!("{}", serde_json::to_string_pretty(&r)?),
+    }
     Ok(
         if matches!(r.status, sweep::metrics::InstanceStatus::Completed) {
             ExitCode::SUCCESS
@@ -324,5 +331,9 @@ pub(crate) fn apply_overrides(p: &mut DrivelineParams, set: &[String]) -> Result
 }
 
 pub(crate) fn scenario_named(name: &str) -> Result<Scenario> {
-    sweep::batch::scenario_named(name).map_err(anyhow::Error::msg)
+    match name {
+        "tip_in" => Ok(Scenario::TipIn(Default::default())),
+        "steady" | "ramp" => sweep::batch::scenario_named(name).map_err(anyhow::Error::msg),
+        other => anyhow::bail!("unknown scenario `{other}` (expected steady, ramp or tip_in)"),
+    }
 }

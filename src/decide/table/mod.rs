@@ -560,6 +560,11 @@ pub fn table(dir: &Path, opts: &TableOptions) -> Result<TableReport, TableError>
     } else if let Some(o) = &opts.closed_loop {
         match close_the_loop(&report.windows, manifest.as_ref(), o, map) {
             Ok(c) => {
+                if c.tip_in.is_ok() {
+                    report
+                        .files
+                        .push(crate::results::schema::CLOSED_LOOP_TIP_IN_CSV.into());
+                }
                 report.closed_loop = Some(c);
                 report.files.push(CLOSED_LOOP_CSV.into());
             }
@@ -619,6 +624,7 @@ mod tests {
                     .collect(),
                 resimulated: vec![],
                 smoothed_between: None,
+                tip_in: Err("not run".into()),
             }),
             closed_loop_note: None,
             timings: TableTimings::default(),

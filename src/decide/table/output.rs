@@ -83,6 +83,11 @@ pub(super) fn write_outputs(
         let (h, rows) = crate::decide::closed_loop::csv_rows(c);
         let p = dir.join(CLOSED_LOOP_CSV);
         write_csv(&p, &h, rows).map_err(table_err)?;
+        if let Ok(t) = &c.tip_in {
+            let (h, rows) = crate::decide::closed_loop_tip_in::csv_rows(t);
+            let p = dir.join(schema::CLOSED_LOOP_TIP_IN_CSV);
+            write_csv(&p, &h, rows).map_err(table_err)?;
+        }
     }
     let mut j = j;
     if let Some(d) = &r.design {

@@ -66,6 +66,8 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
         crate::model::control::Law::Locked => 3.0,
     };
     let mut adaptive = [0.0; 5];
+    // A tip-in's `after` start and window length, s (its step is WIN_LO, its bins WIN_WIDTH).
+    let mut tip_in = [0.0; 2];
     let (sched, settle, revs, win_lo, win_w, n_win) = match &inst.schedule {
         Schedule::Steady {
             settle_s,
@@ -91,6 +93,23 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
             rpm_to_rad_s(*width_rpm),
             *count as f64,
         ),
+        Schedule::TipIn {
+            step_s,
+            after_s,
+            window_s,
+            bin_s,
+            ..
+        } => {
+            tip_in = [step_s + after_s, *window_s];
+            (
+                2.0,
+                0.0,
+                0.0,
+                *step_s,
+                *bin_s,
+                inst.schedule.window_count() as f64,
+            )
+        }
     };
     let max_steps = inst.schedule.max_steps(dt_s);
     let f = |x: f64| vec![x as f32];
@@ -189,6 +208,13 @@ pub fn param_fields(inst: &Instance, dt_s: f64) -> Vec<(&'static str, Vec<f32>)>
         ("W0", one(p.speed_ref.w0)),
         ("RATE", one(p.speed_ref.rate)),
         ("T_RAMP", one(p.speed_ref.t_ramp)),
+        // The tip-in's load step (plant::LoadStep; zeros outside a tip-in) and windows.
+        ("TIP_T_STEP", one(p.load_step.t_step)),
+        ("TIP_INV_RISE", one(p.load_step.inv_rise)),
+        ("TIP_D_GRADE_F", one(p.load_step.d_grade_force)),
+        ("TIP_D_TORQUE", one(p.load_step.d_torque)),
+        ("TIP_AFTER", f(tip_in[0])),
+        ("TIP_WINDOW", f(tip_in[1])),
         ("SCHED", f(sched)),
         ("SETTLE", f(settle)),
         // Adaptive settling (integrate::settle): on (1) or fixed (0), M, the tolerances.

@@ -1,0 +1,251 @@
+//! Tip-ins in the closed loop (issue 13 item 4; docs/model.md §4 "tip_in"): the chosen calibration
+//! replayed on torque steps at constant speed, against a locked clutch and a constant slip.
+//!
+//! * **2-D map** (engine speed × mean engine torque): a tip-in from each of the map's torque rows to
+//!   the next, at up to three of its speeds (the first, the middle and the last), each as the
+//!   map-driven controller (`map`), `locked` and `constant` slip.
+//! * **1-D table** (over engine speed): one tip-in at the table's middle speed, from the study's
+//!   `operating.torque` by a quarter of it (at most half-way to full load), with the table's
+//!   controller (`table`), `locked` and `constant` slip.
+//!
+//! Each case reports the transient metrics of [`TipInMetrics`]; a case whose torques have no
+//! equilibrium at its speed (beyond full load) is listed, not run, with the reason.
+
+use serde::Serialize;
+
+use super::closed_loop::LoopError;
+use crate::integrate::{integrate, Backend, BackendInfo};
+use crate::metrics_tip_in::TipInMetrics;
+use crate::model::params::{DrivelineParams, LoadSpec};
+use crate::results::calibration::CalibrationTable;
+use crate::results::{float_cell, schema};
+use crate::scenario::{Instance, Scenario, TipInSettings};
+
+/// One tip-in replay: a setpoint policy at one speed and torque step, and what it did.
+#[derive(Clone, Debug, Serialize)]
+pub struct TipInCase {
+    /// `map`, `table`, `locked` or `constant`.
+    pub variant: String,
+    pub speed_rpm: f64,
+    pub from_torque_nm: f64,
+    pub to_torque_nm: f64,
+    pub status: String,
+    pub metrics: Option<TipInMetrics>,
+    pub error: Option<String>,
+}
+
+/// The tip-in replays of the closed loop.
+#[derive(Clone, Debug, Serialize)]
+pub struct TipInReport {
+    /// The settings every case shares (its own `to_torque_nm` aside).
+    pub settings: TipInSettings,
+    pub cases: Vec<TipInCase>,
+    pub backend: BackendInfo,
+}
+
+/// What the controller is given in a case: a constant setpoint (rpm), or a table
+/// `(speeds rpm, setpoints rpm, torques N m)` (no torques: 1-D).
+#[derive(Clone)]
+enum Policy {
+    Constant(f64),
+    Table(Vec<f64>, Vec<f64>, Vec<f64>),
+}
+
+/// The table-driven variant's name and policy, and the (speed, from, to) of each tip-in.
+type Plan = (&'static str, Policy, Vec<(f64, f64, f64)>);
+
+/// The tip-ins of a 2-D map: between consecutive torque rows at its first, middle and last speed.
+fn map_plan(map: &CalibrationTable) -> Result<Plan, LoopError> {
+    let y = map.y.as_ref().ok_or(LoopError::NoTable)?;
+    let slips: Vec<f64> = map
+        .values
+        .iter()
+        .copied()
+        .collect::<Option<_>>()
+        .ok_or(LoopError::MapHasHoles)?;
+    let xs = &map.x.points;
+    let mut speeds = vec![xs[0], xs[xs.len() / 2], xs[xs.len() - 1]];
+    speeds.dedup();
+    let steps = speeds
+        .iter()
+        .flat_map(|&n| y.points.windows(2).map(move |t| (n, t[0], t[1])))
+        .collect();
+    Ok((
+        "map",
+        Policy::Table(xs.clone(), slips, y.points.clone()),
+        steps,
+    ))
+}
+
+/// The tip-in of a 1-D table `(speeds, slips)`: at its middle speed, from the study's torque by a
+/// quarter of it, at most half-way to full load there.
+fn table_plan(base: &DrivelineParams, speeds: &[f64], slips: &[f64]) -> Plan {
+    let n = speeds[speeds.len() / 2];
+    let from = base.operating.torque;
+    let engine = crate::model::engine::Engine::from_params(&base.engine);
+    let wot = engine.wot(crate::units::rpm_to_rad_s(n));
+    let to = from + (0.25 * from).min(0.5 * (wot - from).max(0.0));
+    (
+        "table",
+        Policy::Table(speeds.to_vec(), slips.to_vec(), vec![]),
+        vec![(n, from, to)],
+    )
+}
+
+/// Runs the tip-ins of the map (or, without one, of the 1-D table `table`) on `backend`.
+pub fn replay(
+    base: &DrivelineParams,
+    map: Option<&CalibrationTable>,
+    table: (&[f64], &[f64]),
+    constant_slip_rpm: f64,
+    dt_s: f64,
+    backend: Backend,
+) -> Result<TipInReport, LoopError> {
+    let (name, policy, steps) = match map {
+        Some(m) => map_plan(m)?,
+        None => table_plan(base, table.0, table.1),
+    };
+    let settings = TipInSettings::default();
+    let variants = [
+        ("locked", Policy::Constant(0.0)),
+        ("constant", Policy::Constant(constant_slip_rpm)),
+        (name, policy),
+    ];
+    let mut cases = Vec::new();
+    let mut setup = Vec::new();
+    for &(n, from, to) in &steps {
+        for (variant, policy) in &variants {
+            let mut p = base.clone();
+            p.operating.speed_rpm = n;
+            p.operating.load = LoadSpec::Torque;
+            p.operating.torque = from;
+            let (slip, (ns, ss, ts)) = match policy.clone() {
+                Policy::Constant(s) => (s, Default::default()),
+                Policy::Table(ns, ss, ts) => (0.0, (ns, ss, ts)),
+            };
+            p.controller.slip_rpm = slip;
+            p.controller.table_speed_rpm = ns;
+            p.controller.table_slip_rpm = ss;
+            p.controller.table_torque_nm = ts;
+            let s = TipInSettings {
+                to_torque_nm: to,
+                ..settings.clone()
+            };
+            setup.push(Instance::prepare(&p, &Scenario::TipIn(s)).map_err(|e| e.to_string()));
+            cases.push(TipInCase {
+                variant: variant.to_string(),
+                speed_rpm: n,
+                from_torque_nm: from,
+                to_torque_nm: to,
+                status: "not run".into(),
+                metrics: None,
+                error: None,
+            });
+        }
+    }
+    let ready: Vec<Instance> = setup.iter().filter_map(|r| r.as_ref().ok().cloned()).collect();
+    let (results, backend) = integrate(&ready, dt_s, backend)?;
+    let mut results = ready.iter().zip(results);
+    for (c, s) in cases.iter_mut().zip(setup) {
+        match s {
+            Err(e) => c.error = Some(e),
+            Ok(_) => {
+                let (inst, r) = results.next().expect("one result per instance");
+                c.status = r.status.label().to_string();
+                c.metrics = TipInMetrics::of(inst, &r);
+            }
+        }
+    }
+    Ok(TipInReport {
+        settings,
+        cases,
+        backend,
+    })
+}
+
+/// Rows of `closed_loop_tip_in.csv`: one per case.
+pub fn csv_rows(r: &TipInReport) -> (Vec<&'static str>, Vec<Vec<String>>) {
+    let header = schema::names(&schema::CLOSED_LOOP_TIP_IN_COLUMNS);
+    let nan = f64::NAN;
+    let rows = r
+        .cases
+        .iter()
+        .map(|c| {
+            let m = c.metrics.as_ref();
+            let before = m.and_then(|m| m.before.as_ref());
+            let after = m.and_then(|m| m.after.as_ref());
+            let b = |f: fn(&crate::metrics::WindowMetrics) -> f64| float_cell(before.map_or(nan, f));
+            let a = |f: fn(&crate::metrics::WindowMetrics) -> f64| float_cell(after.map_or(nan, f));
+            let t = |f: fn(&TipInMetrics) -> f64| float_cell(m.map_or(nan, f));
+            vec![
+                c.variant.clone(),
+                float_cell(c.speed_rpm),
+                float_cell(c.from_torque_nm),
+                float_cell(c.to_torque_nm),
+                c.error.as_ref().map_or(c.status.clone(), |_| "not_run".into()),
+                b(|w| w.slip_req_rpm),
+                b(|w| w.slip_mean_rpm),
+                b(|w| w.engine_torque_mean),
+                b(|w| w.fuel_index),
+                b(|w| w.nvh_index),
+                a(|w| w.slip_req_rpm),
+                a(|w| w.slip_mean_rpm),
+                a(|w| w.engine_torque_mean),
+                a(|w| w.fuel_index),
+                a(|w| w.nvh_index),
+                t(|m| m.slip_err_peak_rpm),
+                t(|m| m.slip_min_rpm),
+                t(|m| m.stick_fraction_max),
+                t(|m| m.speed_dev_max_rpm),
+                m.map_or(String::new(), |m| m.recovery_s.is_some().to_string()),
+                t(|m| m.recovery_s.unwrap_or(f64::NAN)),
+            ]
+        })
+        .collect();
+    (header, rows)
+}
+
+/// The tip-in part of the summary's `### Closed loop`.
+pub fn markdown(r: &TipInReport) -> String {
+    let s = &r.settings;
+    let mut out = format!(
+        "\nTip-ins (a torque step at constant speed, docs/model.md §4): the load steps at {} s over {} s \
+         from one torque to the next, the governor's feedforward with it; `before` is the {} s before \
+         the step, `after` the {} s from {} s after it. Recovered: the per-revolution slip error back \
+         within {} rpm for good.\n\n\
+         | variant | speed (rpm) | torque (N m) | slip before → after (rpm) | peak slip error (rpm) | min slip (rpm) | max stuck fraction | max speed deviation (rpm) | recovered after |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+        s.step_s, s.rise_s, s.window_s, s.window_s, s.after_s, crate::metrics_tip_in::RECOVERED_RPM
+    );
+    for c in &r.cases {
+        let torque = format!("{:.0} → {:.0}", c.from_torque_nm, c.to_torque_nm);
+        match (&c.metrics, &c.error) {
+            (Some(m), _) => {
+                let slip = |w: &Option<crate::metrics::WindowMetrics>| {
+                    w.as_ref().map_or("–".into(), |w| format!("{:.2}", w.slip_mean_rpm))
+                };
+                out.push_str(&format!(
+                    "| {} | {:.0} | {torque} | {} → {} | {:+.2} | {:.2} | {:.2} | {:.2} | {} |\n",
+                    c.variant,
+                    c.speed_rpm,
+                    slip(&m.before),
+                    slip(&m.after),
+                    m.slip_err_peak_rpm,
+                    m.slip_min_rpm,
+                    m.stick_fraction_max,
+                    m.speed_dev_max_rpm,
+                    m.recovery_s
+                        .map_or("not recovered".into(), |t| format!("{t:.2} s"))
+                ));
+            }
+            (None, e) => out.push_str(&format!(
+                "| {} | {:.0} | {torque} | {} | | | | | |\n",
+                c.variant,
+                c.speed_rpm,
+                e.as_deref().unwrap_or(&c.status)
+            )),
+        }
+    }
+    out.push_str("\nPer case: `closed_loop_tip_in.csv`.\n");
+    out
+}
