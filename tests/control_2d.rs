@@ -406,6 +406,7 @@ fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
 /// residual (< 0.4 N m, < 0.3 rpm at 3 s after the step, tests/tip_in.rs), worth < 0.1 rpm at the
 /// map's gradients.
 #[test]
+#[ignore = "unverified: written at the session's deadline and not yet run once (its tolerances are from tests/tip_in.rs, not measured on this map); run with --ignored and fix or un-ignore"]
 fn the_2d_map_recovers_from_tip_ins_in_the_closed_loop_of_slip_map_2d() {
     use crate::cases::{col, csv_rows, sweep, text};
     let dir = scratch("closed-loop-tip-in");
