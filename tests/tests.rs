@@ -25,4 +25,5 @@ mod results;
 mod search;
 mod slurm;
 mod table;
+mod tip_in;
 mod work_counts;
