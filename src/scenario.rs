@@ -193,9 +193,7 @@ impl TipInSettings {
     pub fn validate(&self) -> Result<(), String> {
         for ((key, lo, hi), x) in Self::BOUNDS.iter().zip(self.values()) {
             if !(x >= *lo && x <= *hi) {
-                return Err(format!(
-                    "tip_in.{key} = {x} is outside [{lo}, {hi}]"
-                ));
+                return Err(format!("tip_in.{key} = {x} is outside [{lo}, {hi}]"));
             }
         }
         if self.window_s > self.step_s {

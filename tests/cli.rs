@@ -855,11 +855,24 @@ fn resume_at_another_step_is_refused_with_both_steps_named() {
     let csv = fs::read_to_string(out.join("metrics.csv")).unwrap();
     let o = sweep(&["run", s(&new), "--out", s(&out), "--resume", "-q"]);
     assert_ne!(o.status.code(), Some(0), "{}", text(&o));
-    for want in ["run at step 1e-4 s (given)", "s (default)", "give `step = 1e-4`"] {
+    for want in [
+        "run at step 1e-4 s (given)",
+        "s (default)",
+        "give `step = 1e-4`",
+    ] {
         assert!(text(&o).contains(want), "`{want}` in {}", text(&o));
     }
-    assert_eq!(fs::read_to_string(out.join("metrics.csv")).unwrap(), csv, "nothing mixed in");
+    assert_eq!(
+        fs::read_to_string(out.join("metrics.csv")).unwrap(),
+        csv,
+        "nothing mixed in"
+    );
     let o = sweep(&["run", s(&old), "--out", s(&out), "--resume", "-q"]);
-    assert_eq!(o.status.code(), Some(0), "the old step resumes: {}", text(&o));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "the old step resumes: {}",
+        text(&o)
+    );
     fs::remove_dir_all(&dir).unwrap();
 }

@@ -448,7 +448,10 @@ fn the_2d_map_recovers_from_tip_ins_in_the_closed_loop_of_slip_map_2d() {
                     "{r:?}"
                 );
                 let want = map_at(&p, v("speed_rpm"), v("to_torque_nm"));
-                assert!((v("slip_req_after_rpm") - want).abs() <= 0.3, "{want}: {r:?}");
+                assert!(
+                    (v("slip_req_after_rpm") - want).abs() <= 0.3,
+                    "{want}: {r:?}"
+                );
                 // The step moved the slip (the map's setpoint changes with the torque, and the
                 // transient disturbs it), so the recovery is a measurement, not a formality.
                 assert!(v("slip_err_peak_rpm").abs() > 0.5, "{r:?}");
@@ -462,8 +465,14 @@ fn the_2d_map_recovers_from_tip_ins_in_the_closed_loop_of_slip_map_2d() {
             _ => {}
         }
     }
-    assert!(locked >= 3 && mapped >= 3, "locked {locked}, map {mapped}: {rows:?}");
+    assert!(
+        locked >= 3 && mapped >= 3,
+        "locked {locked}, map {mapped}: {rows:?}"
+    );
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
-    assert!(summary.contains("Tip-ins (a torque step at constant speed"), "{summary}");
+    assert!(
+        summary.contains("Tip-ins (a torque step at constant speed"),
+        "{summary}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

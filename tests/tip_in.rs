@@ -115,7 +115,11 @@ fn long_after_its_step_a_tip_in_is_steady_at_the_new_torque() {
         assert!((a.fuel_index - st.fuel_index).abs() <= 2e-5);
         assert!((a.nvh_index / st.nvh_index - 1.0).abs() <= 2e-3);
         // And the new torque is the one asked for (the pulsation shifts the mean by ≈ 0.2 N m).
-        assert!((a.engine_torque_mean - to).abs() <= 1.0, "{}", a.engine_torque_mean);
+        assert!(
+            (a.engine_torque_mean - to).abs() <= 1.0,
+            "{}",
+            a.engine_torque_mean
+        );
     }
 }
 
@@ -135,12 +139,18 @@ fn through_the_step_the_mean_engine_speed_stays_at_the_reference() {
         );
         assert!(m.transient_revolutions > 50);
         assert!(m.speed_dev_max_rpm <= 10.0, "{m:?}");
-        assert!(m.speed_dev_max_rpm > 0.1, "the step must move something: {m:?}");
+        assert!(
+            m.speed_dev_max_rpm > 0.1,
+            "the step must move something: {m:?}"
+        );
         let mut bare = inst.clone();
         bare.plant.load_step.d_torque = 0.0;
         let r = cpu::run_instance::<f64>(&bare, DT, |_| {});
         let b = TipInMetrics::of(&bare, &r).unwrap();
-        eprintln!("slip {slip}: without feedforward {:.2} rpm", b.speed_dev_max_rpm);
+        eprintln!(
+            "slip {slip}: without feedforward {:.2} rpm",
+            b.speed_dev_max_rpm
+        );
         assert!(b.speed_dev_max_rpm > 2.0 * m.speed_dev_max_rpm, "{b:?}");
     }
 }
@@ -212,7 +222,9 @@ fn tip_in_settings_out_of_bounds_name_the_key_and_the_bound() {
         ),
     ];
     for (s, want) in cases {
-        let e = Instance::prepare(&p, &Scenario::TipIn(s)).unwrap_err().to_string();
+        let e = Instance::prepare(&p, &Scenario::TipIn(s))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(want), "{e}");
     }
 }
@@ -249,9 +261,16 @@ fn tip_in_windows_match_the_cpu_reference() {
         assert_eq!(a.status, InstanceStatus::Completed, "instance {k}");
         assert_eq!(a.steps, b.steps, "instance {k}");
         let revs = |r: &InstanceResult| -> Vec<u32> {
-            r.windows.iter().map(|w| w.as_ref().map_or(0, |w| w.revolutions)).collect()
+            r.windows
+                .iter()
+                .map(|w| w.as_ref().map_or(0, |w| w.revolutions))
+                .collect()
         };
-        assert_eq!(revs(a), revs(b), "instance {k}: the same revolutions in the same windows");
+        assert_eq!(
+            revs(a),
+            revs(b),
+            "instance {k}: the same revolutions in the same windows"
+        );
         for (w, (x, y)) in a.windows.iter().zip(&b.windows).enumerate() {
             let (Some(x), Some(y)) = (x, y) else { continue };
             let d = [
@@ -262,17 +281,25 @@ fn tip_in_windows_match_the_cpu_reference() {
             ];
             for (m, (dm, tol)) in d.iter().zip([1e-4, 0.01, 0.05, 0.05]).enumerate() {
                 worst[m] = worst[m].max(*dm);
-                assert!(*dm <= tol, "instance {k} window {w} metric {m}: {dm} > {tol}");
+                assert!(
+                    *dm <= tol,
+                    "instance {k} window {w} metric {m}: {dm} > {tol}"
+                );
             }
         }
         let (mg, mc) = (
             TipInMetrics::of(inst, a).unwrap(),
             TipInMetrics::of(inst, b).unwrap(),
         );
-        assert!((mg.slip_err_peak_rpm - mc.slip_err_peak_rpm).abs() <= 0.05, "{mg:?} {mc:?}");
+        assert!(
+            (mg.slip_err_peak_rpm - mc.slip_err_peak_rpm).abs() <= 0.05,
+            "{mg:?} {mc:?}"
+        );
         assert!((mg.speed_dev_max_rpm - mc.speed_dev_max_rpm).abs() <= 0.05);
         assert!((mg.slip_min_rpm - mc.slip_min_rpm).abs() <= 0.05);
-        let Schedule::TipIn { bin_s, .. } = inst.schedule else { unreachable!() };
+        let Schedule::TipIn { bin_s, .. } = inst.schedule else {
+            unreachable!()
+        };
         match (mg.recovery_s, mc.recovery_s) {
             (Some(x), Some(y)) => assert!((x - y).abs() <= bin_s + 1e-12, "{x} {y}"),
             (x, y) => assert_eq!(x, y, "instance {k}: recovered on one backend only"),

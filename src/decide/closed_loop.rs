@@ -25,6 +25,7 @@
 use serde::Serialize;
 use serde_json::Value as Json;
 
+use super::closed_loop_tip_in::TipInReport;
 use super::window::{f4, WindowRow, SLIP};
 use crate::integrate::{integrate, Backend, BackendInfo, IntegrateError};
 use crate::metrics::WindowMetrics;
@@ -32,7 +33,6 @@ use crate::model::params::{DrivelineParams, LoadSpec};
 use crate::results::calibration::CalibrationTable;
 use crate::results::{float_cell, schema, Manifest};
 use crate::scenario::{Instance, RampSettings, Scenario};
-use super::closed_loop_tip_in::TipInReport;
 
 /// Settings of the closed-loop ramp.
 #[derive(Clone, Debug, Serialize)]
@@ -295,16 +295,13 @@ pub fn close_the_loop(
     }
     // The tip-ins replay the map, or the smoothed 1-D table (the raw one without smoothing).
     let tip_in = {
-        let (n, s) = if sm_n.is_empty() { (&raw_n, &raw_s) } else { (&sm_n, &sm_s) };
-        super::closed_loop_tip_in::replay(
-            &base,
-            map,
-            (n, s),
-            opts.constant_slip_rpm,
-            dt,
-            backend,
-        )
-        .map_err(|e| e.to_string())
+        let (n, s) = if sm_n.is_empty() {
+            (&raw_n, &raw_s)
+        } else {
+            (&sm_n, &sm_s)
+        };
+        super::closed_loop_tip_in::replay(&base, map, (n, s), opts.constant_slip_rpm, dt, backend)
+            .map_err(|e| e.to_string())
     };
 
     // Re-simulation (steady studies only: a ramp study's windows are not operating points).

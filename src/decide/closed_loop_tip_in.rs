@@ -143,7 +143,10 @@ pub fn replay(
             });
         }
     }
-    let ready: Vec<Instance> = setup.iter().filter_map(|r| r.as_ref().ok().cloned()).collect();
+    let ready: Vec<Instance> = setup
+        .iter()
+        .filter_map(|r| r.as_ref().ok().cloned())
+        .collect();
     let (results, backend) = integrate(&ready, dt_s, backend)?;
     let mut results = ready.iter().zip(results);
     for (c, s) in cases.iter_mut().zip(setup) {
@@ -174,7 +177,8 @@ pub fn csv_rows(r: &TipInReport) -> (Vec<&'static str>, Vec<Vec<String>>) {
             let m = c.metrics.as_ref();
             let before = m.and_then(|m| m.before.as_ref());
             let after = m.and_then(|m| m.after.as_ref());
-            let b = |f: fn(&crate::metrics::WindowMetrics) -> f64| float_cell(before.map_or(nan, f));
+            let b =
+                |f: fn(&crate::metrics::WindowMetrics) -> f64| float_cell(before.map_or(nan, f));
             let a = |f: fn(&crate::metrics::WindowMetrics) -> f64| float_cell(after.map_or(nan, f));
             let t = |f: fn(&TipInMetrics) -> f64| float_cell(m.map_or(nan, f));
             vec![
@@ -182,7 +186,9 @@ pub fn csv_rows(r: &TipInReport) -> (Vec<&'static str>, Vec<Vec<String>>) {
                 float_cell(c.speed_rpm),
                 float_cell(c.from_torque_nm),
                 float_cell(c.to_torque_nm),
-                c.error.as_ref().map_or(c.status.clone(), |_| "not_run".into()),
+                c.error
+                    .as_ref()
+                    .map_or(c.status.clone(), |_| "not_run".into()),
                 b(|w| w.slip_req_rpm),
                 b(|w| w.slip_mean_rpm),
                 b(|w| w.engine_torque_mean),
@@ -222,7 +228,8 @@ pub fn markdown(r: &TipInReport) -> String {
         match (&c.metrics, &c.error) {
             (Some(m), _) => {
                 let slip = |w: &Option<crate::metrics::WindowMetrics>| {
-                    w.as_ref().map_or("–".into(), |w| format!("{:.2}", w.slip_mean_rpm))
+                    w.as_ref()
+                        .map_or("–".into(), |w| format!("{:.2}", w.slip_mean_rpm))
                 };
                 out.push_str(&format!(
                     "| {} | {:.0} | {torque} | {} → {} | {:+.2} | {:.2} | {:.2} | {:.2} | {} |\n",

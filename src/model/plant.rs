@@ -159,7 +159,9 @@ impl<T: Real> LoadStep<T> {
     /// The step's progress r(t) ∈ [0, 1].
     #[inline(always)]
     pub fn fraction(&self, t: T) -> T {
-        ((t - self.t_step) * self.inv_rise).max(T::zero()).min(T::one())
+        ((t - self.t_step) * self.inv_rise)
+            .max(T::zero())
+            .min(T::one())
     }
 }
 
@@ -441,17 +443,19 @@ impl<T: Real> Plant<T> {
         let w_rim = y[l.rim()];
         let v = y[l.vehicle_speed()];
         if veh.rigid_tyres {
-            let a_rim = (t_ss - veh.wheel_radius * (veh.road_force(veh.wheel_radius * w_rim) + tip * self.load_step.d_grade_force))
+            let a_rim = (t_ss
+                - veh.wheel_radius
+                    * (veh.road_force(veh.wheel_radius * w_rim)
+                        + tip * self.load_step.d_grade_force))
                 * ch.inv_inertia[n];
             dy[l.rim()] = a_rim;
             dy[l.vehicle_speed()] = veh.wheel_radius * a_rim;
         } else {
             let t_tyre = veh.tyre_torque(w_rim, v);
             dy[l.rim()] = (t_ss - t_tyre) * ch.inv_inertia[n];
-            dy[l.vehicle_speed()] =
-                (t_tyre * veh.inv_wheel_radius
-                    - (veh.road_force(v) + tip * self.load_step.d_grade_force))
-                    * veh.inv_mass;
+            dy[l.vehicle_speed()] = (t_tyre * veh.inv_wheel_radius
+                - (veh.road_force(v) + tip * self.load_step.d_grade_force))
+                * veh.inv_mass;
         }
 
         // Coupled block [ω̇_p, ω̇_t, ω̇_s, Q̇] (docs/model.md §2.1–2.3).

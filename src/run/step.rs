@@ -99,7 +99,10 @@ pub fn resolve_step(plan: &SweepPlan, examine: bool) -> Result<StepReport, RunEr
         return Ok(report(given.unwrap_or_default(), source));
     }
     if plan.is_empty() {
-        return Ok(report(given.unwrap_or(crate::grid::FALLBACK_STEP_S), source));
+        return Ok(report(
+            given.unwrap_or(crate::grid::FALLBACK_STEP_S),
+            source,
+        ));
     }
     let fallback = |reason: String, sampled: usize, infeasible: usize| {
         Ok(StepReport {
@@ -462,7 +465,10 @@ mod tests {
         assert_eq!(d.dt_s, crate::grid::FALLBACK_STEP_S);
         assert_eq!(d.sample_infeasible, d.sampled);
         assert!(
-            d.first_infeasible.as_deref().unwrap().contains("equilibrium"),
+            d.first_infeasible
+                .as_deref()
+                .unwrap()
+                .contains("equilibrium"),
             "{d:?}"
         );
         assert!(step_text(&d).contains("could not be evaluated"));

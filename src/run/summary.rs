@@ -209,7 +209,8 @@ fn work_section(s: &mut String, m: &Manifest) {
                 w.instances,
                 match m.scenario {
                     crate::scenario::Scenario::Ramp(_) => "; a ramp has no settling phase",
-                    crate::scenario::Scenario::Steady(_) => "",
+                    // A grid cannot name a tip-in (closed-loop replays only), so no manifest has one.
+                    crate::scenario::Scenario::Steady(_) | crate::scenario::Scenario::TipIn(_) => "",
                 },
                 w.max.settling,
                 w.max.measuring,
