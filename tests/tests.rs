@@ -22,5 +22,6 @@ mod plot;
 mod probes;
 mod results;
 mod search;
+mod shader_profile;
 mod slurm;
 mod table;

@@ -1,0 +1,28 @@
+#!/bin/bash
+# usage: jitdump.sh SHADERDIR OUTPREFIX  — runs bench, dumps the JIT code mappings of lavapipe
+export XDG_RUNTIME_DIR=/tmp/xdg-$USER-wt-devprof
+SWEEP_PROFILE_SHADERS=$1 ${BIN:-/tmp/sweep-prof} bench --instances 1e4 --steps 6000 --cpu-max 1 -q >/dev/null 2>&1 &
+pid=$!
+for i in $(seq 60); do sleep 2; awk '$2 ~ /x/ && NF<6' /proc/$pid/maps | awk -F"[- ]" '{ if (strtonum("0x"$2)-strtonum("0x"$1) > 65536) f=1 } END {exit !f}' && break; done
+sleep 1
+gdb -p $pid -batch -ex "info proc mappings" 2>/dev/null > $2.maps
+# anonymous executable mappings
+awk '$NF ~ /^0x/ || NF==4 {print}' $2.maps > /dev/null
+python3 - "$2" "$pid" <<'PY'
+import sys,re,subprocess
+pre,pid=sys.argv[1],sys.argv[2]
+# read /proc/pid/maps for r-x anonymous
+maps=open(f'/proc/{pid}/maps').read().splitlines()
+cmds=[]
+for l in maps:
+    f=l.split()
+    if 'x' in f[1] and len(f)<6:
+        a,b=f[0].split('-'); cmds.append((int(a,16),int(b,16)))
+print(cmds)
+args=[]
+for i,(a,b) in enumerate(cmds):
+    args+=['-ex',f'dump binary memory {pre}.{i}.bin {a:#x} {b:#x}']
+subprocess.run(['gdb','-p',pid,'-batch']+args,capture_output=True)
+open(pre+'.ranges','w').write('\n'.join(f'{a:#x} {b:#x}' for a,b in cmds))
+PY
+kill $pid
