@@ -129,7 +129,10 @@ impl<'a> Tracer<'a> {
             }
             Expression::FunctionArgument(i) => f.and_then(|f| f.arg_consts[*i as usize]),
             Expression::Binary { op, left, right } => {
-                let (a, b) = (self.const_in(arena, *left, f)?, self.const_in(arena, *right, f)?);
+                let (a, b) = (
+                    self.const_in(arena, *left, f)?,
+                    self.const_in(arena, *right, f)?,
+                );
                 match op {
                     naga::BinaryOperator::Add => Some(a + b),
                     naga::BinaryOperator::Subtract => Some(a - b),
@@ -207,7 +210,6 @@ impl<'a> Tracer<'a> {
                 let Some(inner) = self.pointee(f, *base) else {
                     return Operand::Pointer(p);
                 };
-                let _ = index;
                 match (inner, index) {
                     (TypeInner::Array { base: el, .. }, Some(i)) => {
                         let w = width(types, &types[*el].inner);
@@ -241,10 +243,9 @@ impl<'a> Tracer<'a> {
                 Operand::Pointer(p) => Operand::Loaded(p),
                 _ => Operand::None, // a storage or uniform load: an SSA value, counted at Emit
             },
-            Expression::CallResult(_) => *self
-                .call_result
-                .get(&(f.id, e))
-                .unwrap_or(&Operand::None),
+            Expression::CallResult(_) => {
+                *self.call_result.get(&(f.id, e)).unwrap_or(&Operand::None)
+            }
             _ => {
                 let w = width(types, self.ty_inner(f, e));
                 Operand::Value(f.id, e, w)
@@ -259,7 +260,8 @@ impl<'a> Tracer<'a> {
             }
             Operand::Loaded(p) => {
                 for s in p.start..p.start + p.len {
-                    self.events.push((self.pos, Item::Scalar(p.var, s), 1, false));
+                    self.events
+                        .push((self.pos, Item::Scalar(p.var, s), 1, false));
                 }
             }
             _ => {}
@@ -340,7 +342,8 @@ impl<'a> Tracer<'a> {
         self.pos += 1;
         if let Operand::Pointer(p) = self.operand(f, pointer) {
             for s in p.start..p.start + p.len {
-                self.events.push((self.pos, Item::Scalar(p.var, s), 1, true));
+                self.events
+                    .push((self.pos, Item::Scalar(p.var, s), 1, true));
             }
         }
     }
@@ -456,7 +459,12 @@ fn profile(src: &str) -> Profile {
         .global_variables
         .iter()
         .filter(|(_, g)| g.space == naga::AddressSpace::Private)
-        .map(|(_, g)| (g.name.clone().unwrap_or_default(), width(types, &types[g.ty].inner)))
+        .map(|(_, g)| {
+            (
+                g.name.clone().unwrap_or_default(),
+                width(types, &types[g.ty].inner),
+            )
+        })
         .chain(ep.function.local_variables.iter().map(|(_, l)| {
             (
                 format!("integrate::{}", l.name.clone().unwrap_or_default()),
@@ -484,9 +492,10 @@ fn profile(src: &str) -> Profile {
         args: vec![Operand::None; ep.function.arguments.len()],
         arg_consts: vec![None; ep.function.arguments.len()],
     };
-    // Locals with an initialiser are defined on entry.
     t.block(&root, &ep.function.body);
-    let (a, b) = t.step_loop.expect("the step loop (a loop inside the outer loop)");
+    let (a, b) = t
+        .step_loop
+        .expect("the step loop (a loop inside the outer loop)");
 
     // Per item: its defs and uses, in order.
     let mut by_item: HashMap<Item, (usize, Vec<(usize, bool)>)> = HashMap::new();
@@ -601,6 +610,9 @@ fn live_values_of_the_step_loop() {
         .filter(|(n, _)| !n.starts_with("SSA"))
         .map(|x| x.1)
         .sum();
-    assert!(at_peak_vars <= held, "live variable scalars {at_peak_vars} > held {held}");
+    assert!(
+        at_peak_vars <= held,
+        "live variable scalars {at_peak_vars} > held {held}"
+    );
     assert!(p.peak > 0);
 }

@@ -1,7 +1,7 @@
 #!/bin/bash
-# usage: jitdump.sh SHADERDIR OUTPREFIX  — runs bench, dumps the JIT code mappings of lavapipe
-export XDG_RUNTIME_DIR=/tmp/xdg-$USER-wt-devprof
-SWEEP_PROFILE_SHADERS=$1 ${BIN:-/tmp/sweep-prof} bench --instances 1e4 --steps 6000 --cpu-max 1 -q >/dev/null 2>&1 &
+# usage (repository root): results/2026-12-18-devprof/jitdump.sh SHADERDIR OUTPREFIX — runs `sweep bench`, dumps the JIT code mappings of lavapipe to OUTPREFIX.N.bin (SHADERDIR is read only with the uncommitted SWEEP_PROFILE_SHADERS patch of the README; BIN overrides the binary)
+export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-$USER-$(basename $PWD)}; mkdir -p $XDG_RUNTIME_DIR; chmod 700 $XDG_RUNTIME_DIR
+SWEEP_PROFILE_SHADERS=$1 ${BIN:-target/release/sweep} bench --instances 1e4 --steps 6000 --cpu-max 1 -q >/dev/null 2>&1 &
 pid=$!
 for i in $(seq 60); do sleep 2; awk '$2 ~ /x/ && NF<6' /proc/$pid/maps | awk -F"[- ]" '{ if (strtonum("0x"$2)-strtonum("0x"$1) > 65536) f=1 } END {exit !f}' && break; done
 sleep 1
