@@ -23,6 +23,7 @@ mod plot;
 mod probes;
 mod results;
 mod search;
+mod shader_profile;
 mod slurm;
 mod table;
 mod tip_in;
