@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::SetupError;
 use crate::model::equilibrium::{equilibrium, Equilibrium, Load};
 use crate::model::params::DrivelineParams;
+use crate::model::periodic_start::{NoOrbit, Start};
 use crate::model::plant::{Modes, Plant, SpeedReference};
 
 use crate::units::RPM_TO_RAD_S as RPM;
@@ -25,6 +26,10 @@ pub struct SteadySettings {
     /// of the serialised form when fixed, so that the instance ids of fixed runs do not change.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub adaptive: Option<AdaptiveSettle>,
+    /// Where the run starts (grid `start`): the equilibrium (default) or on the linear periodic
+    /// orbit around it (`model::periodic_start`). Left out of the serialised form when default.
+    #[serde(skip_serializing_if = "Start::is_equilibrium")]
+    pub start: Start,
 }
 
 impl Default for SteadySettings {
@@ -33,6 +38,7 @@ impl Default for SteadySettings {
             settle_s: 4.0,
             window_revs: 40,
             adaptive: None,
+            start: Start::Equilibrium,
         }
     }
 }
@@ -102,6 +108,9 @@ pub struct RampSettings {
     pub hold_s: f64,
     /// Width of the engine-speed windows, rpm; windows tile [from_rpm, to_rpm). Default 10.
     pub window_rpm: f64,
+    /// Where the run starts, as [`SteadySettings::start`] (at `from_rpm`).
+    #[serde(skip_serializing_if = "Start::is_equilibrium")]
+    pub start: Start,
 }
 
 impl Default for RampSettings {
@@ -112,6 +121,7 @@ impl Default for RampSettings {
             duration_s: 14.0,
             hold_s: 1.0,
             window_rpm: 10.0,
+            start: Start::Equilibrium,
         }
     }
 }
@@ -209,6 +219,8 @@ pub struct Instance {
     /// Highest mean engine speed of the run, rpm (for the accuracy rule of the step size).
     pub max_speed_rpm: f64,
     pub equilibrium: Equilibrium,
+    /// Why a periodic start fell back to the equilibrium (`None`: it did not, or was not asked for).
+    pub start_fallback: Option<NoOrbit>,
 }
 
 impl Instance {
@@ -244,11 +256,12 @@ impl Instance {
                 let eq = equilibrium(&plant, p, speed, Load::of(p))?;
                 plant.vehicle = plant.vehicle.at_grade(eq.grade_sin);
                 plant.reference_slip = eq.slip;
+                let (y0, start_fallback) = eq.start_state(&plant, s.start);
                 // Generous limit: settle plus twice the nominal window duration.
                 let window_time = s.window_revs as f64 * 2.0 * std::f64::consts::PI / w;
                 Ok(Self {
                     plant,
-                    y0: eq.y.clone(),
+                    y0,
                     modes0: eq.modes,
                     schedule: Schedule::Steady {
                         settle_s: s.settle_s,
@@ -258,6 +271,7 @@ impl Instance {
                     },
                     max_speed_rpm: speed,
                     equilibrium: eq,
+                    start_fallback,
                 })
             }
             Scenario::Ramp(r) => {
@@ -280,9 +294,10 @@ impl Instance {
                 let eq = equilibrium(&plant, p, r.from_rpm, Load::Grade(p.operating.grade_sin))?;
                 plant.vehicle = plant.vehicle.at_grade(eq.grade_sin);
                 plant.reference_slip = eq.slip;
+                let (y0, start_fallback) = eq.start_state(&plant, r.start);
                 Ok(Self {
                     plant,
-                    y0: eq.y.clone(),
+                    y0,
                     modes0: eq.modes,
                     schedule: Schedule::Ramp {
                         lo_rpm: r.from_rpm,
@@ -292,6 +307,7 @@ impl Instance {
                     },
                     max_speed_rpm: r.to_rpm,
                     equilibrium: eq,
+                    start_fallback,
                 })
             }
         }

@@ -67,6 +67,7 @@ fn gpu_vs_cpu_on_2d_table_driven_instances() {
         duration_s: 4.0,
         hold_s: 1.0,
         window_rpm: 6.0,
+        ..Default::default()
     };
     let mut insts = Vec::new();
     let mut names = Vec::new();
@@ -85,6 +86,7 @@ fn gpu_vs_cpu_on_2d_table_driven_instances() {
         settle_s: 2.0,
         window_revs: 20,
         adaptive: None,
+        ..Default::default()
     };
     for (speed, torque) in [(1010.0, 60.0), (1035.0, 110.0), (1050.0, 150.0)] {
         let mut p = with_map(ControlLaw::Default);
@@ -152,6 +154,7 @@ fn a_map_with_one_torque_point_runs_as_its_speed_curve() {
         duration_s: 2.0,
         hold_s: 0.5,
         window_rpm: 10.0,
+        ..Default::default()
     });
     let mut curve = DrivelineParams::default();
     curve.controller.table_speed_rpm = vec![1000.0, 1020.0, 1040.0];

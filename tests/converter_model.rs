@@ -116,6 +116,7 @@ fn inertias_only_runs_on_the_device_as_on_the_cpu() {
         settle_s: 1.0,
         window_revs: 8,
         adaptive: None,
+        ..Default::default()
     });
     let insts: Vec<Instance> = [1000.0, 1250.0, 1500.0]
         .iter()

@@ -412,6 +412,7 @@ fn ramp_windows_match_the_cpu_reference() {
         duration_s: 2.0,
         hold_s: 0.2,
         window_rpm: 20.0,
+        ..Default::default()
     };
     let mut insts = Vec::new();
     for (k, slip) in [0.0, 5.0, 20.0, 40.0, 60.0].iter().enumerate() {
@@ -599,6 +600,7 @@ fn table_driven_ramps_match_the_cpu_reference() {
         duration_s: 4.0,
         hold_s: 1.0,
         window_rpm: 6.0,
+        ..Default::default()
     };
     let many: (Vec<f64>, Vec<f64>) = (0..300)
         .map(|i| {

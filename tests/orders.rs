@@ -19,6 +19,7 @@ fn steady(p: &DrivelineParams, orders: &OrderSet, settle_s: f64, revs: u32) -> I
             settle_s,
             window_revs: revs,
             adaptive: None,
+            ..Default::default()
         }),
     )
     .expect("equilibrium");

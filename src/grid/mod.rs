@@ -131,8 +131,16 @@ const STEADY_KEYS: &[&str] = &[
     "settle_tol_rpm",
     "settle_tol_u",
     "settle_tol_rel",
+    "start",
 ];
-const RAMP_KEYS: &[&str] = &["from_rpm", "to_rpm", "duration_s", "hold_s", "window_rpm"];
+const RAMP_KEYS: &[&str] = &[
+    "from_rpm",
+    "to_rpm",
+    "duration_s",
+    "hold_s",
+    "window_rpm",
+    "start",
+];
 const GENERATOR_KEYS: &[&str] = &["range", "step", "linspace", "logspace"];
 const SCENARIOS: &[&str] = &["steady", "ramp", "jig", "characteristic"];
 const BACKENDS: &[&str] = &["auto", "gpu", "cpu"];

@@ -249,7 +249,7 @@ pub(super) fn parse_steady(cx: &Ctx, v: &Item) -> Result<SteadySettings, GridErr
         cx,
         v,
         "[sweep.steady]",
-        "a table (settle_s, window_revs, settle, settle_revs, settle_tol_*)",
+        "a table (settle_s, window_revs, settle, settle_revs, settle_tol_*, start)",
     )?;
     let mut s = SteadySettings::default();
     let mut mode = None;
@@ -277,6 +277,7 @@ pub(super) fn parse_steady(cx: &Ctx, v: &Item) -> Result<SteadySettings, GridErr
                 }
                 s.window_revs = n as u32;
             }
+            "start" => s.start = parse_start(cx, x, &key)?,
             "settle" => match string(cx, x, &key, "\"fixed\" or \"adaptive\"")? {
                 "fixed" => mode = Some((false, x.span())),
                 "adaptive" => mode = Some((true, x.span())),
@@ -338,18 +339,37 @@ pub(super) fn parse_steady(cx: &Ctx, v: &Item) -> Result<SteadySettings, GridErr
     Ok(s)
 }
 
+/// `start = "equilibrium" | "periodic"` (`model::periodic_start::Start`).
+fn parse_start(
+    cx: &Ctx,
+    x: &Item,
+    key: &str,
+) -> Result<crate::model::periodic_start::Start, GridError> {
+    use crate::model::periodic_start::Start;
+    const WHAT: &str = "\"equilibrium\" or \"periodic\"";
+    match string(cx, x, key, WHAT)? {
+        "equilibrium" => Ok(Start::Equilibrium),
+        "periodic" => Ok(Start::Periodic),
+        _ => Err(expected(cx, x, key, WHAT)),
+    }
+}
+
 pub(super) fn parse_ramp(cx: &Ctx, v: &Item) -> Result<RampSettings, GridError> {
     let t = table_of(
         cx,
         v,
         "[sweep.ramp]",
-        "a table (from_rpm, to_rpm, duration_s, hold_s, window_rpm)",
+        "a table (from_rpm, to_rpm, duration_s, hold_s, window_rpm, start)",
     )?;
     let mut r = RampSettings::default();
     let mut spans: Vec<(String, Range<usize>)> = Vec::new();
     for (k, x) in entries(t) {
         let name = k.get_ref().as_ref();
         let key = format!("[sweep.ramp] {name}");
+        if name == "start" {
+            r.start = parse_start(cx, x, &key)?;
+            continue;
+        }
         let slot = match name {
             "from_rpm" => &mut r.from_rpm,
             "to_rpm" => &mut r.to_rpm,

@@ -12,6 +12,7 @@ use crate::model::clutch::LockupClutch;
 use crate::model::control::Law;
 use crate::model::converter::SteadyConverter;
 use crate::model::params::{DrivelineParams, LoadSpec};
+use crate::model::periodic_start::{linear_orbit, NoOrbit, Start};
 use crate::model::plant::{idx, Layout, Modes, Plant};
 use crate::units::{rad_s_to_rpm, rpm_to_rad_s};
 
@@ -31,6 +32,22 @@ pub struct Equilibrium {
     /// Slip ω_p − ω_t, rad/s.
     pub slip: f64,
     pub converter: SteadyConverter,
+}
+
+impl Equilibrium {
+    /// The start state for `start` on `plant` (compiled with the equilibrium's grade): the
+    /// equilibrium itself, or the linear periodic orbit around it at θ = 0
+    /// ([`crate::model::periodic_start`]). A periodic start that cannot be built falls back to the
+    /// equilibrium and returns why.
+    pub fn start_state(&self, plant: &Plant<f64>, start: Start) -> (Vec<f64>, Option<NoOrbit>) {
+        match start {
+            Start::Equilibrium => (self.y.clone(), None),
+            Start::Periodic => match linear_orbit(plant, &self.y, &self.modes) {
+                Ok(orbit) => (orbit.state_at(0.0), None),
+                Err(why) => (self.y.clone(), Some(why)),
+            },
+        }
+    }
 }
 
 /// How the load is fixed for [`equilibrium`].

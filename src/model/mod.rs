@@ -10,6 +10,7 @@ pub mod engine;
 pub mod equilibrium;
 pub mod fuel_map;
 pub mod params;
+pub mod periodic_start;
 pub mod plant;
 pub mod solve;
 pub mod spec;

@@ -47,6 +47,10 @@ pub(crate) struct InstanceArgs {
     /// Step size, s (within [1e-7, 1e-2]).
     #[arg(long, default_value_t = 1e-4, value_parser = step_s, allow_negative_numbers = true)]
     pub(crate) dt: f64,
+    /// Where the run starts: the unpulsed equilibrium, or on the linear periodic orbit around it
+    /// (docs/model.md §4; the grid's `start`).
+    #[arg(long, default_value = "equilibrium", value_parser = ["equilibrium", "periodic"])]
+    pub(crate) start: String,
 }
 
 impl InstanceArgs {
@@ -54,7 +58,20 @@ impl InstanceArgs {
     fn prepare(&self) -> Result<Instance> {
         let mut p = self.file.params()?;
         apply_overrides(&mut p, &self.set)?;
-        Instance::prepare(&p, &scenario_named(&self.scenario)?).context("preparing the instance")
+        let mut scenario = scenario_named(&self.scenario)?;
+        let start = match self.start.as_str() {
+            "periodic" => sweep::model::periodic_start::Start::Periodic,
+            _ => sweep::model::periodic_start::Start::Equilibrium,
+        };
+        match &mut scenario {
+            Scenario::Steady(s) => s.start = start,
+            Scenario::Ramp(r) => r.start = start,
+        }
+        let inst = Instance::prepare(&p, &scenario).context("preparing the instance")?;
+        if let Some(why) = &inst.start_fallback {
+            log!("periodic start not built ({why}): starting at the equilibrium");
+        }
+        Ok(inst)
     }
 }
 
