@@ -17,6 +17,7 @@ mod hostile_values;
 mod inputs;
 mod integrity;
 mod orders;
+mod periodic_start;
 mod physics;
 mod plot;
 mod probes;

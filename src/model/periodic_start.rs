@@ -82,7 +82,9 @@ pub const MAX_SPEED_RIPPLE: f64 = 0.2;
 pub enum NoOrbit {
     #[error("the linearised driveline is not finite at the equilibrium")]
     NonFinite,
-    #[error("the linearised driveline is singular at engine order {order} (jpω₀ is an eigenvalue)")]
+    #[error(
+        "the linearised driveline is singular at engine order {order} (jpω₀ is an eigenvalue)"
+    )]
     Singular { order: f64 },
     #[error("the linear response resonates: a speed ripple of {ripple:.3} × ω₀ (above {MAX_SPEED_RIPPLE})")]
     Resonant { ripple: f64 },

@@ -63,9 +63,11 @@ impl InstanceArgs {
             "periodic" => sweep::model::periodic_start::Start::Periodic,
             _ => sweep::model::periodic_start::Start::Equilibrium,
         };
-        match &mut scenario {
-            Scenario::Steady(s) => s.start = start,
-            Scenario::Ramp(r) => r.start = start,
+        if let Scenario::Steady(s) = &mut scenario {
+            s.start = start;
+        }
+        if let Scenario::Ramp(r) = &mut scenario {
+            r.start = start;
         }
         let inst = Instance::prepare(&p, &scenario).context("preparing the instance")?;
         if let Some(why) = &inst.start_fallback {
