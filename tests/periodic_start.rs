@@ -184,9 +184,9 @@ fn the_start_is_deterministic_and_the_default_is_the_equilibrium() {
     assert!(ripple > 1.0 && ripple < 200.0, "{ripple} rpm");
 }
 
-/// A response beyond where the linearisation means anything (here the pulse made 12× larger: an
-/// engine-speed ripple of ≈ 55 % of the mean) is refused with its size, and the start falls back
-/// to the equilibrium with the reason.
+/// A response beyond where the linearisation means anything (here the pulse made 12× larger, far
+/// above the 20 % ripple bound) is refused with its size, and the start falls back to the
+/// equilibrium with the reason.
 #[test]
 fn an_absurd_response_falls_back_to_the_equilibrium() {
     let inst = steady(0.0, 4.0, 40, Start::Equilibrium);

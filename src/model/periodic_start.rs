@@ -73,8 +73,8 @@ pub const MAX_ORDER: f64 = 8.0;
 /// is rounding: the I4's odd and half orders are exactly zero).
 pub const NEGLIGIBLE: f64 = 1e-9;
 /// Largest speed ripple (engine, plate, turbine) accepted, as a fraction of the mean engine speed.
-/// The default driveline's ripple is ≈ 1 %; 20 % means a resonance or a linearisation far outside
-/// its range.
+/// At 1250 rpm, 150 N m the default driveline's engine ripple is ≈ ±5 % (orders 2, 4, 6: 29, 6.5
+/// and 1.5 rpm); 20 % means a resonance or a linearisation far outside its range.
 pub const MAX_SPEED_RIPPLE: f64 = 0.2;
 
 /// Why no linear orbit was built (the run then starts at the equilibrium).
