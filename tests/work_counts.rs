@@ -36,6 +36,7 @@ fn instance_steps_split_at_the_measuring_start_on_the_cpu() {
         settle_s: 4.0,
         window_revs: 4,
         adaptive,
+        ..Default::default()
     };
     let p = DrivelineParams::default();
     let fixed = Instance::prepare(&p, &Scenario::Steady(settings(None))).unwrap();
@@ -81,6 +82,7 @@ fn instance_steps_split_at_the_measuring_start_on_the_cpu() {
             duration_s: 1.0,
             hold_s: 0.1,
             window_rpm: 50.0,
+            ..Default::default()
         }),
     )
     .unwrap();
@@ -127,6 +129,7 @@ fn device_step_counts_equal_the_cpu_reference() {
                 revs: 4,
                 ..Default::default()
             }),
+            ..Default::default()
         },
     );
     insts.extend(adaptive);
@@ -136,6 +139,7 @@ fn device_step_counts_equal_the_cpu_reference() {
         duration_s: 0.6,
         hold_s: 0.1,
         window_rpm: 50.0,
+        ..Default::default()
     };
     for slip in [0.0, 20.0] {
         let mut p = DrivelineParams::default();
