@@ -57,9 +57,14 @@ def test_the_frame_has_the_csv_columns_and_the_contract_dtypes(quick_runs):
 
 
 def test_a_grid_as_a_dict_runs_and_concatenates_with_the_file_run(quick_runs, tmp_path):
-    frame, _, _ = quick_runs
+    frame, py, _ = quick_runs
+    # quick.toml takes the default step (the automatic rule over its own instances); the dict grid
+    # names the same step, read from the run's manifest, so that its instances are quick's.
+    import json
+
+    step = json.loads((py / "manifest.json").read_text())["step"]["dt_s"]
     grid = {
-        "sweep": {"name": "dict", "scenario": "steady", "step": 1e-4},
+        "sweep": {"name": "dict", "scenario": "steady", "step": step},
         "base": {"operating.torque": 150},
         "axes": {"operating.speed_rpm": [1250], "controller.slip_rpm": [20, 40]},  # quick's axis order
     }

@@ -53,7 +53,8 @@ impl std::fmt::Display for FolderState {
 pub struct StepRecord {
     /// The integration step, s.
     pub dt_s: f64,
-    /// "given" or "auto".
+    /// "given", "auto", "default" (the automatic rule, the grid naming no step) or
+    /// "default-fallback" (1e-4 s where the rule could not run).
     pub source: String,
     /// The automatic rule's numbers (`dt_s`, `dt_stability_s`, `dt_accuracy_s`, `lambda_max` in
     /// 1/s, `examined`), when it ran.
