@@ -15,9 +15,12 @@
 //!   holds that torque at the ramp's start ([`grade_for_torque`]), against locked and constant
 //!   slip on the same grade (variants `map at T N m`, `locked at T N m`, `constant at T N m`).
 //!
-//! Both run on the backend the study asked for (`manifest.json`'s `backend_requested`: `auto`, `gpu`
-//! or `cpu`, resolved by [`crate::integrate::integrate`] as every batch of `sweep run` is), unless
-//! [`LoopOptions::backend`] overrides it. The table-driven setpoint runs on the device too
+//! Both run on the backend the study asked for (`manifest.json`'s `backend_requested`), unless
+//! [`LoopOptions::backend`] overrides it, with one exception: a study that asked for `auto` replays
+//! on the CPU f64 reference. The replays are a handful of long instances, which a lockstep device
+//! cannot fill, and on a software adapter they were 200× slower than on the CPU (grids/slip-map-2d
+//! on this project's 2-core VM: the closed loop took 143 s on lavapipe, 0.70 s on the CPU). A
+//! study that asked for `gpu` still replays there. The table-driven setpoint runs on the device too
 //! (`codegen::slip_setpoint`); what ran is recorded in [`ClosedLoopReport::backend`]. A study that
 //! asked for `gpu` on a machine without an adapter gets a note instead of the closed loop
 //! ([`LoopError::Integrate`]), as `sweep run --backend gpu` would fail there.
@@ -44,7 +47,8 @@ pub struct LoopOptions {
     pub grade_sin: f64,
     /// Integration step, s (default: the study's).
     pub step_s: Option<f64>,
-    /// Backend of the re-simulation and the ramps (default: the study's `backend_requested`).
+    /// Backend of the re-simulation and the ramps (default: the study's `backend_requested`;
+    /// `auto` replays on the CPU, see the module doc).
     pub backend: Option<Backend>,
 }
 
@@ -283,10 +287,10 @@ pub fn close_the_loop(
 ) -> Result<ClosedLoopReport, LoopError> {
     let (base, study_dt) = study_base(manifest)?;
     let dt = opts.step_s.unwrap_or(study_dt);
-    let backend = opts
-        .backend
-        .or(manifest.map(|m| m.backend_requested))
-        .unwrap_or_default();
+    let backend = match opts.backend.or(manifest.map(|m| m.backend_requested)) {
+        Some(Backend::Auto) | None => Backend::Cpu,
+        Some(b) => b,
+    };
     let scenario: Option<Scenario> = manifest.map(|m| m.scenario.clone());
     let (raw_n, raw_s) = table_points(windows, |w| w.raw_slip_rpm);
     let (sm_n, sm_s) = table_points(windows, |w| w.smoothed_slip_rpm);
