@@ -68,7 +68,11 @@ one() { # case variant backend rep
   rm -rf "$out"
   [ "$1" = steady-1e4 ] && extra=(--no-plots)
   t0=$(date +%s.%N)
-  "$SWEEP" run "$grid" --backend "$3" --out "$out" --format csv -q "${extra[@]}" >/dev/null
+  # Exit 2 is a finished run with instances that did not complete (the 10⁴ grid has infeasible
+  # operating points beyond full load): a result, not a failure of the measurement.
+  local rc=0
+  "$SWEEP" run "$grid" --backend "$3" --out "$out" --format csv -q "${extra[@]}" >/dev/null || rc=$?
+  [ "$rc" -eq 0 ] || [ "$rc" -eq 2 ] || { echo "sweep run failed ($rc): $grid" >&2; exit "$rc"; }
   t1=$(date +%s.%N)
   local integ
   integ=$(python3 -c "import json,sys; print(round(json.load(open(sys.argv[1]))['timings_s']['integrate'],2))" "$out/manifest.json")
