@@ -307,18 +307,8 @@ fn a_dcm_or_matrix_file_gives_the_controller_its_2d_map() {
 #[test]
 #[ignore = "unfinished: the settled-window rule still admits the ramp's second window, where the setpoint is 0.6 rpm off the map at the window means (measured on map_at_150.0_N_m, 1110-1120 rpm)"]
 fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
-    use crate::cases::{col, csv_rows, sweep, text};
-    let dir = scratch("closed-loop");
-    let out = dir.join("run");
-    let o = sweep(&[
-        "run",
-        "grids/slip-map-2d.toml",
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(matches!(o.status.code(), Some(0 | 2)), "{}", text(&o));
+    use crate::cases::{col, csv_rows};
+    let (dir, out) = run_slip_map_2d("closed-loop", &[]);
     let (h, rows) = csv_rows(&out.join("closed_loop.csv"));
     let (cv, cc, cs, cm, cr, ce, ct) = (
         col(&h, "variant"),
@@ -409,21 +399,10 @@ fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
 /// residual (< 0.4 N m, < 0.3 rpm at 3 s after the step, tests/tip_in.rs), worth < 0.1 rpm at the
 /// map's gradients.
 #[test]
-#[ignore = "unverified: written at the session's deadline and not yet run once (its tolerances are from tests/tip_in.rs, not measured on this map); run with --ignored and fix or un-ignore"]
+#[ignore = "fails on the physics, not the test: the map case recovers (slip within 0.5 rpm of its setpoint), but its `after` window's mean torque is 146.3 N m, not the tip-in's 150 (1100 rpm, 100 → 150 N m), so its setpoint is 48.19 rpm against the map's 48.86 at 150 N m; why the load after the step falls short of to_torque_nm is not yet found"]
 fn the_2d_map_recovers_from_tip_ins_in_the_closed_loop_of_slip_map_2d() {
-    use crate::cases::{col, csv_rows, sweep, text};
-    let dir = scratch("closed-loop-tip-in");
-    let out = dir.join("run");
-    let o = sweep(&[
-        "run",
-        "grids/slip-map-2d.toml",
-        "--backend",
-        "cpu",
-        "--no-plots",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(matches!(o.status.code(), Some(0 | 2)), "{}", text(&o));
+    use crate::cases::{col, csv_rows};
+    let (dir, out) = run_slip_map_2d("closed-loop-tip-in", &["--no-plots"]);
     let (h, rows) = csv_rows(&out.join("closed_loop_tip_in.csv"));
     let c = |name: &str| col(&h, name);
     let map = sweep::results::calibration::read_dcm(&out.join("slip_table.dcm")).unwrap();
@@ -478,4 +457,22 @@ fn the_2d_map_recovers_from_tip_ins_in_the_closed_loop_of_slip_map_2d() {
         "{summary}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `sweep run grids/slip-map-2d.toml --backend cpu EXTRA` into a scratch folder `name`: (the
+/// folder, the results folder). Exit 2 is expected: the map's 200 N m cells below 1500 rpm are
+/// beyond full load.
+fn run_slip_map_2d(name: &str, extra: &[&str]) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = scratch(name);
+    let out = dir.join("run");
+    let mut args = vec!["run", "grids/slip-map-2d.toml", "--backend", "cpu"];
+    args.extend(extra);
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = crate::cases::sweep(&args);
+    assert!(
+        matches!(o.status.code(), Some(0 | 2)),
+        "{}",
+        crate::cases::text(&o)
+    );
+    (dir, out)
 }

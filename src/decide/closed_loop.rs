@@ -211,6 +211,21 @@ fn grade_for_torque(base: &DrivelineParams, speed_rpm: f64, torque_nm: f64) -> R
         .map_err(|e| e.to_string())
 }
 
+/// A 2-D map's torque axis and its slips (speed-major): refused when the map is 1-D
+/// ([`LoopError::NoTable`]) or has a cell without a value ([`LoopError::MapHasHoles`]).
+pub(super) fn map_axis_and_slips(
+    map: &CalibrationTable,
+) -> Result<(&crate::results::calibration::CalibrationAxis, Vec<f64>), LoopError> {
+    let y = map.y.as_ref().ok_or(LoopError::NoTable)?;
+    let slips = map
+        .values
+        .iter()
+        .copied()
+        .collect::<Option<_>>()
+        .ok_or(LoopError::MapHasHoles)?;
+    Ok((y, slips))
+}
+
 /// The ramp variants of a 2-D map over speed × torque: for each of the map's torques, locked,
 /// constant slip and the map, on the grade that gives that torque at the ramp's start.
 fn map_variants(
@@ -218,13 +233,7 @@ fn map_variants(
     map: &CalibrationTable,
     opts: &LoopOptions,
 ) -> Result<Vec<VariantSpec>, LoopError> {
-    let y = map.y.as_ref().ok_or(LoopError::NoTable)?;
-    let slips: Vec<f64> = map
-        .values
-        .iter()
-        .copied()
-        .collect::<Option<_>>()
-        .ok_or(LoopError::MapHasHoles)?;
+    let (y, slips) = map_axis_and_slips(map)?;
     let mut specs = Vec::new();
     for &t in &y.points {
         let grade = grade_for_torque(base, opts.ramp.from_rpm, t);

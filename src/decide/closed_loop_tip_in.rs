@@ -56,13 +56,7 @@ type Plan = (&'static str, Policy, Vec<(f64, f64, f64)>);
 
 /// The tip-ins of a 2-D map: between consecutive torque rows at its first, middle and last speed.
 fn map_plan(map: &CalibrationTable) -> Result<Plan, LoopError> {
-    let y = map.y.as_ref().ok_or(LoopError::NoTable)?;
-    let slips: Vec<f64> = map
-        .values
-        .iter()
-        .copied()
-        .collect::<Option<_>>()
-        .ok_or(LoopError::MapHasHoles)?;
+    let (y, slips) = super::closed_loop::map_axis_and_slips(map)?;
     let xs = &map.x.points;
     let mut speeds = vec![xs[0], xs[xs.len() / 2], xs[xs.len() - 1]];
     speeds.dedup();

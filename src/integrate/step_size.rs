@@ -56,30 +56,9 @@ pub struct StepChoice {
     pub examined: usize,
 }
 
-/// The Jacobian ∂f/∂y of the driveline at `y0` for fixed modes, by central differences with
-/// relative steps of 1e-6 (absolute 1e-9 near zero).
-pub fn jacobian(
-    plant: &crate::model::plant::Plant<f64>,
-    y0: &[f64],
-    modes: &Modes<f64>,
-) -> nalgebra::DMatrix<f64> {
-    let n = y0.len();
-    let mut jac = nalgebra::DMatrix::<f64>::zeros(n, n);
-    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-    let mut y = y0.to_vec();
-    for j in 0..n {
-        let h = 1e-6 * y0[j].abs().max(1e-3);
-        y[j] = y0[j] + h;
-        plant.rhs(0.0, &y, modes, &mut fp);
-        y[j] = y0[j] - h;
-        plant.rhs(0.0, &y, modes, &mut fm);
-        y[j] = y0[j];
-        for i in 0..n {
-            jac[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
-        }
-    }
-    jac
-}
+/// The driveline's Jacobian ∂f/∂y for fixed modes (central differences), shared with the
+/// periodic start.
+pub use crate::model::periodic_start::jacobian;
 
 /// Spectral radius `max |λ_i|` of the Jacobian at the initial state, taken with the clutch stuck
 /// and the damper pushed into hard-stop contact by p_95 (so the contact stiffness and damping are
