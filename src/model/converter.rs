@@ -396,27 +396,27 @@ pub fn characteristic(
         .collect()
 }
 
-/// The coupling point: the speed ratio at which the locked-stator torque ratio falls to 1 (where the
-/// stator reaction changes sign and the one-way clutch releases), found by bisection.
+/// The coupling point at pump speed `pump_rpm`: the speed ratio `SR_c = ω_t/ω_p` above which the
+/// stator freewheels (docs/model.md §2.3). Below it the locked stator supplies a reaction
+/// `−τ_s ≥ 0` and the torque ratio is above 1; at `SR_c` that reaction falls through zero, the
+/// one-way clutch releases, and above it the free stator carries no torque (TR = 1).
+///
+/// Found by bisection on the stator mode of the steady state ([`Converter::steady_state`]) over
+/// `[0, 0.999]`, so it needs no locked-stator steady state above `SR_c`, which some fitted
+/// geometries lack. `Some(0.0)` if the stator is already free at stall; `None` if it is still
+/// locked at 0.999 or the steady state does not exist at stall.
 pub fn coupling_point(conv: &Converter<f64>, pump_rpm: f64) -> Option<f64> {
     let w_p = rpm_to_rad_s(pump_rpm);
-    let reaction = |sr: f64| {
-        let q = conv.steady_flow(w_p, sr * w_p, false)?;
-        Some(-conv.flow(w_p, sr * w_p, 0.0, q).tau[2])
-    };
-    let (mut lo, mut hi) = (0.0, 0.999);
-    if reaction(lo)? < 0.0 || reaction(hi)? > 0.0 {
-        return None;
-    }
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if reaction(mid)? >= 0.0 {
-            lo = mid;
-        } else {
-            hi = mid;
+    let stator_locked = |sr: f64| conv.steady_state(w_p, sr * w_p).map(|s| !s.stator_free);
+    match (stator_locked(0.0)?, stator_locked(0.999)) {
+        (false, _) => Some(0.0),
+        (true, Some(true)) => None,
+        _ => {
+            let (lo, hi) =
+                crate::model::solve::bisect(0.0, 0.999, |sr| stator_locked(sr).unwrap_or(false));
+            Some(0.5 * (lo + hi))
         }
     }
-    Some(0.5 * (lo + hi))
 }
 
 #[cfg(test)]
@@ -425,6 +425,28 @@ mod tests {
 
     fn conv() -> Converter<f64> {
         Converter::from_params(&ConverterParams::default())
+    }
+
+    /// The coupling point is where the steady state's stator releases: just below it the locked
+    /// stator supplies a positive reaction and multiplies torque (TR > 1), just above it the stator
+    /// is free and TR = 1 exactly; and it is the zero of the locked-stator reaction (the definition
+    /// evaluated independently, where the locked-stator steady flow exists).
+    #[test]
+    fn the_coupling_point_is_where_the_stator_reaction_changes_sign() {
+        let c = conv();
+        let pump_rpm = 1500.0;
+        let w_p = rpm_to_rad_s(pump_rpm);
+        let sr_c = coupling_point(&c, pump_rpm).expect("a coupling point");
+        let below = c.steady_state(w_p, (sr_c - 1e-6) * w_p).unwrap();
+        let above = c.steady_state(w_p, (sr_c + 1e-6) * w_p).unwrap();
+        assert!(!below.stator_free && above.stator_free);
+        assert!(below.tau[1] / -below.tau[0] > 1.0);
+        assert!((above.tau[1] / -above.tau[0] - 1.0).abs() < 1e-9);
+        let reaction = |sr: f64| {
+            let q = c.steady_flow(w_p, sr * w_p, false).unwrap();
+            -c.flow(w_p, sr * w_p, 0.0, q).tau[2]
+        };
+        assert!(reaction(sr_c - 1e-6) > 0.0 && reaction(sr_c + 1e-6) < 0.0);
     }
 
     #[test]

@@ -39,7 +39,7 @@ pub mod output;
 pub mod sheet;
 
 use crate::error::ParamError;
-use crate::model::converter::{characteristic, CharacteristicPoint, Converter};
+use crate::model::converter::{characteristic, coupling_point, CharacteristicPoint, Converter};
 use crate::model::params::{ConverterParams, DrivelineParams};
 use crate::results::ResultsError;
 
@@ -244,26 +244,10 @@ fn residuals(c: &ConverterParams, sheet: &DataSheet) -> Option<Vec<f64>> {
     Some(r)
 }
 
-/// The speed ratio at which the stator starts to freewheel, which is where the torque ratio falls
-/// to 1 (a free stator carries no torque, docs/model.md §2.3): bisection on the stator mode of the
-/// steady state between 0 and 0.999. `None` if the stator is still locked at 0.999.
-///
-/// (`model::converter::coupling_point` bisects the locked-stator reaction instead and gives no
-/// answer when the locked stator has no steady state at 0.999, as for some fitted geometries.)
+/// The speed ratio at which the fitted model's stator starts to freewheel, which is where the torque
+/// ratio falls to 1 (a free stator carries no torque): [`coupling_point`] at the fit's pump speed.
 pub fn coupling_speed_ratio(conv: &Converter<f64>) -> Option<f64> {
-    let w_p = crate::units::rpm_to_rad_s(PUMP_RPM);
-    let locked = |sr: f64| {
-        conv.steady_state(w_p, sr * w_p)
-            .is_some_and(|s| !s.stator_free)
-    };
-    if !locked(0.0) {
-        return Some(0.0);
-    }
-    if locked(0.999) {
-        return None;
-    }
-    let (lo, hi) = crate::model::solve::bisect(0.0, 0.999, locked);
-    Some(0.5 * (lo + hi))
+    coupling_point(conv, PUMP_RPM)
 }
 
 fn with_values(start: &ConverterParams, x: &[f64]) -> ConverterParams {
