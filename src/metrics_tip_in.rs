@@ -40,13 +40,42 @@ pub struct TipInMetrics {
     pub recovery_s: Option<f64>,
 }
 
-impl TipInMetrics {
-    /// The metrics of a tip-in run (`None` for another scenario).
-    pub fn of(inst: &Instance, r: &InstanceResult) -> Option<Self> {
+/// What the transient metrics need of a tip-in instance besides its result: the governor's
+/// reference and the width of the transient bins. Taken from the prepared instance, so that a
+/// caller that hands the instance to an integrator (`sweep run`'s batches) can keep it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TipInFrame {
+    /// The governor's reference, rpm.
+    pub speed_ref_rpm: f64,
+    /// Width of a transient bin ([`Schedule::TipIn`]'s `bin_s`), s.
+    pub bin_s: f64,
+}
+
+impl TipInFrame {
+    /// The frame of a tip-in instance (`None` for another scenario).
+    pub fn of(inst: &Instance) -> Option<Self> {
         let Schedule::TipIn { bin_s, .. } = inst.schedule else {
             return None;
         };
-        let speed_ref_rpm = rad_s_to_rpm(inst.plant.speed_ref.w0);
+        Some(Self {
+            speed_ref_rpm: rad_s_to_rpm(inst.plant.speed_ref.w0),
+            bin_s,
+        })
+    }
+}
+
+impl TipInMetrics {
+    /// The metrics of a tip-in run (`None` for another scenario).
+    pub fn of(inst: &Instance, r: &InstanceResult) -> Option<Self> {
+        Some(Self::of_frame(TipInFrame::of(inst)?, r))
+    }
+
+    /// The metrics of a tip-in run from its frame and its result.
+    pub fn of_frame(frame: TipInFrame, r: &InstanceResult) -> Self {
+        let TipInFrame {
+            speed_ref_rpm,
+            bin_s,
+        } = frame;
         let window = |k: usize| r.windows.get(k).cloned().flatten();
         let (before, after) = (window(0), window(1));
         // (bin end after the step s, e_r, s̄_r, stuck, n̄_r) of each transient revolution.
@@ -90,7 +119,7 @@ impl TipInMetrics {
             .map(|(_, w)| w.stick_fraction)
             .chain(after.iter().map(|a| a.stick_fraction))
             .fold(0.0, f64::max);
-        Some(Self {
+        Self {
             speed_ref_rpm,
             before,
             after,
@@ -100,6 +129,27 @@ impl TipInMetrics {
             stick_fraction_max,
             speed_dev_max_rpm: speed_dev,
             recovery_s,
-        })
+        }
+    }
+}
+
+impl TipInMetrics {
+    /// The transient cells of a metrics.csv row, in the order of
+    /// [`crate::results::schema::TIP_IN_COLUMNS`] (empty when `m` is `None`: the instance did not
+    /// complete).
+    pub fn cells(m: Option<&Self>) -> Vec<String> {
+        use crate::results::float_cell;
+        let Some(m) = m else {
+            return vec![String::new(); crate::results::schema::TIP_IN_COLUMNS.len()];
+        };
+        vec![
+            float_cell(m.transient_revolutions as f64),
+            float_cell(m.slip_err_peak_rpm),
+            float_cell(m.slip_min_rpm),
+            float_cell(m.stick_fraction_max),
+            float_cell(m.speed_dev_max_rpm),
+            m.recovery_s.is_some().to_string(),
+            m.recovery_s.map_or(String::new(), float_cell),
+        ]
     }
 }

@@ -310,3 +310,262 @@ fn tip_in_windows_match_the_cpu_reference() {
         worst[0], worst[1], worst[2], worst[3]
     );
 }
+
+/// A grid's `[sweep.tip_in]`: each key within its bound, named with file, line and key; the cross
+/// check `window_s ≤ step_s`; an unknown key with the nearest one; the settings of another
+/// scenario; and `[objectives]`/`[table]`, which the tip-in's rows do not feed (yet).
+#[test]
+fn tip_in_grid_settings_are_checked_with_file_line_and_key() {
+    use sweep::grid::SweepPlan;
+    let grid = |tip_in: &str, extra: &str| {
+        format!(
+            "[sweep]\nscenario = \"tip_in\"\n[sweep.tip_in]\n{tip_in}\n[axes]\n\"controller.slip_rpm\" = [0, 30]\n{extra}"
+        )
+    };
+    let ok = SweepPlan::parse(&grid("to_torque_nm = 170\nafter_s = 2", ""), "t.toml").unwrap();
+    let Scenario::TipIn(s) = &ok.scenario else {
+        panic!("{:?}", ok.scenario)
+    };
+    assert_eq!((s.to_torque_nm, s.after_s, s.step_s), (170.0, 2.0, 5.0));
+    assert_eq!(ok.window_bounds().len(), 2, "a `before` and an `after` row");
+    let cases = [
+        (grid("rise_s = 0", ""), "t.toml:4:10: [sweep.tip_in] rise_s", "[0.001, 60] s"),
+        (grid("to_torque_nm = 6000", ""), "t.toml:4:16: [sweep.tip_in] to_torque_nm", "[0, 5000] N m"),
+        (grid("step_s = 2\nwindow_s = 3", ""), "t.toml:5:12: [sweep.tip_in]", "must not exceed tip_in.step_s = 2"),
+        (grid("after = 2", ""), "t.toml:4:1: [sweep.tip_in]", "did you mean `after_s`"),
+        (grid("step_s = \"3\"", ""), "t.toml:4:10: [sweep.tip_in] step_s", "number"),
+        (
+            grid("", "[objectives]\nminimise = [\"fuel_index\", \"nvh_index\"]\n"),
+            "[objectives]",
+            "not supported with scenario = \"tip_in\"",
+        ),
+        (
+            grid("", "[table]\nminimise = \"fuel_index\"\n"),
+            "[table]",
+            "not supported with scenario = \"tip_in\"",
+        ),
+        (
+            "[sweep]\nscenario = \"steady\"\n[sweep.tip_in]\nstep_s = 3\n[axes]\n\"controller.slip_rpm\" = [0]\n".to_string(),
+            "t.toml:3:1: [sweep.tip_in]",
+            "scenario = \"steady\"",
+        ),
+        (
+            "[sweep]\nscenario = \"tipin\"\n[axes]\n\"controller.slip_rpm\" = [0]\n".to_string(),
+            "[sweep] scenario",
+            "did you mean `tip_in`",
+        ),
+    ];
+    for (text, at, what) in cases {
+        let e = SweepPlan::parse(&text, "t.toml").unwrap_err().to_string();
+        assert!(e.contains(at) && e.contains(what), "{text}\n→ {e}");
+    }
+}
+
+/// A grid's batch of tip-ins at several speeds shares the largest transient bin count
+/// (`run::tip_in::share_bins`), so it runs as one device group; each instance's windows and
+/// transient metrics still match the CPU reference, to the tolerances of
+/// `tip_in_windows_match_the_cpu_reference` above (f32 against f64 over the same revolutions).
+#[test]
+fn a_tip_in_grid_batch_matches_the_cpu_reference_on_the_device() {
+    let Some(mut ctx) = crate::gpu_vs_cpu::context() else {
+        return;
+    };
+    let text = "[sweep]\nscenario = \"tip_in\"\nstep = 1e-4\n[sweep.tip_in]\nto_torque_nm = 170\nstep_s = 2\nafter_s = 1.5\nwindow_s = 0.5\n[base]\n\"operating.torque\" = 140\n[axes]\n\"operating.speed_rpm\" = [1100, 1400]\n\"controller.slip_rpm\" = [0, 30]\n";
+    let plan = sweep::grid::SweepPlan::parse(text, "t.toml").unwrap();
+    let mut prepared: Vec<_> = (0..plan.len())
+        .map(|k| Instance::prepare(&plan.params(k).unwrap(), &plan.scenario))
+        .collect();
+    let own: Vec<usize> = prepared
+        .iter()
+        .map(|i| i.as_ref().unwrap().schedule.window_count())
+        .collect();
+    sweep::run::tip_in::share_bins(&mut prepared);
+    let frames = sweep::run::tip_in::frames(&prepared);
+    let insts: Vec<Instance> = prepared.into_iter().map(Result::unwrap).collect();
+    let most = insts[0].schedule.window_count();
+    assert!(own.iter().any(|&n| n < most) && own.iter().all(|&n| n <= most));
+    let (g, _) = gpu::run(&mut ctx, &insts, DT).expect("GPU run");
+    let c = cpu::run_all::<f64>(&insts, DT);
+    for (k, ((a, b), frame)) in g.iter().zip(&c).zip(&frames).enumerate() {
+        assert_eq!(a.status, InstanceStatus::Completed, "instance {k}");
+        assert_eq!(a.steps, b.steps, "instance {k}");
+        // The shared bins beyond the instance's own stay empty on both backends.
+        for r in [a, b] {
+            assert!(
+                r.windows[own[k]..].iter().all(Option::is_none),
+                "instance {k}"
+            );
+        }
+        let revs = |r: &InstanceResult| -> Vec<u32> {
+            r.windows
+                .iter()
+                .map(|w| w.as_ref().map_or(0, |w| w.revolutions))
+                .collect()
+        };
+        assert_eq!(revs(a), revs(b), "instance {k}");
+        for (x, y) in [0, 1].map(|w| {
+            (
+                a.windows[w].as_ref().unwrap(),
+                b.windows[w].as_ref().unwrap(),
+            )
+        }) {
+            assert!((x.fuel_index - y.fuel_index).abs() <= 1e-4, "instance {k}");
+            assert!(
+                (x.nvh_index.ln() - y.nvh_index.ln()).abs() <= 0.01,
+                "instance {k}"
+            );
+            assert!(
+                (x.slip_mean_rpm - y.slip_mean_rpm).abs() <= 0.05,
+                "instance {k}"
+            );
+        }
+        let frame = frame.expect("a tip-in");
+        let (mg, mc) = (
+            TipInMetrics::of_frame(frame, a),
+            TipInMetrics::of_frame(frame, b),
+        );
+        assert_eq!(mg.transient_revolutions, mc.transient_revolutions);
+        assert!(
+            (mg.slip_err_peak_rpm - mc.slip_err_peak_rpm).abs() <= 0.05,
+            "{mg:?} {mc:?}"
+        );
+        assert!((mg.speed_dev_max_rpm - mc.speed_dev_max_rpm).abs() <= 0.05);
+        assert!((mg.slip_min_rpm - mc.slip_min_rpm).abs() <= 0.05);
+        assert_eq!(
+            mg.stick_fraction_max == 1.0,
+            mc.stick_fraction_max == 1.0,
+            "instance {k}"
+        );
+        match (mg.recovery_s, mc.recovery_s) {
+            (Some(x), Some(y)) => assert!((x - y).abs() <= frame.bin_s + 1e-12, "{x} {y}"),
+            (x, y) => assert_eq!(x, y, "instance {k}: recovered on one backend only"),
+        }
+    }
+}
+
+/// `sweep run grids/tip-in.toml --backend cpu` end to end: two rows (`before`, `after`) per
+/// instance with the transient columns; the 1000 rpm instances, whose 170 N m is beyond full load
+/// (160 N m), infeasible with the reason and empty metrics (the run exits 2: finished, with
+/// instances that did not complete); and the physics: the locked clutch sticks in every
+/// revolution, the 30 rpm setpoint never locks in and keeps a larger minimum slip than the locked
+/// clutch (whose per-revolution slip is only the damper's wind-up, ≈ −2 rpm), and the mean engine
+/// torque is the start equilibrium's before the step and has moved by the step after it. The
+/// `after` window starts 2 s after the step, while the governor's PI still corrects the residual
+/// (the pulsation's shift of the mean torque; docs/model.md §4): measured 28.9–29.3 N m of the
+/// 30 N m step, so the check is 95 % of it, not the equality a long `after_s` gives.
+#[test]
+fn the_shipped_tip_in_grid_runs_end_to_end() {
+    use crate::cases::{col, csv_rows, s, scratch_dir, sweep, text};
+    let out = scratch_dir("tip_in", "grid").join("run");
+    let o = sweep(&[
+        "run",
+        "grids/tip-in.toml",
+        "--out",
+        s(&out),
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let (h, rows) = csv_rows(&out.join("metrics.csv"));
+    assert_eq!(rows.len(), 12, "6 instances × 2 windows");
+    for c in sweep::results::schema::TIP_IN_COLUMNS {
+        col(&h, c.name);
+    }
+    let cell = |r: &Vec<String>, name: &str| r[col(&h, name)].clone();
+    let num = |r: &Vec<String>, name: &str| -> f64 {
+        cell(r, name)
+            .parse()
+            .unwrap_or_else(|_| panic!("{name} = `{}`", cell(r, name)))
+    };
+    let mut slip_min = std::collections::BTreeMap::new();
+    let mut torque_before = std::collections::BTreeMap::new();
+    for r in &rows {
+        let (n, slip, w) = (
+            num(r, "operating.speed_rpm"),
+            num(r, "controller.slip_rpm"),
+            cell(r, "window"),
+        );
+        if n == 1000.0 {
+            assert_eq!(cell(r, "status"), "infeasible");
+            assert_eq!(cell(r, "fuel_index"), "");
+            assert_eq!(cell(r, "slip_min_rpm"), "");
+            continue;
+        }
+        assert_eq!(cell(r, "status"), "completed", "{r:?}");
+        let torque = num(r, "engine_torque_mean");
+        if w == "0" {
+            assert!((torque - 140.0).abs() <= 0.5, "{r:?}");
+            torque_before.insert((n as u32, slip as u32), torque);
+        } else {
+            let moved = torque - torque_before[&(n as u32, slip as u32)];
+            assert!(
+                (0.95 * 30.0..=30.5).contains(&moved),
+                "{n} rpm: {moved} N m"
+            );
+        }
+        if slip == 0.0 {
+            assert_eq!(num(r, "stick_fraction"), 1.0, "{r:?}");
+            assert_eq!(num(r, "stick_fraction_max"), 1.0, "{r:?}");
+        } else {
+            assert!(num(r, "stick_fraction_max") < 1.0, "{r:?}");
+        }
+        assert_eq!(cell(r, "recovered"), "true", "{r:?}");
+        slip_min.insert((n as u32, slip as u32), num(r, "slip_min_rpm"));
+    }
+    for n in [1250, 1500] {
+        let (locked, slipping) = (slip_min[&(n, 0)], slip_min[&(n, 30)]);
+        eprintln!("{n} rpm: min slip locked {locked:.3} rpm, 30 rpm setpoint {slipping:.3} rpm");
+        assert!(
+            locked.abs() <= 5.0 && slipping >= 20.0 + locked,
+            "{n} rpm: {locked} {slipping}"
+        );
+    }
+    let m = crate::cases::json(&out.join("manifest.json"));
+    let problems = m["problems"].to_string();
+    assert!(
+        problems.contains("tip_in.to_torque_nm = 170 N m at 1000 rpm"),
+        "{problems}"
+    );
+}
+
+/// Sharing a batch's bins (`run::tip_in::share_bins`, what `sweep run` does with a tip-in grid's
+/// batch): padding a slow instance's bins to a fast one's changes neither its windows' metrics nor
+/// its transient metrics, on the CPU reference: the extra bins stay empty.
+#[test]
+fn shared_bins_leave_each_tip_in_as_it_was() {
+    use sweep::error::SetupError;
+    use sweep::run::tip_in::{frames, share_bins};
+    let at = |speed_rpm: f64| {
+        let mut p = params(20.0);
+        p.operating.speed_rpm = speed_rpm;
+        let s = TipInSettings {
+            to_torque_nm: 165.0,
+            step_s: 1.0,
+            after_s: 0.5,
+            window_s: 0.3,
+            ..Default::default()
+        };
+        Instance::prepare(&p, &Scenario::TipIn(s)).expect("prepares")
+    };
+    let (slow, fast) = (at(1000.0), at(1600.0));
+    let count = |i: &Instance| i.schedule.window_count();
+    assert!(count(&fast) > count(&slow));
+    let mut batch = vec![
+        Ok(slow.clone()),
+        Err(SetupError::Settings("not prepared".into())),
+        Ok(fast.clone()),
+    ];
+    share_bins(&mut batch);
+    let padded = batch[0].as_ref().unwrap();
+    assert_eq!(count(padded), count(&fast));
+    let alone = cpu::run_instance::<f64>(&slow, DT, |_| {});
+    let shared = cpu::run_instance::<f64>(padded, DT, |_| {});
+    assert_eq!(alone.windows[..], shared.windows[..count(&slow)]);
+    assert!(shared.windows[count(&slow)..].iter().all(Option::is_none));
+    let f = frames(&batch);
+    assert!(f[1].is_none());
+    assert_eq!(
+        TipInMetrics::of(&slow, &alone).unwrap(),
+        TipInMetrics::of_frame(f[0].expect("a tip-in"), &shared)
+    );
+}

@@ -3,13 +3,14 @@
 //! ```toml
 //! [sweep]
 //! name = "quick"               # results/runs/<name>; default: the file's stem
-//! scenario = "steady"          # or "ramp" ("jig" and "characteristic" are not grid scenarios yet)
+//! scenario = "steady"          # or "ramp", "tip_in" ("jig" and "characteristic" are not grid scenarios yet)
 //! step = 1e-4                  # seconds, or "auto" (docs/model.md §7); default: the automatic rule
 //! backend = "auto"             # auto | gpu | cpu; `--backend` overrides it
 //! batch = 256                  # instances per batch; default: sized for the backend (run::batching)
 //! vehicle = "../vehicles/x.toml" # a parameter file under [base] (relative to this file)
 //! [sweep.steady]               # optional: settle_s (default 4), window_revs (default 40)
 //! [sweep.ramp]                 # optional: from_rpm, to_rpm, duration_s, hold_s, window_rpm
+//! [sweep.tip_in]               # optional: to_torque_nm, step_s, rise_s, after_s, window_s
 //!
 //! [base]                       # overrides of the defaults (and the vehicle), by dotted path
 //! "operating.torque" = 150
@@ -62,7 +63,7 @@ use crate::error::ParamError;
 use crate::integrate::{Backend, StepSize};
 use crate::metrics::WindowMetrics;
 use crate::model::params::{nearest, DrivelineParams};
-use crate::scenario::{AdaptiveSettle, RampSettings, Scenario, SteadySettings};
+use crate::scenario::{AdaptiveSettle, RampSettings, Scenario, SteadySettings, TipInSettings};
 
 /// Most instances a grid may describe; a larger grid is refused before anything starts.
 mod axes;
@@ -120,6 +121,7 @@ const SWEEP_KEYS: &[&str] = &[
     "vehicle",
     "steady",
     "ramp",
+    "tip_in",
     "orders",
     "search",
 ];
@@ -141,8 +143,9 @@ const RAMP_KEYS: &[&str] = &[
     "window_rpm",
     "start",
 ];
+const TIP_IN_KEYS: &[&str] = &["to_torque_nm", "step_s", "rise_s", "after_s", "window_s"];
 const GENERATOR_KEYS: &[&str] = &["range", "step", "linspace", "logspace"];
-const SCENARIOS: &[&str] = &["steady", "ramp", "jig", "characteristic"];
+const SCENARIOS: &[&str] = &["steady", "ramp", "tip_in", "jig", "characteristic"];
 const BACKENDS: &[&str] = &["auto", "gpu", "cpu"];
 const OBJECTIVE_KEYS: &[&str] = &[
     "minimise",

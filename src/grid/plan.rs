@@ -347,6 +347,18 @@ impl SweepPlan {
             orders: sw.orders,
             has_fuel: crate::metrics_fuel::has_fuel(&base, &axes),
         };
+        // The Pareto and table stages choose among windows of the same kind (steady points, ramp
+        // windows); a tip-in's rows are a `before` and an `after` window with the transient
+        // metrics beside them, which those stages do not read (yet).
+        if matches!(sw.scenario, Scenario::TipIn(_)) {
+            for section in ["objectives", "table"] {
+                if let Some(x) = root.get(section) {
+                    return Err(cx.err(x.span(), format!("[{section}]"), GridErrorKind::Unsupported(format!(
+                        "[{section}] is not supported with scenario = \"tip_in\" yet (the Pareto and table stages read steady or ramp windows, not the transient metrics); run the grid without it and filter metrics.csv on the tip-in columns (e.g. slip_min_rpm >= 5, then the least fuel_index where window = 1)"
+                    ))));
+                }
+            }
+        }
         let objectives = match root.get("objectives") {
             Some(o) => Some(parse_objectives(&cx, o, &axes, &names)?),
             None => None,
@@ -473,7 +485,8 @@ impl SweepPlan {
         match &self.scenario {
             Scenario::Ramp(r) => r.windows_rpm(),
             Scenario::Steady(_) => vec![[f64::NAN, f64::NAN]],
-            Scenario::TipIn(_) => unreachable!("the grid reader (grid::sections) offers no tip_in"),
+            // `before` (window 0) and `after` (window 1): time windows, no speed bounds.
+            Scenario::TipIn(_) => vec![[f64::NAN, f64::NAN]; 2],
         }
     }
 

@@ -1,4 +1,5 @@
-//! The `[sweep]` section and its scenario settings (`[sweep.steady]`, `[sweep.ramp]`).
+//! The `[sweep]` section and its scenario settings (`[sweep.steady]`, `[sweep.ramp]`,
+//! `[sweep.tip_in]`).
 
 use super::*;
 
@@ -74,47 +75,57 @@ pub(super) fn parse_sweep(cx: &Ctx, v: &Item, stem: &str) -> Result<SweepSection
             "[sweep] scenario",
             GridErrorKind::MissingKey {
                 key: "scenario".into(),
-                expected: "scenario = \"steady\" or \"ramp\"".into(),
+                expected: "scenario = \"steady\", \"ramp\" or \"tip_in\"".into(),
             },
         )
     })?;
-    let sname = string(cx, scen, "[sweep] scenario", "\"steady\" or \"ramp\"")?;
+    let sname = string(
+        cx,
+        scen,
+        "[sweep] scenario",
+        "\"steady\", \"ramp\" or \"tip_in\"",
+    )?;
     let steady_t = t.get("steady");
     let ramp_t = t.get("ramp");
+    let tip_in_t = t.get("tip_in");
+    // A settings table of another scenario than the one named is a mistake, not something to ignore.
+    for (table, name) in [(steady_t, "steady"), (ramp_t, "ramp"), (tip_in_t, "tip_in")] {
+        if let (Some(x), true) = (table, name != sname && SCENARIOS[..3].contains(&sname)) {
+            return Err(cx.err(
+                x.span(),
+                format!("[sweep.{name}]"),
+                GridErrorKind::Invalid(format!(
+                    "[sweep.{name}] settings are given but scenario = \"{sname}\"; expected [sweep.{sname}] (or scenario = \"{name}\")"
+                )),
+            ));
+        }
+    }
     let scenario = match sname {
         "steady" => {
-            if let Some(r) = ramp_t {
-                return Err(cx.err(r.span(), "[sweep.ramp]", GridErrorKind::Invalid(
-                    "[sweep.ramp] settings are given but scenario = \"steady\"; expected [sweep.steady] (or scenario = \"ramp\")".into(),
-                )));
-            }
             Scenario::Steady(match steady_t {
                 Some(s) => parse_steady(cx, s)?,
                 None => SteadySettings::default(),
             })
         }
-        "ramp" => {
-            if let Some(s) = steady_t {
-                return Err(cx.err(s.span(), "[sweep.steady]", GridErrorKind::Invalid(
-                    "[sweep.steady] settings are given but scenario = \"ramp\"; expected [sweep.ramp] (or scenario = \"steady\")".into(),
-                )));
-            }
-            Scenario::Ramp(match ramp_t {
-                Some(r) => parse_ramp(cx, r)?,
-                None => RampSettings::default(),
-            })
-        }
+        "ramp" => Scenario::Ramp(match ramp_t {
+            Some(r) => parse_ramp(cx, r)?,
+            None => RampSettings::default(),
+        }),
+        "tip_in" => Scenario::TipIn(match tip_in_t {
+            Some(r) => parse_tip_in(cx, r)?,
+            None => TipInSettings::default(),
+        }),
         "jig" | "characteristic" => {
             return Err(cx.err(scen.span(), "[sweep] scenario", GridErrorKind::Unsupported(format!(
-                "scenario \"{sname}\" exercises the converter alone and is not supported in grid files yet; use `sweep {sname}`, or scenario = \"steady\" or \"ramp\""
+                "scenario \"{sname}\" exercises the converter alone and is not supported in grid files yet; use `sweep {sname}`, or scenario = \"steady\", \"ramp\" or \"tip_in\""
             ))))
         }
         other => {
             return Err(cx.err(scen.span(), "[sweep] scenario", GridErrorKind::UnknownValue {
                 what: "scenario".into(),
                 found: other.into(),
-                suggestion: nearest(other, SCENARIOS[..2].iter().copied()),
-                expected: "\"steady\" or \"ramp\"".into(),
+                suggestion: nearest(other, SCENARIOS[..3].iter().copied()),
+                expected: "\"steady\", \"ramp\" or \"tip_in\"".into(),
             }))
         }
     };
@@ -431,6 +442,55 @@ pub(super) fn parse_ramp(cx: &Ctx, v: &Item) -> Result<RampSettings, GridError> 
         ));
     }
     Ok(r)
+}
+
+/// `[sweep.tip_in]`: the keys of [`TipInSettings`], each within its bound
+/// ([`TipInSettings::BOUNDS`]), and the `before` window after the start (`window_s ≤ step_s`).
+/// Every instance steps from its own `operating` load to `to_torque_nm` at its own speed.
+pub(super) fn parse_tip_in(cx: &Ctx, v: &Item) -> Result<TipInSettings, GridError> {
+    let t = table_of(
+        cx,
+        v,
+        "[sweep.tip_in]",
+        "a table (to_torque_nm, step_s, rise_s, after_s, window_s)",
+    )?;
+    let mut s = TipInSettings::default();
+    let mut spans: Vec<(String, Range<usize>)> = Vec::new();
+    for (k, x) in entries(t) {
+        let name = k.get_ref().as_ref();
+        let key = format!("[sweep.tip_in] {name}");
+        let Some(&(_, lo, hi)) = TipInSettings::BOUNDS.iter().find(|b| b.0 == name) else {
+            return Err(unknown_key(cx, k, "[sweep.tip_in]", TIP_IN_KEYS));
+        };
+        let y = number(cx, x, &key)?;
+        if !(lo..=hi).contains(&y) {
+            let unit = if name.ends_with("_nm") { "N m" } else { "s" };
+            return Err(expected(
+                cx,
+                x,
+                &key,
+                &format!("a value within [{lo}, {hi}] {unit}"),
+            ));
+        }
+        let slot = match name {
+            "to_torque_nm" => &mut s.to_torque_nm,
+            "step_s" => &mut s.step_s,
+            "rise_s" => &mut s.rise_s,
+            "after_s" => &mut s.after_s,
+            _ => &mut s.window_s,
+        };
+        *slot = y;
+        spans.push((name.to_string(), x.span()));
+    }
+    // The cross-check (window_s ≤ step_s), at the window's line if given, else the step's.
+    if let Err(why) = s.validate() {
+        let at = ["window_s", "step_s"]
+            .iter()
+            .find_map(|n| spans.iter().find(|(m, _)| m == n))
+            .map_or(v.span(), |(_, sp)| sp.clone());
+        return Err(cx.err(at, "[sweep.tip_in]", GridErrorKind::Invalid(why)));
+    }
+    Ok(s)
 }
 
 /// `[base]` entries as (dotted path, key, value); nested TOML tables extend the path.

@@ -60,9 +60,9 @@ pub const METRICS_ID: Column = col(
 
 /// metrics.csv between the swept axes and the metrics.
 pub const METRICS_FRAME: [Column; 6] = [
-    col("window", "-", Integer, "index of the measurement window (0 for a steady scenario, 0… for the ramp's engine-speed windows)"),
-    col("window_lo_rpm", "rpm", Float, "lower engine-speed bound of a ramp window; empty for a steady scenario"),
-    col("window_hi_rpm", "rpm", Float, "upper engine-speed bound of a ramp window; empty for a steady scenario"),
+    col("window", "-", Integer, "index of the measurement window (0 for a steady scenario, 0… for the ramp's engine-speed windows, 0 `before` and 1 `after` for a tip-in)"),
+    col("window_lo_rpm", "rpm", Float, "lower engine-speed bound of a ramp window; empty for a steady scenario or a tip-in"),
+    col("window_hi_rpm", "rpm", Float, "upper engine-speed bound of a ramp window; empty for a steady scenario or a tip-in"),
     col("settle_time_s", "s", Float, "steady: time of the revolution boundary the window starts at (the settling time); empty for a ramp or a window that never began"),
     col("settled", "-", Bool, "steady with settle = \"adaptive\": true when the instance settled before settle_s, false when it reached the bound unsettled (measured from there); empty for a fixed settle or a ramp"),
     col("status", "-", Text, "how the instance ended: completed, non_finite, step_limit or infeasible (the metrics of a window that did not close are empty)"),
@@ -117,6 +117,20 @@ pub const FUEL_COLUMNS: [Column; 6] = [
     col("fuel_extra_l_per_100km", "L/100 km", Float, "fuel_extra_g_per_h per distance at the window's mean vehicle speed; steady scenario only"),
 ];
 
+/// The transient columns of metrics.csv in a tip-in run (`scenario = "tip_in"`), after
+/// [`METRIC_COLUMNS`] and the fuel columns, in the order of [`crate::metrics_tip_in::TipInMetrics::cells`]:
+/// the instance's transient metrics ([`crate::metrics_tip_in`]), the same on its `before` (window 0)
+/// and `after` (window 1) rows; empty when the instance did not complete.
+pub const TIP_IN_COLUMNS: [Column; 7] = [
+    col("transient_revolutions", "1", Float, "tip-in: revolutions between the step and the `after` window (a count, written as a float)"),
+    col("slip_err_peak_rpm", "rpm", Float, "after the step, the per-revolution slip error (mean slip − mean setpoint) of largest magnitude, signed"),
+    col("slip_min_rpm", "rpm", Float, "after the step, the smallest per-revolution mean slip"),
+    col("stick_fraction_max", "1", Float, "after the step, the largest fraction of a revolution the clutch was stuck (1: locked in)"),
+    col("speed_dev_max_rpm", "rpm", Float, "after the step, the largest |per-revolution mean engine speed − reference|"),
+    col("recovered", "-", Bool, "whether the per-revolution slip error is back within 0.5 rpm for good (the `after` window included); false also when the `after` window was not reached"),
+    col("recovery_s", "s", Float, "from the step to the end of the last revolution beyond 0.5 rpm (half a revolution's resolution); empty when not recovered"),
+];
+
 /// What a swept-axis column of metrics.csv holds: the parameter at its dotted path, in the unit of
 /// the path's suffix (`_rpm`, `_deg`, …, else SI). Numbers are floats; booleans `true`/`false`;
 /// text as given (commas, quotes and line breaks replaced by `_`); arrays `[a;b;…]` of floats.
@@ -140,6 +154,7 @@ pub fn declared_metrics_type(name: &str) -> Option<ColumnType> {
         .chain(METRICS_FRAME.iter())
         .chain(METRIC_COLUMNS.iter())
         .chain(FUEL_COLUMNS.iter())
+        .chain(TIP_IN_COLUMNS.iter())
         .find(|c| c.name == name)
         .map(|c| c.kind)
         .or_else(|| OrderSet::parse_column(name).map(|_| Float))
@@ -489,6 +504,7 @@ mod tests {
             .chain(&METRICS_FRAME)
             .chain(&METRIC_COLUMNS)
             .chain(&FUEL_COLUMNS)
+            .chain(&TIP_IN_COLUMNS)
             .chain(&PARETO_LEAD)
             .chain([&PARETO_IDS])
             .chain(&SLIP_TABLE_COLUMNS)

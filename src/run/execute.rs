@@ -28,6 +28,7 @@ use crate::batch::integrate_prepared;
 use crate::error::SetupError;
 use crate::grid::SweepPlan;
 use crate::integrate::{integrate, Backend, BackendInfo};
+use crate::metrics_tip_in::TipInMetrics;
 use crate::results::manifest::{
     AxisRecord, BackendRecord, FilesRecord, InstanceCounts, ObjectivesRecord, Problem, Session,
     TableRecord, WorkCounts,
@@ -111,6 +112,13 @@ pub(crate) fn metrics_file_columns(plan: &SweepPlan) -> Vec<FileColumn> {
     if crate::metrics_fuel::plan_has_fuel(plan) {
         c.extend(
             crate::results::schema::FUEL_COLUMNS
+                .iter()
+                .map(FileColumn::from),
+        );
+    }
+    if super::rows::is_tip_in(plan) {
+        c.extend(
+            crate::results::schema::TIP_IN_COLUMNS
                 .iter()
                 .map(FileColumn::from),
         );
@@ -478,8 +486,11 @@ pub fn run(
             break;
         }
         let t = Instant::now();
-        let prepared: Vec<Result<Instance, SetupError>> =
+        let mut prepared: Vec<Result<Instance, SetupError>> =
             chunk.par_iter().map(|&k| prepare(plan, k)).collect();
+        // A tip-in's transient bins follow its speed: the batch shares the most (tip_in module).
+        super::tip_in::share_bins(&mut prepared);
+        let frames = super::tip_in::frames(&prepared);
         timings.prepare += t.elapsed().as_secs_f64();
         let t = Instant::now();
         let (results, info) = integrate_prepared(prepared, dt, backend, &mut |in_batch| {
@@ -498,7 +509,10 @@ pub fn run(
         // is appended and synced group by group as soon as it returns.
         let mut buf = String::new();
         let mut in_group = 0;
-        for (&k, r) in chunk.iter().zip(results) {
+        for ((&k, r), frame) in chunk.iter().zip(results).zip(frames) {
+            let tip_in = frame
+                .filter(|_| r.status == crate::metrics::InstanceStatus::Completed)
+                .map(|f| TipInMetrics::of_frame(f, &r));
             let w = WorkCounts::of_instance(r.steps, r.settle.map(|s| s.steps), steady);
             work.add(&w);
             let line = sealed_record(
@@ -508,7 +522,7 @@ pub fn run(
                     "status": r.status,
                     "steps": r.steps,
                     "settling_steps": w.settling,
-                    "rows": instance_rows(plan, k, ids[k], &r, &bounds),
+                    "rows": instance_rows(plan, k, ids[k], &r, &bounds, tip_in.as_ref()),
                 }))
                 .expect("JSON"),
             );

@@ -44,6 +44,7 @@ pub mod merge;
 pub mod rows;
 pub mod step;
 pub mod summary;
+pub mod tip_in;
 
 pub use crate::results::manifest::{Estimate, Timings};
 pub use crate::results::{JOURNAL, MANIFEST, METRICS, SUMMARY};

@@ -6,8 +6,10 @@ use serde_json::Value as Json;
 use crate::grid::SweepPlan;
 use crate::metrics::{InstanceResult, METRIC_COLUMNS};
 use crate::metrics_fuel::{instance_fuel, plan_has_fuel, FUEL_COLUMNS};
+use crate::metrics_tip_in::TipInMetrics;
 use crate::results::float_cell;
-use crate::results::schema::metrics_header;
+use crate::results::schema::{metrics_header, TIP_IN_COLUMNS};
+use crate::scenario::Scenario;
 
 /// The header of metrics.csv for `plan`.
 pub fn header(plan: &SweepPlan) -> Vec<String> {
@@ -15,8 +17,16 @@ pub fn header(plan: &SweepPlan) -> Vec<String> {
     if plan_has_fuel(plan) {
         h.extend(FUEL_COLUMNS.iter().map(|c| c.to_string()));
     }
+    if is_tip_in(plan) {
+        h.extend(TIP_IN_COLUMNS.iter().map(|c| c.name.to_string()));
+    }
     h.extend(plan.orders.columns());
     h
+}
+
+/// Whether `plan`'s rows carry the transient columns ([`TIP_IN_COLUMNS`]).
+pub fn is_tip_in(plan: &SweepPlan) -> bool {
+    matches!(plan.scenario, Scenario::TipIn(_))
 }
 
 /// A swept value as a CSV cell: numbers as floats ([`float_cell`]), arrays `[a;b]`, text with
@@ -41,14 +51,17 @@ pub fn id_hex(id: u64) -> String {
 }
 
 /// The rows of instance `k` (id `id`) of `plan` with result `r`, one per window of `bounds` (rpm);
-/// a window the instance did not close has empty metric cells.
+/// a window the instance did not close has empty metric cells. In a tip-in run every row also
+/// carries the instance's transient metrics `tip_in` (empty cells for `None`).
 pub fn instance_rows(
     plan: &SweepPlan,
     k: usize,
     id: u64,
     r: &InstanceResult,
     bounds: &[[f64; 2]],
+    tip_in: Option<&TipInMetrics>,
 ) -> Vec<Vec<String>> {
+    let tip_in_cells = is_tip_in(plan).then(|| TipInMetrics::cells(tip_in));
     // The instance's parameters are rebuilt only for a study with a fuel map.
     let with_fuel = plan_has_fuel(plan);
     let fuel = if with_fuel {
@@ -89,6 +102,9 @@ pub fn instance_rows(
                         .map(|v| v.map(float_cell).unwrap_or_default()),
                 ),
                 None => row.extend(std::iter::repeat_n(String::new(), FUEL_COLUMNS.len())),
+            }
+            if let Some(cells) = &tip_in_cells {
+                row.extend(cells.iter().cloned());
             }
             match window {
                 Some(m) => row.extend(m.order_levels_db.iter().map(|&v| float_cell(v))),

@@ -209,7 +209,7 @@ fn work_section(s: &mut String, m: &Manifest) {
                 w.instances,
                 match m.scenario {
                     crate::scenario::Scenario::Ramp(_) => "; a ramp has no settling phase",
-                    // A grid cannot name a tip-in (closed-loop replays only), so no manifest has one.
+                    // A tip-in records no settling phase: all its steps count as measuring.
                     crate::scenario::Scenario::Steady(_) | crate::scenario::Scenario::TipIn(_) => "",
                 },
                 w.max.settling,
