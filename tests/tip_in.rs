@@ -539,7 +539,8 @@ fn shared_bins_leave_each_tip_in_as_it_was() {
         let mut p = params(20.0);
         p.operating.speed_rpm = speed_rpm;
         let s = TipInSettings {
-            to_torque_nm: 165.0,
+            // Within full load at 1000 rpm (160 N m).
+            to_torque_nm: 158.0,
             step_s: 1.0,
             after_s: 0.5,
             window_s: 0.3,
