@@ -143,11 +143,11 @@ fn metric_columns_are_floats_with_one_column_set_in_two_shipped_grids() {
 }
 
 /// The Parquet type of a column as (physical type, logical type, repetition).
-type ParquetType = (Physical, Option<LogicalType>, Repetition);
+pub(crate) type ParquetType = (Physical, Option<LogicalType>, Repetition);
 
 /// metrics.parquet of `dir`: its column names with their Parquet types, the declarations of its
 /// `sweep.columns` metadata, and its rows as fields.
-fn read_parquet(
+pub(crate) fn read_parquet(
     dir: &Path,
 ) -> (
     Vec<(String, ParquetType)>,
@@ -207,7 +207,7 @@ fn read_parquet_file(
 }
 
 /// The Parquet type a column of `kind` must have (src/results/parquet.rs).
-fn parquet_type_of(kind: &str) -> ParquetType {
+pub(crate) fn parquet_type_of(kind: &str) -> ParquetType {
     match kind {
         "float" => (Physical::DOUBLE, None, Repetition::OPTIONAL),
         "integer" => (

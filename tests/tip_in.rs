@@ -520,6 +520,23 @@ fn the_shipped_tip_in_grid_runs_end_to_end() {
             "{n} rpm: {locked} {slipping}"
         );
     }
+    // metrics.parquet follows the declarations: the CSV's columns, the transient ones typed as
+    // declared (floats, `recovered` a boolean), one row per CSV row.
+    let (columns, declared, prows) = crate::results::read_parquet(&out);
+    let names: Vec<&String> = columns.iter().map(|(n, _)| n).collect();
+    assert_eq!(names, h.iter().collect::<Vec<_>>());
+    assert_eq!(prows.len(), rows.len());
+    for c in sweep::results::schema::TIP_IN_COLUMNS {
+        let (_, t) = columns.iter().find(|(n, _)| n == c.name).unwrap();
+        let d = declared.iter().find(|d| d["name"] == c.name).unwrap();
+        assert_eq!(d["unit"], c.unit, "{}", c.name);
+        let kind = if c.name == "recovered" {
+            "bool"
+        } else {
+            "float"
+        };
+        assert_eq!(*t, crate::results::parquet_type_of(kind), "{}", c.name);
+    }
     let m = crate::cases::json(&out.join("manifest.json"));
     let problems = m["problems"].to_string();
     assert!(
