@@ -908,3 +908,87 @@ fn adaptive_settling_matches_the_cpu_reference_with_instances_settling_at_differ
     ctx.chunk_override = None;
     assert_eq!(whole, cut);
 }
+
+/// Instances of different schedules in one call share a pipeline (issues 13/16: every distinct
+/// layout is a compilation, seconds on a software adapter): a steady instance, a ramp and a
+/// tip-in run in one batch padded to the largest window count, and each gets back exactly what it
+/// gets alone: its own window count, the same status, steps and metrics to the bit.
+#[test]
+fn mixed_schedules_share_a_batch_with_the_results_they_get_alone() {
+    let Some(mut ctx) = context() else { return };
+    use sweep::scenario::{RampSettings, TipInSettings};
+    let p = DrivelineParams::default();
+    let steady = Instance::prepare(
+        &p,
+        &Scenario::Steady(SteadySettings {
+            settle_s: 0.3,
+            window_revs: 4,
+            ..Default::default()
+        }),
+    )
+    .expect("equilibrium");
+    let ramp = Instance::prepare(
+        &p,
+        &Scenario::Ramp(RampSettings {
+            from_rpm: 1000.0,
+            to_rpm: 1060.0,
+            duration_s: 1.5,
+            hold_s: 0.2,
+            window_rpm: 6.0,
+            ..Default::default()
+        }),
+    )
+    .expect("equilibrium");
+    let tip_in = Instance::prepare(
+        &p,
+        &Scenario::TipIn(TipInSettings {
+            step_s: 0.5,
+            after_s: 0.5,
+            window_s: 0.3,
+            ..Default::default()
+        }),
+    )
+    .expect("equilibrium");
+    let all = [steady, ramp, tip_in];
+    let counts: Vec<usize> = all.iter().map(|i| i.schedule.window_count()).collect();
+    assert!(
+        counts[0] < counts[1] && counts[0] < counts[2] && counts[1] != counts[2],
+        "three different window counts: {counts:?}"
+    );
+    let dt = 2e-4;
+    let (together, timings) = gpu::run(&mut ctx, &all, dt).expect("GPU run");
+    assert_eq!(timings.batches, 1, "one batch, one pipeline for the three");
+    // Alone, each in a fresh context (its own, unpadded layout), and again in the first context,
+    // whose compiled, wider pipeline holds it (GpuContext::compiled_layout_holding).
+    let mut fresh = context().expect("adapter");
+    for (k, inst) in all.iter().enumerate() {
+        let (alone, _) = gpu::run(&mut fresh, std::slice::from_ref(inst), dt).expect("GPU run");
+        let (reused, _) = gpu::run(&mut ctx, std::slice::from_ref(inst), dt).expect("GPU run");
+        assert_eq!(
+            together[k].status,
+            InstanceStatus::Completed,
+            "instance {k}"
+        );
+        assert_eq!(
+            together[k].windows.len(),
+            counts[k],
+            "instance {k}: its own windows"
+        );
+        assert!(
+            together[k].windows.iter().flatten().count() > 0,
+            "instance {k}: measured"
+        );
+        // Debug text: bit-exact where the values are finite, and NaN equal to NaN.
+        let text = |r: &InstanceResult| format!("{r:?}");
+        assert_eq!(
+            text(&together[k]),
+            text(&alone[0]),
+            "instance {k}: batched vs alone"
+        );
+        assert_eq!(
+            text(&reused[0]),
+            text(&alone[0]),
+            "instance {k}: reused vs alone"
+        );
+    }
+}

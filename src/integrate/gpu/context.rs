@@ -118,6 +118,22 @@ impl GpuContext {
         self.info.device_type == wgpu::DeviceType::Cpu
     }
 
+    /// The layout of a pipeline compiled earlier (for the current variant) that holds a batch of
+    /// `layout`'s instances ([`DeviceLayout::holds`]: more windows or table slots), the
+    /// smallest such, if it needs at most twice `layout`'s device bytes per instance. A new pipeline
+    /// costs a compilation at its first dispatch (seconds on a software adapter); a wider one only
+    /// memory, and results do not depend on the padding.
+    pub fn compiled_layout_holding(&self, layout: &DeviceLayout) -> Option<DeviceLayout> {
+        let own = super::binding_bytes_per_instance(layout);
+        self.pipelines
+            .keys()
+            .filter(|(l, v)| *v == self.variant && l.holds(layout))
+            .map(|(l, _)| l)
+            .filter(|l| super::binding_bytes_per_instance(l) <= 2 * own)
+            .min_by_key(|l| super::binding_bytes_per_instance(l))
+            .cloned()
+    }
+
     /// The pipeline for a device layout, compiled on first use.
     pub fn pipeline(
         &mut self,

@@ -386,21 +386,48 @@ impl DeviceLayout {
         self
     }
 
-    /// Whether `other` runs in the same pipeline once both have the larger table: equal but for
-    /// the number of table slots, both with a table or both without, both 2-D or both not.
+    /// Whether `other` runs in the same pipeline once both have the larger table and the larger
+    /// window count: equal but for the number of table slots and of windows, both with a table or
+    /// both without, both 2-D or both not.
+    ///
+    /// Window counts differ between schedules (steady 1, a ramp its windows, a tip-in 2 + its bins)
+    /// and between tip-ins of different speeds; each distinct layout is a pipeline, and on a
+    /// software adapter a pipeline's first dispatch compiles it (≈ 10 s of LLVM on the 2-core
+    /// VM, results/2026-12-24-fewlong/). An instance in a batch with more windows than its own
+    /// keeps its revolutions in its own windows (a tip-in's by `N_WIN_USED`; a ramp's beyond its
+    /// count land in the padding), and the host reads back only its own windows
+    /// ([`Schedule::window_count`](crate::scenario::Schedule::window_count)).
     pub fn batches_with(&self, other: &Self) -> bool {
+        let shape = |l: &Self| {
+            let mut l = l.clone().with_table_shape(0, 0);
+            l.windows = 0;
+            l
+        };
         (self.table_points > 0) == (other.table_points > 0)
             && self.has_2d_table() == other.has_2d_table()
-            && self.clone().with_table_shape(0, 0) == other.clone().with_table_shape(0, 0)
+            && shape(self) == shape(other)
     }
 
-    /// This layout widened to hold `other`'s table too (the larger slot count of each axis).
+    /// This layout widened to hold `other`'s table and windows too (the larger slot count of each
+    /// table axis, the larger window count).
     pub fn widened_to(self, other: &Self) -> Self {
         let (s, t) = (
             self.table_points.max(other.table_points),
             self.table_torque_points.max(other.table_torque_points),
         );
-        self.with_table_shape(s, t)
+        let windows = self.windows.max(other.windows);
+        let mut l = self.with_table_shape(s, t);
+        l.windows = windows;
+        l
+    }
+
+    /// Whether a batch of `other`'s instances can run in this layout's pipeline as it is: they
+    /// batch together and this one already has at least `other`'s windows and table slots.
+    pub fn holds(&self, other: &Self) -> bool {
+        self.batches_with(other)
+            && self.windows >= other.windows
+            && self.table_points >= other.table_points
+            && self.table_torque_points >= other.table_torque_points
     }
 
     /// Floats of the table at the end of the parameter block.

@@ -10,6 +10,15 @@
 //! takes no step, and a second revolution ending within one chunk idles its invocation until the
 //! chunk's end), so the host dispatches until none is running.
 //! Only the accumulators come back at the end: memory is O(instances × windows), never O(steps).
+//!
+//! On a software adapter (lavapipe) a pipeline is compiled to machine code by LLVM at its first
+//! dispatch, ≈ 10–15 s on an idle 2-core VM for this shader (minutes under load), and Mesa keeps
+//! the result in its on-disk shader cache (`~/.cache/mesa_shader_cache`, `MESA_SHADER_CACHE_DIR`),
+//! so a layout's first run on a machine is slow and later ones are not
+//! (results/2026-12-24-fewlong/). Few long instances take well under a second to integrate there:
+//! their cost is the number of distinct layouts, which `run` keeps small. With `SWEEP_GPU_TRACE`
+//! set, every batch prints one `gpu-trace:` line on stderr (instances, chunk, iterations,
+//! dispatches, pipeline creation and first-dispatch times, running instances per dispatch).
 
 pub mod codegen;
 pub mod context;
@@ -103,9 +112,13 @@ pub fn run(
 ) -> Result<(Vec<InstanceResult>, GpuTimings), IntegrateError> {
     let mut results: Vec<Option<InstanceResult>> = vec![None; instances.len()];
     let mut timings = GpuTimings::default();
-    // Group by device layout (chain length, window count, constant or table setpoint): one
-    // pipeline each. Table-driven instances share the slots of the group's longest table (shorter
-    // tables padded, `layout::table_fields`); constant-setpoint instances never join them.
+    // Group by device layout (chain length, constant or table setpoint): one pipeline each.
+    // Table-driven instances share the slots of the group's longest table (shorter tables padded,
+    // `layout::table_fields`) and every instance the group's largest window count
+    // (`DeviceLayout::batches_with`); constant-setpoint instances never join table-driven ones.
+    // A group runs in a pipeline compiled earlier if one holds it (`GpuContext::compiled_layout_holding`):
+    // on a software adapter each new pipeline costs seconds of compilation, more than a few long
+    // instances take to integrate.
     let mut groups: Vec<(DeviceLayout, Vec<usize>)> = Vec::new();
     for (k, inst) in instances.iter().enumerate() {
         let l = DeviceLayout::of(inst);
@@ -118,6 +131,7 @@ pub fn run(
         }
     }
     for (layout, members) in groups {
+        let layout = ctx.compiled_layout_holding(&layout).unwrap_or(layout);
         let mut batch = max_batch_instances(&ctx.limits, &layout);
         let mut start = 0;
         while start < members.len() {
@@ -202,7 +216,9 @@ fn run_batch(
         .unwrap_or_else(|| chunk_iterations(revs_per_step))
         .max(1);
     let iterations = iterations_per_dispatch(ctx, layout, chunk);
+    let tp = std::time::Instant::now();
     let (pipeline, bgl) = ctx.pipeline(layout)?.clone();
+    let pipeline_s = tp.elapsed().as_secs_f64();
     let device = &ctx.device;
 
     // Device bytes of the batch: parameters, state and control (each with its readback twin but
@@ -317,6 +333,9 @@ fn run_batch(
         max_iterations(max_steps, revs_per_step, chunk).div_ceil(iterations as u64) + 2;
     let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
     let mut reported = 0u64; // instances of this batch counted in INSTANCES_DONE
+    let d0 = timings.dispatches;
+    let mut first_s = 0.0;
+    let mut running_trace: Vec<(u32, u32)> = Vec::new();
     for d in 0..max_dispatches {
         ctx.queue
             .write_buffer(&check_buf, 0, bytemuck::cast_slice(&[0u32, 0u32]));
@@ -339,6 +358,13 @@ fn run_batch(
         let c = read_buffer(ctx, &check_read)?;
         let words: &[u32] = bytemuck::cast_slice(&c);
         timings.dispatches += 1;
+        if d == 0 {
+            first_s = t1.elapsed().as_secs_f64();
+        }
+        match running_trace.last_mut() {
+            Some((r, c)) if *r == words[1] => *c += 1,
+            _ => running_trace.push((words[1], 1)),
+        }
         if words[0] > 0 {
             return Err(BatchError::Fatal(IntegrateError::Device(format!(
                 "dispatch {d}: {} running invocations went through fewer than {iterations} loop iterations — the driver cut the shader's loops short",
@@ -356,6 +382,15 @@ fn run_batch(
         }
     }
     timings.dispatch_s += t1.elapsed().as_secs_f64();
+    if std::env::var_os("SWEEP_GPU_TRACE").is_some() {
+        eprintln!(
+            "gpu-trace: n {n} max_steps {max_steps} chunk {chunk} iterations {iterations} max_dispatches {max_dispatches} dispatches {} pipeline_s {pipeline_s:.3} first_dispatch_s {first_s:.3} dispatch_s {:.3} steps {:?} running×dispatches {:?}",
+            timings.dispatches - d0,
+            t1.elapsed().as_secs_f64(),
+            instances.iter().map(|i| i.schedule.max_steps(dt_s)).collect::<Vec<_>>(),
+            running_trace
+        );
+    }
 
     let t2 = std::time::Instant::now();
     let mut enc = ctx
@@ -394,10 +429,12 @@ fn run_batch(
             }
         };
         let s = &state[k * layout.state_stride()..(k + 1) * layout.state_stride()];
+        // The instance's own windows: a batch with more (`DeviceLayout::widened_to`) pads them.
         let windows = layout
             .window_sums(s)
             .iter()
             .zip(layout.window_setpoints(s, inst.plant.controller.slip_req_rpm))
+            .take(inst.schedule.window_count())
             .map(|(w, setpoint)| w.finish(setpoint, inst.plant.alpha_ref, &inst.plant.orders))
             .collect();
         let adaptive = matches!(
