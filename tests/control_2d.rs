@@ -300,12 +300,23 @@ fn a_dcm_or_matrix_file_gives_the_controller_its_2d_map() {
 /// the ramp, ≤ 0.075 rpm/rpm × 50 rpm/s ≈ 4 rpm/s, and the integral law follows with a velocity
 /// lag; measured below), and the window's mean setpoint is the map's at the governor's operating
 /// point: at the window's mean torque and its mean speed less the lag of the governor's two
-/// first-order lags on a ramp, 2 τ_g × rate (0.2 s × 50 rpm/s = 10 rpm), once settled (the torque
-/// steady from one window to the next), within 0.3 rpm (the
-/// speed changes by a window, 10 rpm, within a window: the map's bilinear cross term and the
-/// torque's change across it move the time mean off the point value by less than that).
+/// first-order lags on a ramp, 2 τ_g × ṅ, within 0.3 rpm in every undisturbed window (the speed
+/// changes by a window, 10 rpm, within a window, and early in the ramp the torque by up to 16 N m,
+/// across the map's kink at 150 N m: the map's bilinear cross term and the torque's change move the
+/// window's time mean off the point value by less than that; measured ≤ 0.11 rpm), and within
+/// 0.05 rpm once settled (the torque steady, < 2 N m, from one window to the next: then only the
+/// firing ripple the two lags leave in ω̄_g and T_m remains, the bound of the steady check in
+/// `gpu_vs_cpu_on_2d_table_driven_instances`; measured ≤ 0.005 rpm).
+///
+/// ṅ is the engine speed's own rate, not the reference's 50 rpm/s: on the grades of the map's
+/// torques the governor reaches full load early in the ramp (the torque then follows the full-load
+/// curve, about 1 N m per 10 rpm), and the speed rises only as fast as the torque left over the
+/// road load accelerates the vehicle, ṅ = (T_wot − T_road)/J_v: about 10 rpm/s on the 150 N m
+/// grade (its ramp ends near 1200 rpm, not 1500), so the lag is 2 rpm, not 10. Taking the
+/// reference's rate put the lookup 8 rpm too low in speed, 0.6 rpm of setpoint at the map's
+/// −0.075 rpm/rpm. ṅ is measured per window from the neighbouring windows' mean speeds and the
+/// windows' durations (`duration_s`; the windows follow each other in time on a rising speed).
 #[test]
-#[ignore = "unfinished: the settled-window rule still admits the ramp's second window, where the setpoint is 0.6 rpm off the map at the window means (measured on map_at_150.0_N_m, 1110-1120 rpm)"]
 fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
     use crate::cases::{col, csv_rows};
     let (dir, out) = run_slip_map_2d("closed-loop", &[]);
@@ -333,7 +344,32 @@ fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
     p.controller.table_speed_rpm = map.x.points.clone();
     p.controller.table_torque_nm = map.y.as_ref().unwrap().points.clone();
     p.controller.table_slip_rpm = map.values.iter().map(|v| v.unwrap()).collect();
-    let lag_rpm = 2.0 * p.governor.tau * 50.0;
+    let cw = col(&h, "duration_s");
+    let window_lo = |r: &Vec<String>| r[col(&h, "window_lo_rpm")].parse::<f64>().unwrap();
+    // The engine speed's rate at row j of `rows`, rpm/s: between the centres (in time) of the
+    // windows before and after it, of the same variant and adjacent (one-sided at an end).
+    let rate_rpm_s = |j: usize| -> f64 {
+        let v = |r: &Vec<String>, i: usize| r[i].parse::<f64>().unwrap();
+        let window_hi = |r: &Vec<String>| r[col(&h, "window_hi_rpm")].parse::<f64>().unwrap();
+        let next_to = |a: &Vec<String>, b: &Vec<String>| {
+            a[cv] == b[cv] && (window_lo(b) - window_hi(a)).abs() < 1e-9
+        };
+        let lo = if j > 0 && next_to(&rows[j - 1], &rows[j]) {
+            j - 1
+        } else {
+            j
+        };
+        let hi = if j + 1 < rows.len() && next_to(&rows[j], &rows[j + 1]) {
+            j + 1
+        } else {
+            j
+        };
+        assert!(lo < hi, "{:?} has no adjacent window", rows[j]);
+        let dt: f64 = 0.5 * v(&rows[lo], cw)
+            + (lo + 1..hi).map(|k| v(&rows[k], cw)).sum::<f64>()
+            + 0.5 * v(&rows[hi], cw);
+        (v(&rows[hi], cs) - v(&rows[lo], cs)) / dt
+    };
     // A plant transient both policies see (the governor reaching full load on the ramp moves the
     // slip of the constant-slip policy by up to 60 rpm for a revolution, measured): windows where
     // the constant-slip ramp at the same torque departs by more than 1 rpm are not the map's.
@@ -346,16 +382,19 @@ fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
         })
     };
     let (mut worst_err, mut worst_sp, mut n, mut skipped) = (0.0f64, 0.0f64, 0, 0);
+    let mut worst_any = 0.0f64;
     let mut prev: Option<(String, f64)> = None;
     let mut settled_n = 0;
-    for r in rows
+    let (mut rate_lo, mut rate_hi) = (f64::MAX, f64::MIN);
+    for (j, r) in rows
         .iter()
-        .filter(|r| r[cv].starts_with("map_at_") && r[cc] == "true")
+        .enumerate()
+        .filter(|(_, r)| r[cv].starts_with("map_at_") && r[cc] == "true")
     {
         let v = |i: usize| r[i].parse::<f64>().unwrap();
         // Settled: the torque moved by < 2 N m since the window before (at the ramp's start the
-        // governor raises it by 10–15 N m a window and the speed lags are still catching up, so
-        // the window means are not the operating point the map was read at).
+        // governor raises it by 10–16 N m a window, across the map's kink at 150 N m, so the
+        // window's mean setpoint departs from the map at the window's mean torque).
         let settled = prev
             .as_ref()
             .is_some_and(|(name, t): &(String, f64)| *name == r[cv] && (v(ct) - t).abs() < 2.0);
@@ -364,13 +403,19 @@ fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
             skipped += 1;
             continue;
         }
+        let rate = rate_rpm_s(j);
+        (rate_lo, rate_hi) = (rate_lo.min(rate), rate_hi.max(rate));
+        let lag_rpm = 2.0 * p.governor.tau * rate;
         let want = map_at(&p, v(cs) - lag_rpm, v(ct));
+        let off = (v(cr) - want).abs();
+        worst_any = worst_any.max(off);
+        assert!(off <= 0.3, "setpoint {} vs the map's {want}: {r:?}", v(cr));
         if settled {
             settled_n += 1;
-            worst_sp = worst_sp.max((v(cr) - want).abs());
+            worst_sp = worst_sp.max(off);
             assert!(
-                (v(cr) - want).abs() <= 0.3,
-                "setpoint {} vs the map's {want}: {r:?}",
+                off <= 0.05,
+                "settled: setpoint {} vs the map's {want}: {r:?}",
                 v(cr)
             );
         }
@@ -381,7 +426,13 @@ fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
     assert!(skipped <= 2, "{skipped} windows disturbed");
     assert!(settled_n >= 8, "only {settled_n} settled map windows");
     assert!(n >= 10, "only {n} undisturbed compared map windows");
-    eprintln!("2-D closed loop: {n} compared map windows ({skipped} disturbed for both policies), worst slip error {worst_err:.3} rpm, worst setpoint vs map {worst_sp:.3} rpm");
+    // The ramps ran at full load below the reference's rate (the reason the lag uses ṅ), and no
+    // faster than it.
+    assert!(
+        rate_lo < 25.0 && rate_hi < 55.0,
+        "speed rates {rate_lo}…{rate_hi} rpm/s"
+    );
+    eprintln!("2-D closed loop: {n} compared map windows ({skipped} disturbed for both policies), {settled_n} settled, worst slip error {worst_err:.3} rpm, worst setpoint vs map {worst_any:.3} rpm ({worst_sp:.3} settled); engine speed rates {rate_lo:.1}–{rate_hi:.1} rpm/s");
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("### Closed loop"), "{summary}");
     assert!(out.join("plots/closed_loop.png").exists());
@@ -394,12 +445,19 @@ fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
 /// the step, and its mean ω_p − ω_t, the damper's twist rate, back to 0 after the transient); the
 /// map-driven controller recovers: its per-revolution slip error is back within 0.5 rpm of the
 /// setpoint for good, and that setpoint is the map's at the operating point after the step (the
-/// reference speed, which the governor holds, and the new torque) within 0.3 rpm: the mean speed
-/// and torque of the `after` window differ from those of a settled cruise by the governor's slow
-/// residual (< 0.4 N m, < 0.3 rpm at 3 s after the step, tests/tip_in.rs), worth < 0.1 rpm at the
-/// map's gradients.
+/// reference speed, which the governor holds, and the new torque) within 0.3 rpm.
+///
+/// The replays' `after` window starts 2/σ after the step (`closed_loop_tip_in::after_s`, 15.4 s
+/// for this vehicle), σ the decay rate of the governor–vehicle mode: with the map the clutch slips
+/// 7 rpm more at 150 N m than at 100, so the vehicle must slow by that at the turbine, which the
+/// feedforward does not give and the governor's PI does against the vehicle's inertia (1/σ =
+/// 2 J_v/K_P = 7.7 s). At the default 3 s the map case was still 3.7 N m short of the new torque
+/// and 1.4 rpm fast, its setpoint 0.67 rpm below the map's at the new point (the load itself was
+/// right: the grade of the equilibrium at 150 N m). At 2/σ the residual is ≤ 1.1 N m and 0.8 rpm
+/// (measured: 151.1, 150.9, 150.9 N m at 1100, 1300, 1500 rpm), worth ≤ 0.08 rpm at the map's
+/// gradients (0.075 rpm/rpm; 0.015 rpm/N m above 150 N m, where the overshoot lies); the torque is
+/// checked within 2 N m of the new one, about twice the residual.
 #[test]
-#[ignore = "fails on the physics, not the test: the map case recovers (slip within 0.5 rpm of its setpoint), but its `after` window's mean torque is 146.3 N m, not the tip-in's 150 (1100 rpm, 100 → 150 N m), so its setpoint is 48.19 rpm against the map's 48.86 at 150 N m; why the load after the step falls short of to_torque_nm is not yet found"]
 fn the_2d_map_recovers_from_tip_ins_in_the_closed_loop_of_slip_map_2d() {
     use crate::cases::{col, csv_rows};
     let (dir, out) = run_slip_map_2d("closed-loop-tip-in", &["--no-plots"]);
@@ -429,6 +487,10 @@ fn the_2d_map_recovers_from_tip_ins_in_the_closed_loop_of_slip_map_2d() {
                     (v("slip_mean_after_rpm") - v("slip_req_after_rpm")).abs() <= 0.5,
                     "{r:?}"
                 );
+                assert!(
+                    (v("engine_torque_after_nm") - v("to_torque_nm")).abs() <= 2.0,
+                    "{r:?}"
+                );
                 let want = map_at(&p, v("speed_rpm"), v("to_torque_nm"));
                 assert!(
                     (v("slip_req_after_rpm") - want).abs() <= 0.3,
@@ -438,9 +500,9 @@ fn the_2d_map_recovers_from_tip_ins_in_the_closed_loop_of_slip_map_2d() {
                 // transient disturbs it), so the recovery is a measurement, not a formality.
                 assert!(v("slip_err_peak_rpm").abs() > 0.5, "{r:?}");
                 eprintln!(
-                    "map tip-in at {} rpm, {} → {} N m: setpoint {:.2} → {:.2} rpm, peak error {:+.2} rpm, min slip {:.2} rpm, recovered after {} s",
+                    "map tip-in at {} rpm, {} → {} N m: setpoint {:.2} → {:.2} rpm (the map's {want:.2} at the new point), torque after {:.2} N m, peak error {:+.2} rpm, min slip {:.2} rpm, recovered after {} s",
                     v("speed_rpm"), v("from_torque_nm"), v("to_torque_nm"),
-                    v("slip_req_before_rpm"), v("slip_req_after_rpm"), v("slip_err_peak_rpm"),
+                    v("slip_req_before_rpm"), v("slip_req_after_rpm"), v("engine_torque_after_nm"), v("slip_err_peak_rpm"),
                     v("slip_min_rpm"), v("recovery_s")
                 );
             }

@@ -310,3 +310,35 @@ fn tip_in_windows_match_the_cpu_reference() {
         worst[0], worst[1], worst[2], worst[3]
     );
 }
+
+/// The closed loop's tip-in replays start their `after` window at 2/σ after the step, σ the slowest
+/// decay rate of the governor–vehicle mode `J_v ë + K_P ė + K_I e = 0`
+/// (`decide::closed_loop_tip_in::after_s`, docs/model.md §4), checked against the hand-computed
+/// answer for the defaults and for the overdamped and integral-free cases: `J_v = (m r_w² + 2 J_w)/i²
+/// = (1500 · 0.31² + 2 · 0.9)/2.749² = 19.313 kg m²`; underdamped (5² < 4 · 19.313 · 1.5),
+/// `σ = K_P/(2 J_v)`, 2/σ = 4 J_v/K_P = 15.45 s; K_P = 25 is overdamped, `σ = (K_P − √(K_P² −
+/// 4 J_v K_I))/(2 J_v)`, 2/σ = 31.7 s (a stiffer P term slows the integral's recovery); K_I = 0 leaves
+/// `σ = K_P/J_v`, 2/σ = 7.73 s; a fast mode is held at the tip-in's default 3 s.
+#[test]
+fn the_closed_loop_replays_wait_two_decay_times_of_the_governor_vehicle_mode() {
+    use sweep::decide::closed_loop_tip_in::after_s;
+    let p = DrivelineParams::default();
+    let j = (1500.0 * 0.31f64.powi(2) + 2.0 * 0.9) / 2.749f64.powi(2);
+    assert!(
+        (after_s(&p) - 4.0 * j / 5.0).abs() < 1e-9,
+        "{}",
+        after_s(&p)
+    );
+    assert!((after_s(&p) - 15.45).abs() < 0.01);
+    let mut stiff = p.clone();
+    stiff.governor.kp = 25.0;
+    let sigma = (25.0 - (625.0 - 4.0 * j * 1.5f64).sqrt()) / (2.0 * j);
+    assert!((after_s(&stiff) - 2.0 / sigma).abs() < 1e-9);
+    assert!((after_s(&stiff) - 31.7).abs() < 0.1, "{}", after_s(&stiff));
+    let mut p_only = p.clone();
+    p_only.governor.ki = 0.0;
+    assert!((after_s(&p_only) - 2.0 * j / 5.0).abs() < 1e-9);
+    let mut light = p.clone();
+    light.vehicle.mass = 100.0;
+    assert_eq!(after_s(&light), TipInSettings::default().after_s);
+}

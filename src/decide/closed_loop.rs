@@ -580,6 +580,7 @@ pub fn csv_rows(r: &ClosedLoopReport) -> (Vec<&'static str>, Vec<Vec<String>>) {
                 float_cell(m.slip_err_max_rpm),
                 float_cell(m.u_mean),
                 float_cell(m.engine_torque_mean),
+                float_cell(m.duration_s),
             ]);
         }
     }

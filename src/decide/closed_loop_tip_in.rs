@@ -10,6 +10,9 @@
 //!
 //! Each case reports the transient metrics of [`TipInMetrics`]; a case whose torques have no
 //! equilibrium at its speed (beyond full load) is listed, not run, with the reason.
+//!
+//! The `after` window starts when the governor–vehicle mode has settled ([`after_s`]), so that it
+//! measures the new operating point (the reference speed at the new torque), not the approach to it.
 
 use serde::Serialize;
 
@@ -86,6 +89,50 @@ fn table_plan(base: &DrivelineParams, speeds: &[f64], slips: &[f64]) -> Plan {
     )
 }
 
+/// The equivalent inertia of the vehicle at the engine, kg m²: `J_v = (m r_w² + 2 J_w) / i²`, with
+/// `i` the chain's total ratio (the product of the stage ratios). The rotors of the driveline add
+/// well under 1 % (0.3 kg m² against 19 kg m² for the default vehicle) and are left out.
+fn vehicle_inertia_at_engine(p: &DrivelineParams) -> f64 {
+    let i: f64 = p.transmission.stages.iter().map(|s| s.ratio).product();
+    let r = p.wheels.radius;
+    (p.vehicle.mass * r * r + 2.0 * p.wheels.inertia_each) / (i * i)
+}
+
+/// Time after the step that the replays give the transient, s: two time constants of the slowest
+/// decay of the governor–vehicle mode, within [3 s (the tip-in's default), 60 s].
+///
+/// A tip-in at constant engine speed moves the vehicle's speed: the tyres slip more under the new
+/// load and, with a map whose setpoint rises with torque, the clutch slips more, so the turbine and
+/// the vehicle must slow down (by 7 rpm at the turbine for the slip map's 100 → 150 N m at 1100 rpm).
+/// The feedforward gives the engine the new load's torque, not that deceleration: the speed first
+/// rises by the slip gained, and the governor (PI on the mean speed, `T_m = x_g + K_P e`,
+/// `ẋ_g = K_I e`, `e = ω_ref − ω̄_g`) brings the vehicle's inertia back,
+/// `J_v ë + K_P ė + K_I e = 0` (the lags τ_g are short beside it). Its slowest decay rate is
+/// `σ = K_P / (2 J_v)` when underdamped (`K_P² < 4 J_v K_I`, the default: 25 < 116),
+/// `(K_P − √(K_P² − 4 J_v K_I)) / (2 J_v)` when overdamped, `K_P / J_v` without an integral gain;
+/// `1/σ` is 7.7 s for the default vehicle and governor. Three seconds after the step the map case
+/// was still 3.7 N m below the new torque and 1.4 rpm above the reference (measured, 1100 rpm,
+/// 100 → 150 N m), which moved its setpoint 0.67 rpm off the map's at the new operating point;
+/// after `2/σ` the residual is a few tenths of that (tests/control_2d.rs measures it).
+pub fn after_s(p: &DrivelineParams) -> f64 {
+    let j = vehicle_inertia_at_engine(p);
+    let (kp, ki) = (p.governor.kp, p.governor.ki);
+    let disc = kp * kp - 4.0 * j * ki;
+    let sigma = if ki <= 0.0 {
+        kp / j
+    } else if disc < 0.0 {
+        kp / (2.0 * j)
+    } else {
+        (kp - disc.sqrt()) / (2.0 * j)
+    };
+    let default = TipInSettings::default().after_s;
+    if sigma > 0.0 {
+        (2.0 / sigma).clamp(default, 60.0)
+    } else {
+        60.0
+    }
+}
+
 /// Runs the tip-ins of the map (or, without one, of the 1-D table `table`) on `backend`.
 pub fn replay(
     base: &DrivelineParams,
@@ -99,7 +146,10 @@ pub fn replay(
         Some(m) => map_plan(m)?,
         None => table_plan(base, table.0, table.1),
     };
-    let settings = TipInSettings::default();
+    let settings = TipInSettings {
+        after_s: after_s(base),
+        ..TipInSettings::default()
+    };
     let variants = [
         ("locked", Policy::Constant(0.0)),
         ("constant", Policy::Constant(constant_slip_rpm)),

@@ -237,7 +237,7 @@ pub const SLIP_TABLE_COLUMNS: [Column; 14] = [
 ];
 
 /// closed_loop.csv of `sweep table --close-loop`: one row per variant and ramp window.
-pub const CLOSED_LOOP_COLUMNS: [Column; 12] = [
+pub const CLOSED_LOOP_COLUMNS: [Column; 13] = [
     col(
         "variant",
         "-",
@@ -270,6 +270,12 @@ pub const CLOSED_LOOP_COLUMNS: [Column; 12] = [
     col("slip_err_max_rpm", "rpm", Float, "as in metrics.csv"),
     col("u_mean", "1", Float, "as in metrics.csv"),
     col("engine_torque_mean", "N m", Float, "as in metrics.csv"),
+    col(
+        "duration_s",
+        "s",
+        Float,
+        "as in metrics.csv: the time the window's revolutions took (the speed's rate along the ramp)",
+    ),
 ];
 
 /// closed_loop_tip_in.csv of `sweep table --close-loop`: one row per tip-in replay
