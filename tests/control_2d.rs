@@ -436,6 +436,17 @@ fn the_2d_map_runs_in_the_closed_loop_of_slip_map_2d() {
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("### Closed loop"), "{summary}");
     assert!(out.join("plots/closed_loop.png").exists());
+    // The tip-in replays' figure beside it: the cases that ran (the 200 N m steps below 1500 rpm
+    // are beyond full load).
+    let tip_ins = sweep::plot::closed_loop_tip_in::TipIns::load(&out)
+        .unwrap()
+        .expect("tip-in replays");
+    assert_eq!(tip_ins.variants, ["locked", "constant", "map"]);
+    assert!(tip_ins.cases.len() >= 3 && tip_ins.not_run >= 1);
+    crate::plot::check_png(
+        &out.join("plots/closed_loop_tip_in.png"),
+        sweep::plot::closed_loop_tip_in::SIZE,
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

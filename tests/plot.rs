@@ -177,7 +177,7 @@ fn sweep_run_plots_and_every_kind_renders_as_png_and_svg() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let p = dir.join("plots");
-    use sweep::plot::{campbell, closed_loop, front, isolation, slip_table};
+    use sweep::plot::{campbell, closed_loop, closed_loop_tip_in, front, isolation, slip_table};
     let expect: Vec<(&str, (u32, u32))> = vec![
         ("heatmap_fuel_index__speed_rpm__slip_rpm", heatmap::SIZE),
         ("heatmap_nvh_index__speed_rpm__slip_rpm", heatmap::SIZE),
@@ -189,6 +189,7 @@ fn sweep_run_plots_and_every_kind_renders_as_png_and_svg() {
         ("front_02_1350rpm", front::SIZE),
         ("slip_table", slip_table::SIZE),
         ("closed_loop", closed_loop::SIZE),
+        ("closed_loop_tip_in", closed_loop_tip_in::SIZE),
     ];
     for (stem, size) in &expect {
         check_png(&p.join(format!("{stem}.png")), *size);
@@ -1064,4 +1065,97 @@ fn a_design_study_of_one_axis_plots_its_scores_as_lines() {
         2,
         "k1 = 22 infeasible, in both panels: {texts:?}"
     );
+}
+
+/// The tip-in replays' figure (`plots/closed_loop_tip_in.png`): a bar per policy and case of the
+/// peak slip error and the recovery time, a cross where a replay did not recover, cases that did not
+/// run counted in the caption. From a `closed_loop_tip_in.csv` written here with the schema's
+/// columns: two cases that ran (one `map` replay not recovered), one beyond full load.
+#[test]
+fn tip_in_replays_plot_one_bar_per_policy_and_case() {
+    use sweep::plot::closed_loop_tip_in::{TipInFigure, TipIns, SIZE};
+    use sweep::results::schema::{names, CLOSED_LOOP_TIP_IN_COLUMNS};
+    let dir = crate::cases::scratch_dir("plot", "tip-in");
+    let header = names(&CLOSED_LOOP_TIP_IN_COLUMNS);
+    let cell = |name: &str, row: &[(&str, &str)]| -> String {
+        row.iter()
+            .find(|(k, _)| *k == name)
+            .map_or(String::new(), |(_, v)| v.to_string())
+    };
+    let mut text = header.join(",") + "\n";
+    let ran =
+        |variant: &'static str, speed: &'static str, peak: &'static str, rec: &'static str| {
+            vec![
+                ("variant", variant),
+                ("speed_rpm", speed),
+                ("from_torque_nm", "100.0"),
+                ("to_torque_nm", "150.0"),
+                ("status", "completed"),
+                ("slip_err_peak_rpm", peak),
+                ("recovered", if rec.is_empty() { "false" } else { "true" }),
+                ("recovery_s", rec),
+            ]
+        };
+    let rows = vec![
+        ran("locked", "1100.0", "6.6", "0.63"),
+        ran("constant", "1100.0", "8.3", "0.57"),
+        ran("map", "1100.0", "7.6", "0.63"),
+        ran("locked", "1500.0", "8.1", "0.48"),
+        ran("constant", "1500.0", "3.9", "0.76"),
+        ran("map", "1500.0", "-4.1", ""),
+        vec![
+            ("variant", "map"),
+            ("speed_rpm", "1100.0"),
+            ("from_torque_nm", "150.0"),
+            ("to_torque_nm", "200.0"),
+            ("status", "not_run"),
+        ],
+    ];
+    for r in &rows {
+        let cells: Vec<String> = header.iter().map(|h| cell(h, r)).collect();
+        text += &(cells.join(",") + "\n");
+    }
+    fs::write(dir.join("closed_loop_tip_in.csv"), text).unwrap();
+    let t = TipIns::load(&dir).unwrap().expect("cases that ran");
+    assert_eq!(t.variants, ["locked", "constant", "map"]);
+    assert_eq!(t.not_run, 1);
+    let labels: Vec<&str> = t.cases.iter().map(|c| c.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        ["1100 rpm, 100 → 150 N m", "1500 rpm, 100 → 150 N m"]
+    );
+    assert_eq!(t.cases[1].bars[2].recovery_s, None);
+    assert_eq!(t.cases[1].bars[2].slip_err_peak_rpm, -4.1);
+    let fig = TipInFigure {
+        data: &t,
+        subtitle: "tip-in test".into(),
+    };
+    let stem = dir.join("closed_loop_tip_in");
+    sweep::plot::render::save(&fig, &stem, sweep::plot::Format::Both).unwrap();
+    let img = check_png(&stem.with_extension("png"), SIZE);
+    let svg = check_svg(&stem.with_extension("svg"), SIZE);
+    let texts = svg_texts(&svg);
+    for want in [
+        "1100 rpm, 100 → 150 N m",
+        "1500 rpm, 100 → 150 N m",
+        "locked",
+        "constant",
+        "map",
+        "not recovered",
+        "peak slip error (rpm)",
+        "recovery time (s)",
+    ] {
+        assert!(texts.iter().any(|t| t == want), "{want} in {texts:?}");
+    }
+    assert!(
+        svg.contains("(1 replays not run: beyond full load)"),
+        "caption"
+    );
+    // The constant-slip bars are drawn in their colour (red, 210 30 40).
+    let red = (0..img.h as i32)
+        .flat_map(|y| (0..img.w as i32).map(move |x| (x, y)))
+        .filter(|&(x, y)| img.at(x, y) == [210, 30, 40])
+        .count();
+    assert!(red > 500, "{red} red pixels");
+    fs::remove_dir_all(&dir).unwrap();
 }

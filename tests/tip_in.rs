@@ -319,6 +319,8 @@ fn tip_in_windows_match_the_cpu_reference() {
 /// `σ = K_P/(2 J_v)`, 2/σ = 4 J_v/K_P = 15.45 s; K_P = 25 is overdamped, `σ = (K_P − √(K_P² −
 /// 4 J_v K_I))/(2 J_v)`, 2/σ = 31.7 s (a stiffer P term slows the integral's recovery); K_I = 0 leaves
 /// `σ = K_P/J_v`, 2/σ = 7.73 s; a fast mode is held at the tip-in's default 3 s.
+/// (Lightening the vehicle alone does not give one: below `J_v = K_P²/(4 K_I)` the mode is
+/// overdamped and its slow root, ≈ K_I/K_P, stays.)
 #[test]
 fn the_closed_loop_replays_wait_two_decay_times_of_the_governor_vehicle_mode() {
     use sweep::decide::closed_loop_tip_in::after_s;
@@ -338,7 +340,8 @@ fn the_closed_loop_replays_wait_two_decay_times_of_the_governor_vehicle_mode() {
     let mut p_only = p.clone();
     p_only.governor.ki = 0.0;
     assert!((after_s(&p_only) - 2.0 * j / 5.0).abs() < 1e-9);
-    let mut light = p.clone();
+    // A light vehicle under a P-only governor: 2 J_v/K_P = 0.6 s, held at 3 s.
+    let mut light = p_only.clone();
     light.vehicle.mass = 100.0;
     assert_eq!(after_s(&light), TipInSettings::default().after_s);
 }

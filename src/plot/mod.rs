@@ -26,6 +26,7 @@
 
 pub mod campbell;
 pub mod closed_loop;
+pub mod closed_loop_tip_in;
 pub mod colormap;
 pub mod data;
 pub mod decimate;
@@ -474,6 +475,26 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
             (f, d)
         });
         keep(r, "closed-loop ramp", &mut report);
+    }
+    if let Some(t) = closed_loop_tip_in::TipIns::load(dir)? {
+        let r = save(
+            &closed_loop_tip_in::TipInFigure {
+                data: &t,
+                subtitle: subtitle.clone(),
+            },
+            &out.join("closed_loop_tip_in"),
+            opts.format,
+        )
+        .map(|f| {
+            let d = json!({
+                "kind": "closed_loop_tip_in",
+                "cases": t.cases.iter().map(|c| c.label.clone()).collect::<Vec<_>>(),
+                "variants": t.variants,
+                "not_run": t.not_run,
+            });
+            (f, d)
+        });
+        keep(r, "closed-loop tip-ins", &mut report);
     }
     if let Some(ds) = design::Designs::load(dir, &obj)? {
         design_scores::plot_designs(&ds, &out, &subtitle, opts.format, &mut report, &keep);
