@@ -261,8 +261,9 @@ pub fn markdown(r: &TipInReport) -> String {
     let mut out = format!(
         "\nTip-ins (a torque step at constant speed, docs/model.md §4): the load steps at {} s over {} s \
          from one torque to the next, the governor's feedforward with it; `before` is the {} s before \
-         the step, `after` the {} s from {} s after it. Recovered: the per-revolution slip error back \
-         within {} rpm for good.\n\n\
+         the step, `after` the {} s from {:.1} s after it (two decay times of the governor–vehicle \
+         mode, so that it measures the new operating point). Recovered: the per-revolution slip error \
+         back within {} rpm for good.\n\n\
          | variant | speed (rpm) | torque (N m) | slip before → after (rpm) | peak slip error (rpm) | min slip (rpm) | max stuck fraction | max speed deviation (rpm) | recovered after |\n\
          |---|---|---|---|---|---|---|---|---|\n",
         s.step_s, s.rise_s, s.window_s, s.window_s, s.after_s, crate::metrics_tip_in::RECOVERED_RPM
