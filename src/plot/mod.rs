@@ -157,6 +157,25 @@ fn file_names(m: &Metrics) -> impl Fn(&str) -> String + '_ {
 
 /// Draws every plot of the results folder `dir` into `dir/plots/`.
 pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotError> {
+    plot_staged(dir, opts, None)
+}
+
+/// A figure of [`plot_staged`]'s first stage: what it is (for a warning) and how to draw it.
+type FigureJob<'a> = (
+    String,
+    Box<dyn Fn() -> Result<(Vec<PathBuf>, Json), PlotError> + Send + Sync + 'a>,
+);
+
+/// [`plot_results`] in two stages: the figures of metrics.csv alone (heatmaps, isolation curves,
+/// the Campbell plot; drawn in parallel), then, after `table_pending` returns (the `sweep table`
+/// running beside the plots has written its files), those of the table's files. With
+/// `table_pending` the objectives are the manifest's (what `sweep table` uses), not read from a
+/// pareto.csv that may be being rewritten.
+pub(crate) fn plot_staged(
+    dir: &Path,
+    opts: &PlotOptions,
+    table_pending: Option<&mut dyn FnMut()>,
+) -> Result<PlotReport, PlotError> {
     let t0 = Instant::now();
     if !dir.is_dir() {
         return Err(PlotError(format!(
@@ -166,7 +185,11 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
     }
     let manifest =
         Manifest::read_if_exists(&dir.join(MANIFEST)).map_err(|e| PlotError(e.to_string()))?;
-    let obj = objectives(dir, manifest.as_ref());
+    let obj = if table_pending.is_some() {
+        Manifest::objective_pair(manifest.as_ref())
+    } else {
+        objectives(dir, manifest.as_ref())
+    };
     let metrics_p = dir.join(METRICS);
     // Columns: the objectives, the asked-for metrics, and level/isolation when the file has them.
     let mut wanted: Vec<String> = obj.to_vec();
@@ -250,45 +273,49 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
     }
     let mut heat_metrics: Vec<String> = obj.to_vec();
     heat_metrics.extend(opts.metrics.iter().filter(|x| !obj.contains(x)).cloned());
+    // The figures of metrics.csv alone, drawn in parallel below and kept in this order.
+    let mut jobs: Vec<FigureJob> = Vec::new();
+    let (m, subtitle, out) = (&m, &subtitle, &out);
     for metric in &heat_metrics {
-        for (xa, ya) in &pairs {
+        for &(xa, ya) in &pairs {
             let stem = out.join(format!(
                 "heatmap_{}__{}__{}",
                 labels::file_safe(metric),
                 fname(&xa.name),
                 fname(&ya.name)
             ));
-            let r = Grid::new(&m, metric, xa, ya, opts.aggregate).and_then(|g| {
-                let files = save(
-                    &Heatmap {
-                        grid: &g,
-                        subtitle: subtitle.clone(),
-                        overlay: None,
-                    },
-                    &stem,
-                    opts.format,
-                )?;
-                let (failed_cells, empty_cells, failed_rows, rows) = g.counts();
-                let detail = json!({
-                    "kind": "heatmap",
-                    "metric": metric,
-                    "x": g.x.name,
-                    "y": g.y.name,
-                    "cells": [g.x.len(), g.y.len()],
-                    "scale": g.scale().map(|s| [s.lo, s.hi]),
-                    "aggregate": g.aggregate,
-                    "failed_cells": failed_cells,
-                    "empty_cells": empty_cells,
-                    "failed_rows": failed_rows,
-                    "rows": rows,
-                });
-                Ok((files, detail))
-            });
-            keep(
-                r,
-                &format!("heatmap of {metric} over {} × {}", xa.name, ya.name),
-                &mut report,
-            );
+            let draw = move || {
+                Grid::new(m, metric, xa, ya, opts.aggregate).and_then(|g| {
+                    let files = save(
+                        &Heatmap {
+                            grid: &g,
+                            subtitle: subtitle.clone(),
+                            overlay: None,
+                        },
+                        &stem,
+                        opts.format,
+                    )?;
+                    let (failed_cells, empty_cells, failed_rows, rows) = g.counts();
+                    let detail = json!({
+                        "kind": "heatmap",
+                        "metric": metric,
+                        "x": g.x.name,
+                        "y": g.y.name,
+                        "cells": [g.x.len(), g.y.len()],
+                        "scale": g.scale().map(|s| [s.lo, s.hi]),
+                        "aggregate": g.aggregate,
+                        "failed_cells": failed_cells,
+                        "empty_cells": empty_cells,
+                        "failed_rows": failed_rows,
+                        "rows": rows,
+                    });
+                    Ok((files, detail))
+                })
+            };
+            jobs.push((
+                format!("heatmap of {metric} over {} × {}", xa.name, ya.name),
+                Box::new(draw),
+            ));
         }
     }
 
@@ -316,7 +343,8 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                     "isolation__{}",
                     family.map_or("all".to_string(), |f| fname(&f.name))
                 ));
-                let r = isolation::Isolation::new(&m, x, family).and_then(|d| {
+                let draw = move || {
+                    isolation::Isolation::new(m, x, family).and_then(|d| {
                     let files = save(
                         &isolation::IsolationFigure {
                             data: &d,
@@ -333,8 +361,9 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                         "failed_points": d.panels.iter().map(|p| p.failed_points).sum::<usize>(),
                     });
                     Ok((files, detail))
-                });
-                keep(r, "isolation curves", &mut report);
+                })
+                };
+                jobs.push(("isolation curves".into(), Box::new(draw)));
             }
         }
     }
@@ -349,7 +378,9 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
             "no Campbell plot: it needs the engine speed swept (operating.speed_rpm) or a ramp's windows".into(),
         ),
         Some(x) => {
-            let r = campbell::Campbell::new(&m, x, &order_cols).and_then(|d| {
+            let order_cols = &order_cols;
+            let draw = move || {
+                campbell::Campbell::new(m, x, order_cols).and_then(|d| {
                 let files = save(
                     &campbell::CampbellFigure {
                         data: &d,
@@ -366,9 +397,21 @@ pub fn plot_results(dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                     "scale": d.scale().map(|s| [s.lo, s.hi]),
                 });
                 Ok((files, detail))
-            });
-            keep(r, "Campbell plot", &mut report);
+            })
+            };
+            jobs.push(("Campbell plot".into(), Box::new(draw)));
         }
+    }
+    {
+        use rayon::prelude::*;
+        let drawn: Vec<_> = jobs.par_iter().map(|(_, draw)| draw()).collect();
+        for ((what, _), r) in jobs.iter().zip(drawn) {
+            keep(r, what, &mut report);
+        }
+    }
+    drop(jobs);
+    if let Some(wait) = table_pending {
+        wait();
     }
 
     // Fronts and the table, from sweep table's files.
@@ -543,12 +586,58 @@ pub fn text(r: &PlotReport) -> String {
 /// manifest (`"plots"`), never failing the run — errors and panics become a warning. Returns the
 /// line to print and whether everything was drawn.
 pub fn after_run(dir: &Path, format: Format) -> (String, bool) {
+    let (line, ok, (), _) = after_run_alongside(dir, format, || ());
+    (line, ok)
+}
+
+/// How long [`after_run_alongside`]'s plots took and waited, s.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PlotTimes {
+    /// From the start of the plots to the last figure (and the index) written.
+    pub total_s: f64,
+    /// The wait for `table` before the figures of its files.
+    pub wait_s: f64,
+}
+
+/// [`after_run`] with `table` (the grid's `sweep table` stage) run on a thread of its own at the
+/// same time: the figures of metrics.csv are drawn while it runs, those of the table's files
+/// (fronts, slip table, closed loop, designs) once it has returned. Returns `table`'s result too;
+/// a panic in `table` is raised again here, as if it had run alone.
+pub fn after_run_alongside<T: Send>(
+    dir: &Path,
+    format: Format,
+    table: impl FnOnce() -> T + Send,
+) -> (String, bool, T, PlotTimes) {
     let opts = PlotOptions {
         format,
         ..Default::default()
     };
-    let outcome =
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| plot_results(dir, &opts)));
+    let t0 = Instant::now();
+    let mut times = PlotTimes::default();
+    let (outcome, table_result) = std::thread::scope(|scope| {
+        let handle = scope.spawn(table);
+        let mut handle = Some(handle);
+        let mut joined = None;
+        let mut wait = || {
+            if let Some(h) = handle.take() {
+                let t = Instant::now();
+                joined = Some(h.join());
+                times.wait_s = t.elapsed().as_secs_f64();
+            }
+        };
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            plot_staged(dir, &opts, Some(&mut wait))
+        }));
+        // A plot error or panic before the table's figures: the table still finishes.
+        wait();
+        drop(wait);
+        (outcome, joined.expect("the table thread was joined"))
+    });
+    times.total_s = t0.elapsed().as_secs_f64();
+    let table_result = match table_result {
+        Ok(t) => t,
+        Err(panic) => std::panic::resume_unwind(panic),
+    };
     let (record, line, ok) = match outcome {
         Ok(Ok(r)) => {
             let ok = r.warnings.is_empty();
@@ -585,7 +674,7 @@ pub fn after_run(dir: &Path, format: Format) -> (String, bool) {
         Ok(()) => line,
         Err(e) => format!("{line}\nwarning: {e}"),
     };
-    (line, ok)
+    (line, ok, table_result, times)
 }
 
 /// Sets [`Manifest::plots`] in `dir/manifest.json` (rewritten atomically).

@@ -126,6 +126,11 @@ pub struct Estimate {
 pub struct Timings {
     pub plan: f64,
     pub step: f64,
+    /// Opening the backend (adapter and device; nothing on the CPU), on a thread of its own while
+    /// `step` and `plan` run. The first batch's shader build is part of `integrate`.
+    pub device: f64,
+    /// How long the run waited for the device after `step` and `plan` (≤ `device`).
+    pub device_wait: f64,
     pub prepare: f64,
     pub integrate: f64,
     pub write: f64,
@@ -137,11 +142,34 @@ impl Timings {
     pub fn add(&mut self, o: &Timings) {
         self.plan += o.plan;
         self.step += o.step;
+        self.device += o.device;
+        self.device_wait += o.device_wait;
         self.prepare += o.prepare;
         self.integrate += o.integrate;
         self.write += o.write;
         self.finalize += o.finalize;
     }
+}
+
+/// Wall time of what `sweep run` does once the folder is complete, s: the grid's `[table]` stage
+/// (its own stages, the closed-loop replays among them) and the plots, which run at the same time
+/// as the table (the figures that need the table's files wait for it). Set by `sweep run`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AfterRunTimings {
+    /// `sweep table` as a whole, and its stages.
+    pub table: f64,
+    pub table_read: f64,
+    pub table_fronts: f64,
+    pub table_smooth: f64,
+    pub closed_loop: f64,
+    pub table_write: f64,
+    /// The plots, from reading metrics.csv to the last figure (overlapping `table`).
+    pub plots: f64,
+    /// The plots' wait for the table's files.
+    pub plots_wait: f64,
+    /// From the start of the `sweep run` command to the end of the plots.
+    pub total: f64,
 }
 
 /// Instance-steps: common-grid RK4 steps, split at each instance's measuring start
@@ -451,6 +479,9 @@ pub struct Manifest {
     /// Set by `sweep plot`: the figures it drew into `plots/` (see docs/results.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plots: Option<Json>,
+    /// Set by `sweep run`: the table and plots stages after the run ([`AfterRunTimings`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub after_run_s: Option<AfterRunTimings>,
 }
 
 /// The field read before the rest, to refuse a newer schema with its own message.

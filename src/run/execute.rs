@@ -221,6 +221,7 @@ fn manifest(
         files: files_record(p.format),
         merged_from: None,
         plots: None,
+        after_run_s: None,
     }
 }
 
@@ -229,6 +230,48 @@ pub fn run(
     plan: &SweepPlan,
     opts: &RunOptions,
     on: &mut dyn FnMut(&Event),
+) -> Result<RunReport, RunError> {
+    // A resume continues on the backend the folder's rows were made with unless `--backend` asks
+    // for another (then recorded in its session and named in summary.md). Read here before the
+    // lock only to probe the right backend; checked again under the lock below.
+    let resumed_on = || -> Result<Option<(Backend, String)>, RunError> {
+        let m = Manifest::read_if_exists(&opts.out.join(MANIFEST))?;
+        Ok(m.as_ref().and_then(began_on))
+    };
+    let began = if opts.resume { resumed_on()? } else { None };
+    let requested = match &began {
+        Some((b, _)) if !opts.backend_explicit => *b,
+        _ => opts.backend,
+    };
+    std::thread::scope(|scope| {
+        // The device (adapter, device; seconds on a software adapter) opens on a thread of its own
+        // while the step rule and the plan's ids are computed: neither needs it.
+        let device = scope.spawn(move || {
+            let t = Instant::now();
+            let probe = open_backend(requested);
+            (probe, t.elapsed().as_secs_f64())
+        });
+        run_with_device(plan, opts, on, began, requested, || {
+            device.join().expect("the device-opening thread panicked")
+        })
+    })
+}
+
+/// Opens the backend `requested` (the process-wide device context on `gpu` or `auto`) and says
+/// what runs: `integrate` of no instances.
+fn open_backend(requested: Backend) -> Result<BackendInfo, crate::integrate::IntegrateError> {
+    // The step is not used without instances.
+    integrate(&[], crate::grid::FALLBACK_STEP_S, requested).map(|(_, info)| info)
+}
+
+/// [`run`] once the device is opening: `device` waits for it (the probe and its wall time, s).
+fn run_with_device(
+    plan: &SweepPlan,
+    opts: &RunOptions,
+    on: &mut dyn FnMut(&Event),
+    began: Option<(Backend, String)>,
+    requested: Backend,
+    device: impl FnOnce() -> (Result<BackendInfo, crate::integrate::IntegrateError>, f64),
 ) -> Result<RunReport, RunError> {
     let t0 = Instant::now();
     let step = resolve_step(plan, false)?;
@@ -258,22 +301,15 @@ pub fn run(
     let bounds = plan.window_bounds();
     timings.plan = t.elapsed().as_secs_f64();
 
-    // A resume continues on the backend the folder's rows were made with unless `--backend` asks
-    // for another (then recorded in its session and named in summary.md). Read here before the
-    // lock only to probe the right backend; checked again under the lock below.
-    let resumed_on = || -> Result<Option<(Backend, String)>, RunError> {
-        let m = Manifest::read_if_exists(&opts.out.join(MANIFEST))?;
-        Ok(m.as_ref().and_then(began_on))
-    };
-    let began = if opts.resume { resumed_on()? } else { None };
-    let requested = match &began {
-        Some((b, _)) if !opts.backend_explicit => *b,
-        _ => opts.backend,
-    };
     // Fail on a missing backend before the folder exists, and resolve `auto` once: every batch then
     // runs on what the probe found (no silent fallback halfway through a run). Every plan the CPU
     // runs, the device runs too (table-driven setpoints included).
-    let (_, mut backend_info) = integrate(&[], dt, requested).map_err(|e| match &began {
+    let t = Instant::now();
+    let (probe, device_s) = device();
+    // The wait is what the run lost to the device; `device` is how long it took to open.
+    timings.device_wait = t.elapsed().as_secs_f64();
+    timings.device = device_s;
+    let mut backend_info = probe.map_err(|e| match &began {
         Some((_, kind)) if !opts.backend_explicit => RunError::Mismatch {
             path: opts.out.clone(),
             what: format!("its rows were made on {kind}, which this machine cannot run ({e}); continue on another backend with an explicit --backend (recorded per session)"),

@@ -45,7 +45,7 @@ pub mod rows;
 pub mod step;
 pub mod summary;
 
-pub use crate::results::manifest::{Estimate, Timings};
+pub use crate::results::manifest::{AfterRunTimings, Estimate, Timings};
 pub use crate::results::{JOURNAL, MANIFEST, METRICS, SUMMARY};
 pub use error::RunError;
 pub use execute::run;
@@ -115,6 +115,16 @@ impl std::str::FromStr for Shard {
         }
         Ok(Self { index, count })
     }
+}
+
+/// Records `after` (the table and plots stages of `sweep run`) in the complete folder `dir`'s
+/// manifest ([`crate::results::Manifest::after_run_s`], rewritten atomically).
+pub fn record_after_run(dir: &std::path::Path, after: AfterRunTimings) -> Result<(), RunError> {
+    let p = dir.join(MANIFEST);
+    let mut m = crate::results::Manifest::read(&p)?;
+    m.after_run_s = Some(after);
+    m.write(&p)?;
+    Ok(())
 }
 
 /// How to run a plan.

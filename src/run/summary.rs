@@ -185,8 +185,8 @@ pub(crate) fn summary_md(m: &Manifest, stats: &Stats) -> String {
     work_section(&mut s, m);
     let t = &m.timings_s;
     s.push_str(&format!(
-        "\nTimings (s, all sessions): plan {:.3}, step {:.3}, prepare {:.3}, integrate {:.3}, write {:.3}, finalize {:.3}.\n",
-        t.plan, t.step, t.prepare, t.integrate, t.write, t.finalize,
+        "\nTimings (s, all sessions): plan {:.3}, step {:.3}, device {:.3} (waited {:.3}), prepare {:.3}, integrate {:.3}, write {:.3}, finalize {:.3}.\n",
+        t.plan, t.step, t.device, t.device_wait, t.prepare, t.integrate, t.write, t.finalize,
     ));
     if !stats.problems.is_empty() {
         s.push_str("\nInstances that did not complete (first 20; all in manifest.json):\n\n");

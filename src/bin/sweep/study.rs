@@ -113,6 +113,7 @@ pub(crate) fn run_grid(
         force,
         exhaustive,
     } = flags;
+    let t_command = std::time::Instant::now();
     let plan = SweepPlan::load(grid)?;
     let searching = plan.search.is_some() && !exhaustive;
     let backend_explicit = backend.is_some();
@@ -203,31 +204,60 @@ pub(crate) fn run_grid(
             // only part of the study: `sweep table` runs on the merged folder).
             if !format.csv() {
                 log!("note: --format parquet wrote no metrics.csv, which `sweep table` and `sweep plot` read: no table, no plots");
-            } else if plan.table.is_some() && shard.is_none() {
-                let opts = sweep::decide::table::TableOptions {
-                    closed_loop: Some(Default::default()),
-                    ..Default::default()
-                };
-                match sweep::decide::table::table(&out, &opts) {
-                    Ok(t) => {
+            }
+            let with_table = format.csv() && plan.table.is_some() && shard.is_none();
+            let mut after = sweep::run::AfterRunTimings::default();
+            let table_stage = || {
+                with_table.then(|| {
+                    let t = std::time::Instant::now();
+                    let opts = sweep::decide::table::TableOptions {
+                        closed_loop: Some(Default::default()),
+                        ..Default::default()
+                    };
+                    let r = sweep::decide::table::table(&out, &opts).map(|t| {
+                        let parquet = pareto_parquet(&out);
+                        (t, parquet)
+                    });
+                    (r, t.elapsed().as_secs_f64())
+                })
+            };
+            // The plots draw the figures of metrics.csv while the table (and its closed loop)
+            // runs; the plots' folder is a path (stdout), a failed figure a warning (stderr).
+            let (table_outcome, plot_lines) = if plots && format.csv() {
+                let (lines, _, t, times) =
+                    sweep::plot::after_run_alongside(&out, sweep::plot::Format::Png, table_stage);
+                after.plots = times.total_s;
+                after.plots_wait = times.wait_s;
+                (t, Some(lines))
+            } else {
+                (table_stage(), None)
+            };
+            if let Some((r, table_s)) = table_outcome {
+                after.table = table_s;
+                match r {
+                    Ok((t, parquet)) => {
+                        let tt = &t.timings;
+                        after.table_read = tt.read_s;
+                        after.table_fronts = tt.fronts_s;
+                        after.table_smooth = tt.smooth_s;
+                        after.closed_loop = tt.closed_loop_s;
+                        after.table_write = tt.write_s;
                         print!("{}", sweep::decide::table::text(&t));
-                        pareto_parquet(&out)?;
+                        parquet?;
                     }
                     Err(e) => eprintln!("warning: the grid's [table] stage failed: {e}"),
                 }
             }
-            if plots && format.csv() {
-                // The plots' folder is a path (stdout); a failed figure is a warning (stderr).
-                for line in sweep::plot::after_run(&out, sweep::plot::Format::Png)
-                    .0
-                    .lines()
-                {
-                    if line.starts_with("warning") {
-                        eprintln!("{line}");
-                    } else {
-                        println!("{line}");
-                    }
+            for line in plot_lines.iter().flat_map(|l| l.lines()) {
+                if line.starts_with("warning") {
+                    eprintln!("{line}");
+                } else {
+                    println!("{line}");
                 }
+            }
+            after.total = t_command.elapsed().as_secs_f64();
+            if let Err(e) = sweep::run::record_after_run(&out, after) {
+                eprintln!("warning: {e}");
             }
         }
     }
