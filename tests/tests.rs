@@ -11,6 +11,7 @@ mod converter_fit;
 mod converter_model;
 mod declarations;
 mod design;
+mod end_to_end;
 mod folder_integrity;
 mod fuel;
 mod gpu_vs_cpu;
