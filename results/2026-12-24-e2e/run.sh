@@ -7,7 +7,7 @@
 # the two binaries are compared with cmp (metrics.csv, pareto.csv, slip_table.*, closed_loop*.csv).
 #
 #   BEFORE=/path/to/sweep-before results/2026-12-24-e2e/run.sh          # REPS=3, both backends
-#   REPS=5 BACKENDS=gpu BEFORE=… AFTER=… WORK=/tmp/e2e run.sh
+#   REPS=5 BACKENDS=gpu WARMUP=0 BEFORE=… AFTER=… WORK=/tmp/e2e run.sh   # WARMUP=0: no untimed first runs
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 REPO=$(cd "$HERE/../.." && pwd)
@@ -56,6 +56,15 @@ PY
   tail -1 "$TSV"
 }
 
+# Untimed first runs (WARMUP=1): Mesa's shader cache warm for both binaries (a cold cache costs
+# about 100 s of CPU in lavapipe's shader compiler; see README.md).
+if [ "${WARMUP:-1}" = 1 ]; then
+  for b in $BACKENDS; do
+    for bin in "$BEFORE" "$AFTER"; do
+      "$bin" run "$GRID" --out "$WORK/warmup-$b-$(basename "$bin")" --backend "$b" -q >/dev/null 2>&1 || true
+    done
+  done
+fi
 for rep in $(seq 1 "$REPS"); do
   for b in $BACKENDS; do
     # Alternate which binary goes first.
