@@ -60,9 +60,8 @@ PY
 # about 100 s of CPU in lavapipe's shader compiler; see README.md).
 if [ "${WARMUP:-1}" = 1 ]; then
   for b in $BACKENDS; do
-    for bin in "$BEFORE" "$AFTER"; do
-      "$bin" run "$GRID" --out "$WORK/warmup-$b-$(basename "$bin")" --backend "$b" -q >/dev/null 2>&1 || true
-    done
+    "$BEFORE" run "$GRID" --out "$WORK/warmup-$b-before" --backend "$b" -q >/dev/null 2>&1 || true
+    "$AFTER" run "$GRID" --out "$WORK/warmup-$b-after" --backend "$b" -q >/dev/null 2>&1 || true
   done
 fi
 for rep in $(seq 1 "$REPS"); do
