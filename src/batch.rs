@@ -18,17 +18,12 @@ use crate::integrate::{integrate, Backend, BackendInfo, IntegrateError};
 use crate::metrics::{InstanceResult, InstanceStatus, METRIC_COLUMNS};
 use crate::model::params::DrivelineParams;
 use crate::orders::OrderSet;
-use crate::scenario::{Instance, RampSettings, Scenario, SteadySettings};
+use crate::scenario::{Instance, Scenario};
 
 /// A scenario by name with its default settings: `steady` or `ramp` (docs/model.md §4).
 pub fn scenario_named(name: &str) -> Result<Scenario, String> {
-    match name {
-        "steady" => Ok(Scenario::Steady(SteadySettings::default())),
-        "ramp" => Ok(Scenario::Ramp(RampSettings::default())),
-        other => Err(format!(
-            "unknown scenario `{other}` (expected steady or ramp)"
-        )),
-    }
+    Scenario::named(name)
+        .ok_or_else(|| format!("unknown scenario `{name}` (expected steady or ramp)"))
 }
 
 /// Integrates the instances that prepared and returns one result per entry of `prepared`, in order;
@@ -282,6 +277,7 @@ pub fn status_reason(s: &InstanceStatus) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::SteadySettings;
 
     fn batch(paths: &[&str]) -> Result<ParamBatch, BatchError> {
         let mut base = DrivelineParams::default();

@@ -16,7 +16,12 @@ use crate::units::RPM_TO_RAD_S as RPM;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SteadySettings {
-    /// Settling time before measuring, s. Default 4 (the 7.7 Hz shuffle decays at ≈ 1 s⁻¹).
+    /// Settling time before measuring, s. Default 2: from the periodic orbit (the default start)
+    /// what is left to settle is the orbit's second-order mean shift and, where the clutch
+    /// stick-slips, the stick phases' own transient (≈ 0.5 s at 1250 rpm / 30 rpm); 2 s meets the
+    /// accuracy targets against a converged 10 s settle on every reproducible instance of
+    /// thesis-ch6 and the 10⁴ grid (results/2026-12-24-default-start). It was 4 s from the
+    /// equilibrium before (the 7.7 Hz shuffle decays at ≈ 1 s⁻¹).
     pub settle_s: f64,
     /// Measurement window, whole crank revolutions. Default 40.
     pub window_revs: u32,
@@ -26,19 +31,41 @@ pub struct SteadySettings {
     /// of the serialised form when fixed, so that the instance ids of fixed runs do not change.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub adaptive: Option<AdaptiveSettle>,
-    /// Where the run starts (grid `start`): the equilibrium (default) or on the linear periodic
-    /// orbit around it (`model::periodic_start`). Left out of the serialised form when default.
-    #[serde(skip_serializing_if = "Start::is_equilibrium")]
+    /// Where the run starts (grid `start`): on the linear periodic orbit around the equilibrium
+    /// (`model::periodic_start`, the default since 2026-12-24) or at the equilibrium itself.
+    /// In the serialised form (instance ids, manifests) an absent `start` is the equilibrium, the
+    /// only start before the orbit existed: equilibrium runs keep their ids and old manifests read
+    /// back as what they ran; a periodic start is always written.
+    #[serde(
+        default = "Start::when_absent",
+        skip_serializing_if = "Start::is_equilibrium"
+    )]
     pub start: Start,
+}
+
+impl SteadySettings {
+    /// The default start of a steady run (see [`SteadySettings::start`]).
+    pub const DEFAULT_START: Start = Start::Periodic;
+    /// The default fixed settling time, s (see [`SteadySettings::settle_s`]).
+    pub const DEFAULT_SETTLE_S: f64 = 2.0;
+    /// The defaults before 2026-12-24: 4 s settled from the unpulsed equilibrium (what a grid
+    /// writes as `start = "equilibrium"`, `settle_s = 4` to reproduce older results).
+    pub fn before_orbit_default() -> Self {
+        Self {
+            settle_s: 4.0,
+            start: Start::Equilibrium,
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for SteadySettings {
     fn default() -> Self {
         Self {
-            settle_s: 4.0,
+            settle_s: Self::DEFAULT_SETTLE_S,
             window_revs: 40,
             adaptive: None,
-            start: Start::Equilibrium,
+            start: Self::DEFAULT_START,
         }
     }
 }
@@ -108,8 +135,13 @@ pub struct RampSettings {
     pub hold_s: f64,
     /// Width of the engine-speed windows, rpm; windows tile [from_rpm, to_rpm). Default 10.
     pub window_rpm: f64,
-    /// Where the run starts, as [`SteadySettings::start`] (at `from_rpm`).
-    #[serde(skip_serializing_if = "Start::is_equilibrium")]
+    /// Where the run starts, as [`SteadySettings::start`] (at `from_rpm`). Default: the
+    /// equilibrium (the ramp's default is not changed; absent in the serialised form means the
+    /// equilibrium, as for steady).
+    #[serde(
+        default = "Start::when_absent",
+        skip_serializing_if = "Start::is_equilibrium"
+    )]
     pub start: Start,
 }
 
@@ -224,6 +256,87 @@ pub enum Scenario {
     Steady(SteadySettings),
     Ramp(RampSettings),
     TipIn(TipInSettings),
+}
+
+impl Scenario {
+    /// The scenario's settings with defaults: `steady` or `ramp`.
+    pub fn named(name: &str) -> Option<Scenario> {
+        match name {
+            "steady" => Some(Scenario::Steady(SteadySettings::default())),
+            "ramp" => Some(Scenario::Ramp(RampSettings::default())),
+            _ => None,
+        }
+    }
+
+    /// A scenario given as JSON by a user (`{"steady": {"settle_s": 3}}`): the keys given over the
+    /// scenario's defaults, as a grid's `[sweep.steady]` is read. (The serialised form alone would
+    /// read an absent `start` as the equilibrium, its meaning in records: [`Start::when_absent`].)
+    pub fn from_user_json(mut v: serde_json::Value) -> Result<Scenario, serde_json::Error> {
+        use serde_json::Value;
+        if let Some(outer) = v.as_object_mut().filter(|o| o.len() == 1) {
+            let name = outer.keys().next().cloned().unwrap_or_default();
+            if let (Some(d), Some(Value::Object(given))) =
+                (Scenario::named(&name), outer.get_mut(&name))
+            {
+                if let Ok(Value::Object(mut d)) = serde_json::to_value(d) {
+                    if let Some(Value::Object(mut fields)) = d.remove(&name) {
+                        fields.extend(std::mem::take(given));
+                        *given = fields;
+                    }
+                }
+            }
+        }
+        serde_json::from_value(v)
+    }
+
+    /// What differs between the settings a folder was run with (`self`, from its manifest) and
+    /// `now`, key by key (`settle_s 4 then, 2 now`); `None` when they are the same. Names the
+    /// change of the steady defaults on 2026-12-24 when that is what differs.
+    pub fn changes_to(&self, now: &Scenario) -> Option<String> {
+        if self == now {
+            return None;
+        }
+        let (then_j, now_j) = (
+            serde_json::to_value(self).ok()?,
+            serde_json::to_value(now).ok()?,
+        );
+        let fields = |j: &serde_json::Value| -> Option<(String, serde_json::Map<String, serde_json::Value>)> {
+            let (k, v) = j.as_object()?.iter().next()?;
+            Some((k.clone(), v.as_object()?.clone()))
+        };
+        let ((then_name, then_f), (now_name, now_f)) = (fields(&then_j)?, fields(&now_j)?);
+        if then_name != now_name {
+            return Some(format!(
+                "it ran the {then_name} scenario, this grid gives {now_name}"
+            ));
+        }
+        let mut keys: Vec<&String> = then_f.keys().chain(now_f.keys()).collect();
+        keys.sort();
+        keys.dedup();
+        let show = |f: &serde_json::Map<String, serde_json::Value>, k: &str| match f.get(k) {
+            Some(v) => v.to_string(),
+            // Absent in the record: the record's meaning (Start::when_absent, no adaptive settle).
+            None if k == "start" => "\"equilibrium\"".into(),
+            None => "none".into(),
+        };
+        let diffs: Vec<String> = keys
+            .into_iter()
+            .filter(|k| show(&then_f, k) != show(&now_f, k))
+            .map(|k| format!("{k} {} then, {} now", show(&then_f, k), show(&now_f, k)))
+            .collect();
+        let mut text = format!(
+            "its [sweep.{then_name}] settings differ: {}",
+            diffs.join(", ")
+        );
+        if let (Scenario::Steady(a), Scenario::Steady(_)) = (self, now) {
+            if a.start.is_equilibrium() && a.settle_s == 4.0 {
+                text.push_str(
+                    " (a steady run starts on the periodic orbit and settles 2 s by default since 2026-12-24; to resume it, give start = \"equilibrium\" and settle_s = 4 in [sweep.steady])",
+                );
+            }
+        }
+        Some(text)
+    }
 }
 
 /// When and where revolutions are measured.
@@ -481,4 +594,82 @@ fn cruise(p: &DrivelineParams) -> Result<(Plant<f64>, Equilibrium), SetupError> 
     plant.vehicle = plant.vehicle.at_grade(eq.grade_sin);
     plant.reference_slip = eq.slip;
     Ok((plant, eq))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    /// The record's meaning of an absent `start` is the equilibrium (the only start before the
+    /// orbit): the old defaults serialise as they did (same instance ids) and every setting reads
+    /// back as what it was, whatever today's default.
+    #[test]
+    fn settings_records_round_trip_and_an_absent_start_is_the_equilibrium() {
+        let old = SteadySettings::before_orbit_default();
+        let old_j = serde_json::to_value(Scenario::Steady(old.clone())).unwrap();
+        assert_eq!(
+            old_j,
+            json!({ "steady": { "settle_s": 4.0, "window_revs": 40 } })
+        );
+        let now = Scenario::Steady(SteadySettings::default());
+        let now_j = serde_json::to_value(&now).unwrap();
+        assert_eq!(
+            now_j,
+            json!({ "steady": { "settle_s": 2.0, "window_revs": 40, "start": "periodic" } })
+        );
+        assert_eq!(
+            serde_json::from_value::<Scenario>(old_j).unwrap(),
+            Scenario::Steady(old)
+        );
+        assert_eq!(serde_json::from_value::<Scenario>(now_j).unwrap(), now);
+        let ramp = serde_json::to_value(Scenario::Ramp(RampSettings::default())).unwrap();
+        assert!(ramp["ramp"].get("start").is_none(), "{ramp}");
+    }
+
+    /// A user's JSON settings fill in over the scenario's defaults, as a grid's table does.
+    #[test]
+    fn user_json_settings_take_the_defaults_for_what_they_leave_out() {
+        let s = |v| match Scenario::from_user_json(v).unwrap() {
+            Scenario::Steady(s) => s,
+            other => panic!("{other:?}"),
+        };
+        let a = s(json!({ "steady": { "window_revs": 4 } }));
+        assert_eq!(
+            (a.start, a.settle_s, a.window_revs),
+            (Start::Periodic, 2.0, 4)
+        );
+        let b = s(json!({ "steady": { "start": "equilibrium", "settle_s": 4 } }));
+        assert_eq!(
+            (b.start, b.settle_s, b.window_revs),
+            (Start::Equilibrium, 4.0, 40)
+        );
+        assert!(Scenario::from_user_json(json!({ "steady": { "settle": 1 } })).is_err());
+        match Scenario::from_user_json(json!({ "ramp": { "hold_s": 2 } })).unwrap() {
+            Scenario::Ramp(r) => assert_eq!((r.start, r.hold_s), (Start::Equilibrium, 2.0)),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// The resume refusal names each setting that differs, then and now.
+    #[test]
+    fn changed_settings_are_named_then_and_now() {
+        let old = Scenario::Steady(SteadySettings::before_orbit_default());
+        let now = Scenario::Steady(SteadySettings::default());
+        let t = old.changes_to(&now).unwrap();
+        for want in [
+            "settle_s 4.0 then, 2.0 now",
+            "start \"equilibrium\" then, \"periodic\" now",
+            "give start = \"equilibrium\" and settle_s = 4",
+        ] {
+            assert!(t.contains(want), "`{want}` in {t}");
+        }
+        assert!(!t.contains("window_revs"), "{t}");
+        assert_eq!(now.changes_to(&now), None);
+        let ramp = Scenario::Ramp(RampSettings::default());
+        assert!(old
+            .changes_to(&ramp)
+            .unwrap()
+            .contains("steady scenario, this grid gives ramp"));
+    }
 }

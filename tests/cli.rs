@@ -95,8 +95,8 @@ fn quick_grid_writes_a_complete_results_folder() {
         );
         let settle: f64 = r[6].parse().unwrap();
         assert!(
-            (4.0..4.1).contains(&settle) && r[7].is_empty(),
-            "a fixed settle: the window starts at the first boundary after settle_s = 4 s, no flag"
+            (2.0..2.1).contains(&settle) && r[7].is_empty(),
+            "a fixed settle: the window starts at the first boundary after settle_s = 2 s (the default), no flag"
         );
         let f: f64 = r[fuel].parse().unwrap();
         assert!((0.99..1.2).contains(&f), "fuel index {f}");
@@ -842,6 +842,53 @@ fn a_resume_continues_on_the_backend_it_began_with_and_records_an_explicit_switc
 /// A folder made at one step is never resumed at another (instance ids include the step): a grid
 /// that gave no `step` ran at 1e-4 s before the automatic rule became the default, and resuming
 /// such a folder with the same grid now is refused with both steps named and the way to resume it.
+/// A folder made before the steady defaults changed (4 s from the equilibrium; its manifest
+/// records those settings, and its ids differ) is refused on `--resume` with the same grid text,
+/// naming each setting then and now and what to write to resume it; nothing is mixed in.
+#[test]
+fn resume_of_a_folder_made_with_the_old_steady_defaults_is_refused_naming_them() {
+    let dir = scratch("resume-defaults");
+    let grid = dir.join("g.toml");
+    fs::write(
+        &grid,
+        "[sweep]\nname = \"s\"\nstep = 2e-4\nscenario = \"steady\"\nbackend = \"cpu\"\n[sweep.steady]\nwindow_revs = 2\n[axes]\n\"controller.slip_rpm\" = [0, 20]\n",
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let o = sweep(&["run", s(&grid), "--out", s(&out), "--no-plots", "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let csv = fs::read_to_string(out.join("metrics.csv")).unwrap();
+    // What the same grid recorded before 2026-12-24: the old defaults, another plan.
+    let mut m = manifest(&out);
+    assert_eq!(
+        m["scenario"]["steady"]["start"], "periodic",
+        "{}",
+        m["scenario"]
+    );
+    m["scenario"] = serde_json::json!({ "steady": { "settle_s": 4.0, "window_revs": 2 } });
+    m["plan_id"] = serde_json::json!("0123456789abcdef");
+    fs::write(
+        out.join("manifest.json"),
+        serde_json::to_string_pretty(&m).unwrap(),
+    )
+    .unwrap();
+    let o = sweep(&["run", s(&grid), "--out", s(&out), "--resume", "-q"]);
+    assert_ne!(o.status.code(), Some(0), "{}", text(&o));
+    for want in [
+        "settle_s 4.0 then, 2.0 now",
+        "start \"equilibrium\" then, \"periodic\" now",
+        "give start = \"equilibrium\" and settle_s = 4 in [sweep.steady]",
+    ] {
+        assert!(text(&o).contains(want), "`{want}` in {}", text(&o));
+    }
+    assert_eq!(
+        fs::read_to_string(out.join("metrics.csv")).unwrap(),
+        csv,
+        "nothing mixed in"
+    );
+    fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn resume_at_another_step_is_refused_with_both_steps_named() {
     let dir = scratch("resume-step");

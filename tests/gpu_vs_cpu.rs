@@ -7,6 +7,7 @@ use sweep::integrate::cpu;
 use sweep::integrate::gpu::{self, AdapterChoice, GpuContext};
 use sweep::metrics::{InstanceResult, InstanceStatus, WindowMetrics};
 use sweep::model::params::DrivelineParams;
+use sweep::model::periodic_start::Start;
 use sweep::scenario::{Instance, Scenario, SteadySettings};
 
 use crate::cases::random_instances;
@@ -66,6 +67,8 @@ fn short_instances(n: usize, seed: u64, settle_s: f64) -> Vec<Instance> {
         SteadySettings {
             settle_s,
             window_revs: 2,
+            // The start these tests were written for (the default until 2026-12-24).
+            start: Start::Equilibrium,
             ..Default::default()
         },
     )
@@ -81,6 +84,8 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
         SteadySettings {
             settle_s: 0.5,
             window_revs: 4,
+            // The start these tests were written for (the default until 2026-12-24).
+            start: Start::Equilibrium,
             ..Default::default()
         },
     );
@@ -308,6 +313,8 @@ fn a_non_finite_instance_is_reported_on_the_gpu_like_on_the_cpu() {
     let s = SteadySettings {
         settle_s: 0.3,
         window_revs: 2,
+        // The start these tests were written for (the default until 2026-12-24).
+        start: Start::Equilibrium,
         ..Default::default()
     };
     let mut p = DrivelineParams::default();
@@ -546,6 +553,8 @@ fn bare_tanh_clutch_matches_the_cpu_reference() {
                     &Scenario::Steady(SteadySettings {
                         settle_s: 0.5,
                         window_revs: 4,
+                        // The start these tests were written for (the default until 2026-12-24).
+                        start: Start::Equilibrium,
                         ..Default::default()
                     }),
                 )
@@ -769,6 +778,8 @@ fn table_setpoint_cost() {
     let settings = SteadySettings {
         settle_s: 0.3,
         window_revs: 4,
+        // The start these tests were written for (the default until 2026-12-24).
+        start: Start::Equilibrium,
         ..Default::default()
     };
     let make = |table: Option<usize>| -> Vec<Instance> {
@@ -838,6 +849,8 @@ fn adaptive_settling_matches_the_cpu_reference_with_instances_settling_at_differ
         SteadySettings {
             settle_s: 2.5,
             window_revs: 4,
+            // The start these tests were written for (the default until 2026-12-24).
+            start: Start::Equilibrium,
             ..Default::default()
         },
     );

@@ -164,12 +164,13 @@ fn the_orbit_keeps_the_equilibrium_mean_of_every_state() {
     }
 }
 
-/// The default start is the equilibrium to the bit; the periodic start differs from it, is the
-/// same on every call, and leaves the crank angle at 0.
+/// The equilibrium start is the equilibrium to the bit; the periodic start (a steady run's
+/// default) differs from it, is the same on every call, and leaves the crank angle at 0.
 #[test]
-fn the_start_is_deterministic_and_the_default_is_the_equilibrium() {
-    let default = steady(30.0, 4.0, 40, Start::Equilibrium);
-    assert_eq!(default.y0, default.equilibrium.y);
+fn the_start_is_deterministic_and_the_equilibrium_start_is_the_equilibrium() {
+    assert_eq!(SteadySettings::default().start, Start::Periodic);
+    let at_rest = steady(30.0, 4.0, 40, Start::Equilibrium);
+    assert_eq!(at_rest.y0, at_rest.equilibrium.y);
     let a = steady(30.0, 4.0, 40, Start::Periodic);
     let b = steady(30.0, 4.0, 40, Start::Periodic);
     assert!(a.start_fallback.is_none());
@@ -203,7 +204,7 @@ fn an_absurd_response_falls_back_to_the_equilibrium() {
     assert_eq!(why, Some(err));
 }
 
-/// GPU (f32) = CPU (f64) on random instances started on the orbit, with the tolerances and the
+/// GPU (f32) = CPU (f64) on random instances started on the orbit (the steady default), with the tolerances and the
 /// reasons of `gpu_vs_cpu::gpu_matches_the_cpu_reference_on_random_instances` (F 1e-4: Kahan-summed
 /// f32 energies are good to ~1e-6; N 1 % and levels 0.1 dB: squares over ~10⁴ f32 steps and
 /// stick–slip instants that may move by a step; slip 0.05 rpm: means of ~500 f32 samples) on the
@@ -213,13 +214,14 @@ fn gpu_matches_the_cpu_on_instances_started_on_the_orbit() {
     let Some(mut ctx) = crate::gpu_vs_cpu::context() else {
         return;
     };
+    // The steady default start (since 2026-12-24), so this is also GPU = CPU on the default.
+    assert_eq!(SteadySettings::default().start, Start::Periodic);
     let insts = random_instances(
         128,
         1618,
         SteadySettings {
             settle_s: 0.5,
             window_revs: 4,
-            start: Start::Periodic,
             ..Default::default()
         },
     );
@@ -276,9 +278,9 @@ fn gpu_matches_the_cpu_on_instances_started_on_the_orbit() {
     assert!(smooth * 10 >= 8 * insts.len(), "{smooth} smooth instances");
 }
 
-/// `start` in `[sweep.steady]` and `[sweep.ramp]`: "periodic" reaches the scenario and changes the
-/// instance ids, "equilibrium" (the default) keeps them; another value is an error naming the key
-/// and the file's line.
+/// `start` in `[sweep.steady]` and `[sweep.ramp]`: the value given reaches the scenario; a grid
+/// without it takes the scenario's default (steady: "periodic", ramp: "equilibrium") and the ids of
+/// that default; another value is an error naming the key and the file's line.
 #[test]
 fn the_start_setting_is_parsed_with_errors_naming_the_key() {
     use sweep::grid::SweepPlan;
@@ -297,9 +299,16 @@ fn the_start_setting_is_parsed_with_errors_naming_the_key() {
             SweepPlan::parse(&grid(scenario, "start = \"equilibrium\""), "t.toml").unwrap();
         let plain = SweepPlan::parse(&grid(scenario, ""), "t.toml").unwrap();
         assert_eq!(start(&periodic), Some(Start::Periodic));
-        assert_eq!(start(&plain), Some(Start::Equilibrium));
-        assert_eq!(explicit.ids(1e-4), plain.ids(1e-4));
-        assert_ne!(periodic.ids(1e-4), plain.ids(1e-4));
+        assert_eq!(start(&explicit), Some(Start::Equilibrium));
+        // The defaults: steady starts on the orbit (since 2026-12-24), the ramp at the equilibrium.
+        let (default, other) = if scenario == "steady" {
+            (&periodic, &explicit)
+        } else {
+            (&explicit, &periodic)
+        };
+        assert_eq!(start(&plain), start(default));
+        assert_eq!(default.ids(1e-4), plain.ids(1e-4));
+        assert_ne!(other.ids(1e-4), plain.ids(1e-4));
         let e = SweepPlan::parse(&grid(scenario, "start = \"orbit\""), "t.toml")
             .unwrap_err()
             .to_string();

@@ -42,7 +42,8 @@ fn params_with(overrides: &str) -> PyResult<DrivelineParams> {
 fn scenario(json: &str) -> PyResult<Scenario> {
     match serde_json::from_str(json).map_err(value_error)? {
         serde_json::Value::String(name) => scenario_named(&name).map_err(value_error),
-        v => serde_json::from_value(v).map_err(|e| value_error(format!("scenario: {e}"))),
+        // The keys given over the scenario's defaults, as a grid's [sweep.steady] is read.
+        v => Scenario::from_user_json(v).map_err(|e| value_error(format!("scenario: {e}"))),
     }
 }
 

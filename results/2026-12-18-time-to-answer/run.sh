@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Issue 16, "time to answer": before (the old defaults, written out: `step = 1e-4`, `settle = "fixed"`)
+# Issue 16, "time to answer": before (the old defaults, written out: `step = 1e-4`, `settle = "fixed"`,
+# `settle_s = 4`, `start = "equilibrium"`)
 # against after (the grid with neither: today's defaults), alternated, on the same backend, on
 # lavapipe (`--backend gpu`) and on the CPU f64 reference:
 #   - grids/thesis-ch6.toml end to end (`sweep run`, plots included): wall time and instance-steps;
@@ -22,14 +23,17 @@ mkdir -p "$WORK/grids"
 ln -sfn "$REPO/vehicles" "$WORK/vehicles"
 ln -sfn "$REPO/maps" "$WORK/maps"
 
-# before: the old defaults written out; after: no step and no settle mode (today's defaults).
+# before: the old defaults written out (step 1e-4 s; 4 s fixed settle from the unpulsed equilibrium,
+# the steady defaults until 2026-12-24); after: no step and no settle mode (today's defaults). The
+# source grids must not set settle_s or start themselves (thesis-ch6 and grid1e4.toml do not).
 variant() { # source-grid before|after
   local body
   body=$(sed -e '/^step = /d' "$1")
   if [ "$2" = before ]; then
     printf '%s\n' "$body" | sed -e 's/^\[sweep\]$/[sweep]\nstep = 1e-4/' \
-      | awk '/^\[sweep.steady\]$/ {print; print "settle = \"fixed\""; seen=1; next} {print}
-             END {if (!seen) print "\n[sweep.steady]\nsettle = \"fixed\""}'
+      | awk -v old='settle = "fixed"\nsettle_s = 4\nstart = "equilibrium"' \
+          '/^\[sweep.steady\]$/ {print; print old; seen=1; next} {print}
+           END {if (!seen) print "\n[sweep.steady]\n" old}'
   else
     printf '%s\n' "$body"
   fi

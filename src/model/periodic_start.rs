@@ -45,22 +45,28 @@ use thiserror::Error;
 use crate::model::plant::{idx, Modes, Plant};
 use crate::units::FOUR_PI;
 
-/// Where a driveline scenario starts (`[sweep.steady] start`, `[sweep.ramp] start`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// Where a driveline scenario starts (`[sweep.steady] start`, `[sweep.ramp] start`). Each
+/// scenario has its own default (`scenario::SteadySettings::DEFAULT_START`: the orbit; the ramp:
+/// the equilibrium); in serialised settings an absent `start` is [`Start::when_absent`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Start {
-    /// The unpulsed equilibrium (docs/model.md §4 "Starting equilibrium"), the default.
-    #[default]
+    /// The unpulsed equilibrium (docs/model.md §4 "Starting equilibrium").
     Equilibrium,
     /// The equilibrium plus the linear periodic response to the pulses ([`linear_orbit`]).
     Periodic,
 }
 
 impl Start {
-    /// Whether this is the default (left out of the serialised settings, so instance ids of runs
-    /// that do not set it do not change).
+    /// Whether this is the equilibrium, the start left out of serialised settings (so the instance
+    /// ids of equilibrium runs are those they had before the orbit start existed).
     pub fn is_equilibrium(&self) -> bool {
         *self == Start::Equilibrium
+    }
+
+    /// What serialised settings without `start` mean: the equilibrium (see [`Start::is_equilibrium`]).
+    pub fn when_absent() -> Start {
+        Start::Equilibrium
     }
 }
 

@@ -346,9 +346,11 @@ pub fn run(
                 path: dir.clone(),
                 what: format!(
                     "it holds plan {their}, this grid gives plan {pid}: {}; use another --out",
-                    crate::grid::changed_inputs(&m.grid, &m.inputs, plan).unwrap_or_else(|| {
-                        "the grid, the step or the parameter defaults changed".into()
-                    })
+                    crate::grid::changed_inputs(&m.grid, &m.inputs, plan)
+                        .or_else(|| m.scenario.changes_to(&plan.scenario))
+                        .unwrap_or_else(|| {
+                            "the grid, the step or the parameter defaults changed".into()
+                        })
                 ),
             });
         }

@@ -47,10 +47,19 @@ pub(crate) struct InstanceArgs {
     /// Step size, s (within [1e-7, 1e-2]).
     #[arg(long, default_value_t = 1e-4, value_parser = step_s, allow_negative_numbers = true)]
     pub(crate) dt: f64,
-    /// Where the run starts: the unpulsed equilibrium, or on the linear periodic orbit around it
-    /// (docs/model.md §4; the grid's `start`).
-    #[arg(long, default_value = "equilibrium", value_parser = ["equilibrium", "periodic"])]
-    pub(crate) start: String,
+    /// Where the run starts: on the linear periodic orbit around the unpulsed equilibrium, or at
+    /// the equilibrium itself (docs/model.md §4; the grid's `start`). Default: the scenario's
+    /// (steady: periodic; ramp: equilibrium). A tip-in always starts at the equilibrium.
+    #[arg(long, value_parser = ["equilibrium", "periodic"])]
+    pub(crate) start: Option<String>,
+    /// Settling time of a steady run, s (the grid's `[sweep.steady] settle_s`; default 2).
+    #[arg(long = "settle-s", value_name = "S", value_parser = settle_s)]
+    pub(crate) settle_s: Option<f64>,
+}
+
+/// A steady settling time, s: the grid's bound on `[sweep.steady] settle_s`.
+fn settle_s(s: &str) -> Result<f64, String> {
+    within(s, |v| (0.0..=3600.0).contains(&v), "within [0, 3600] s")
 }
 
 impl InstanceArgs {
@@ -59,15 +68,23 @@ impl InstanceArgs {
         let mut p = self.file.params()?;
         apply_overrides(&mut p, &self.set)?;
         let mut scenario = scenario_named(&self.scenario)?;
-        let start = match self.start.as_str() {
+        let start = self.start.as_deref().map(|s| match s {
             "periodic" => sweep::model::periodic_start::Start::Periodic,
             _ => sweep::model::periodic_start::Start::Equilibrium,
-        };
-        if let Scenario::Steady(s) = &mut scenario {
-            s.start = start;
+        });
+        match &mut scenario {
+            Scenario::Steady(s) => {
+                s.start = start.unwrap_or(s.start);
+                s.settle_s = self.settle_s.unwrap_or(s.settle_s);
+            }
+            Scenario::Ramp(r) => r.start = start.unwrap_or(r.start),
+            Scenario::TipIn(_) if start.is_some() => {
+                bail!("--start applies to the steady and ramp scenarios (a tip-in starts at the equilibrium)")
+            }
+            Scenario::TipIn(_) => {}
         }
-        if let Scenario::Ramp(r) = &mut scenario {
-            r.start = start;
+        if self.settle_s.is_some() && !matches!(scenario, Scenario::Steady(_)) {
+            bail!("--settle-s applies to the steady scenario only");
         }
         let inst = Instance::prepare(&p, &scenario).context("preparing the instance")?;
         if let Some(why) = &inst.start_fallback {
