@@ -65,13 +65,15 @@ def main(runs, prefix):
         for k, y in run['rows'].items():
             if k in ref['rows'] and any(missed(diffs(ref['rows'][k], y, orders))):
                 irreproducible.add(k)
-    names = [f'fixed{s}-{st}' for st in ('equilibrium', 'periodic') for s in (4, 3, 2)]
+    # `before`: the time-to-answer run's "before" folder linked in (4 s from the equilibrium at
+    # dt = 1e-4 s: the old defaults), if there.
+    names = ['before'] + [f'fixed{s}-{st}' for st in ('equilibrium', 'periodic') for s in (4, 3, 2)]
     names += ['fixed1.5-periodic', 'adaptive-equilibrium', 'adaptive-periodic', 'adaptive2-periodic', 'ref15', 'ref15-low', 'ref10-periodic', 'ref10-dt1e-4', 'ref10']
     print(f'Against {prefix}-ref10 (dt {ref["dt"]:.4g} s); {len(irreproducible)} of {len(ref["rows"])} '
           f'completed instances irreproducible (a check of the reference misses a target there: {", ".join(checks)}).\n')
-    print('| run | dt (s) | completed | instance-steps | vs fixed4-equilibrium | mean / max settling (s) | unsettled at the bound | ΔF | ΔN (%) | Δ level, 4 locations (dB) | Δ order levels (dB, floored) | Δ mean slip (rpm) | Δ max slip error (rpm) |')
+    print('| run | dt (s) | completed | instance-steps | fewer than before | mean / max settling (s) | unsettled at the bound | ΔF | ΔN (%) | Δ level, 4 locations (dB) | Δ order levels (dB, floored) | Δ mean slip (rpm) | Δ max slip error (rpm) |')
     print('|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|')
-    base = load(runs, f'{prefix}-fixed4-equilibrium')
+    base = load(runs, f'{prefix}-before')
     miss_rows = []
     for name in names:
         run = load(runs, f'{prefix}-{name}')
