@@ -8,7 +8,7 @@
 //! backend = "auto"             # auto | gpu | cpu; `--backend` overrides it
 //! batch = 256                  # instances per batch; default: sized for the backend (run::batching)
 //! vehicle = "../vehicles/x.toml" # a parameter file under [base] (relative to this file)
-//! [sweep.steady]               # optional: settle_s (default 4), window_revs (default 40)
+//! [sweep.steady]               # optional: settle_s (default 2), window_revs (default 40), start ("periodic")
 //! [sweep.ramp]                 # optional: from_rpm, to_rpm, duration_s, hold_s, window_rpm
 //!
 //! [base]                       # overrides of the defaults (and the vehicle), by dotted path
