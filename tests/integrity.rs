@@ -295,7 +295,9 @@ fn an_automatic_step_below_the_floor_is_refused() {
 fn a_grid_above_the_size_limit_is_refused_without_force_and_plan_says_so() {
     let g = grid(
         "too-large",
-        "[sweep]\nscenario = \"steady\"\nstep = 1e-7\n[axes]\n\"controller.slip_rpm\" = { linspace = [0, 80, 500] }\n\"operating.speed_rpm\" = { linspace = [1000, 1500, 400] }\n",
+        // settle_s = 4 written out (the default until 2026-12-24): 1.2e13 instance-steps, above the
+        // limit; with today's 2 s default the grid would be 8e12, below it.
+        "[sweep]\nscenario = \"steady\"\nstep = 1e-7\n[sweep.steady]\nsettle_s = 4\n[axes]\n\"controller.slip_rpm\" = { linspace = [0, 80, 500] }\n\"operating.speed_rpm\" = { linspace = [1000, 1500, 400] }\n",
     );
     let out = g.with_file_name("out");
     let o = sweep_within(

@@ -281,6 +281,22 @@ fn per_revolution_slip_error_does_not_depend_on_the_step() {
     assert!(errs.iter().all(|&e| e < 0.01), "{errs:?}");
 }
 
+/// The steady window with the settings before 2026-12-24 (4 s from the equilibrium): the path the
+/// convergence-order test below was measured on. (From today's default, the periodic start with a
+/// 2 s settle, F at 10 rpm is within 2.1e-8 of its 1.25e-5 s value at every step from 2e-4 s, a
+/// residual that no longer falls with dt, so an observed order means nothing there.)
+fn old_default_window(
+    p: &sweep::model::params::DrivelineParams,
+    dt: f64,
+) -> sweep::metrics::WindowMetrics {
+    let settings = sweep::scenario::SteadySettings::before_orbit_default();
+    let inst = sweep::scenario::Instance::prepare(p, &sweep::scenario::Scenario::Steady(settings))
+        .expect("equilibrium");
+    let r = sweep::integrate::cpu::run_instance::<f64>(&inst, dt, |_| {});
+    assert_eq!(r.status.label(), "completed", "{:?}", r.status);
+    r.windows[0].clone().expect("the window was filled")
+}
+
 #[test]
 fn fuel_index_on_a_slipping_clutch_converges_without_first_order_bias() {
     // docs/model.md §7: with stick/slip switches taken at step boundaries F carried a first-order
@@ -291,7 +307,7 @@ fn fuel_index_on_a_slipping_clutch_converges_without_first_order_bias() {
     for slip in [10.0, 30.0] {
         let f: Vec<f64> = dts
             .iter()
-            .map(|&dt| steady_window(&steady_1250(slip), dt).fuel_index)
+            .map(|&dt| old_default_window(&steady_1250(slip), dt).fuel_index)
             .collect();
         let reference = f[4];
         let errors: Vec<f64> = f[..4].iter().map(|v| (v - reference).abs()).collect();
