@@ -29,6 +29,9 @@ fn steady(p: &DrivelineParams, torque_nm: f64, settle_s: f64) -> WindowMetrics {
     p.operating.torque = torque_nm;
     let s = SteadySettings {
         settle_s,
+        // A tip-in starts at the equilibrium; the steady run it is compared with must too (the
+        // steady default has been the periodic orbit since 2026-12-24).
+        start: sweep::model::periodic_start::Start::Equilibrium,
         ..Default::default()
     };
     let (_, r) = run(&p, &Scenario::Steady(s));
