@@ -270,7 +270,11 @@ controller.slip_rpm = { range = [0, 0.3], step = 0.1 }
             })
         );
         let fixed = SweepPlan::parse(&grid("settle = \"fixed\""), "t.toml").unwrap();
-        let plain = SweepPlan::parse(&grid("settle_s = 4"), "t.toml").unwrap();
+        let default_settle = format!(
+            "settle_s = {}",
+            crate::scenario::SteadySettings::DEFAULT_SETTLE_S
+        );
+        let plain = SweepPlan::parse(&grid(&default_settle), "t.toml").unwrap();
         assert_eq!(adaptive(&fixed), None);
         assert_eq!(fixed.ids(1e-4), plain.ids(1e-4));
         assert_ne!(p.ids(1e-4), plain.ids(1e-4));

@@ -369,13 +369,15 @@ mod panic_tests {
     /// the `settle_s` bound, exactly as the fixed settle does, and says it did not settle; with the
     /// default criteria the default instance settles well before 4 s, and its metrics stay within
     /// the accuracy targets of issue 16 (ΔF ≤ 1e-4, ΔN ≤ 0.5 %, 0.05 dB, 0.05 rpm) of the fixed 4 s.
+    /// Measured on the settings it was written for, 4 s from the unpulsed equilibrium (the steady
+    /// defaults before the start on the periodic orbit), where settling has the most to do.
     #[test]
     fn adaptive_settling_is_bounded_by_settle_s_and_flagged_when_unsettled() {
         use crate::scenario::AdaptiveSettle;
         let prepare = |adaptive| {
             let s = SteadySettings {
                 adaptive,
-                ..Default::default()
+                ..SteadySettings::before_orbit_default()
             };
             Instance::prepare(&DrivelineParams::default(), &Scenario::Steady(s)).unwrap()
         };
