@@ -19,7 +19,7 @@ fn steady(p: &DrivelineParams, orders: &OrderSet, settle_s: f64, revs: u32) -> I
             settle_s,
             window_revs: revs,
             adaptive: None,
-            ..Default::default()
+            start: sweep::model::periodic_start::Start::Periodic,
         }),
     )
     .expect("equilibrium");
@@ -39,17 +39,19 @@ fn level(m: &WindowMetrics, orders: &OrderSet, loc: usize, order: f64) -> f64 {
 
 /// The engine's combustion torque with only its order-4 harmonic (a_2 = a_6 = 0, no oscillating
 /// mass, whose `J_osc ω² sin 2θ` is order 2): the engine speed carries order 4 at the level of the
-/// engine rotor driven alone, and orders 1, 2 and 6 lie more than 40 dB below order 4 at the engine,
-/// the transmission input and the differential.
+/// engine rotor driven alone, and orders 1, 2 and 6 lie more than 40 dB below order 4 at every
+/// location: the engine, the transmission input, the differential and the rim.
 ///
 /// The known answer: at order 4 (≈ 80 Hz here) the damper is far above its resonance, so the rotor
 /// ahead of it (crank, cover and pump, J_ep) sees the order-4 torque `(T_m + T_f)·a_4·sin(4θ − ψ_4)`
 /// nearly alone: `|X_4| ≈ (T_m + T_f)·a_4 / (J_ep·4ω)`. What the spring, the converter and the
 /// clutch add at order 4 is what the 1 dB covers (measured: 0.2 dB).
 ///
-/// The rim: its order 4 is 63 dB below the engine's (the driveline isolates), at −26 dB re 1 deg/s,
-/// and the other orders there sit at a floor of −62 dB (8e-4 deg/s) that is the run's residual slow
-/// settling leaking into the low orders, not order content; so there the check is 30 dB.
+/// The rim: its order 4 is 63 dB below the engine's (the driveline isolates), at −26 dB re 1 deg/s.
+/// The other orders there sit at −92 to −108 dB (measured) from the start on the periodic orbit.
+/// From the unpulsed equilibrium the same 2 s left a floor of −62 dB at the rim: the slow
+/// governor–vehicle transient leaking into the low orders, not order content. So the start is
+/// named here, and it is what lets the rim be held to the same 40 dB as the other locations.
 #[test]
 fn an_engine_with_order_4_content_only_gives_order_4_alone() {
     let mut p = DrivelineParams::default();
@@ -68,7 +70,8 @@ fn an_engine_with_order_4_content_only_gives_order_4_alone() {
         "order 4 at the engine: {o4:.2} dB, rigid-rotor estimate {rigid_db:.2} dB; stick fraction {}",
         m.stick_fraction
     );
-    for (loc, margin) in [(0, 40.0), (1, 40.0), (2, 40.0), (3, 30.0)] {
+    for loc in 0..4 {
+        let margin = 40.0;
         let top = level(m, &orders, loc, 4.0);
         for o in [1.0, 2.0, 6.0] {
             let l = level(m, &orders, loc, o);
