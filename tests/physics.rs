@@ -282,15 +282,11 @@ fn per_revolution_slip_error_does_not_depend_on_the_step() {
 }
 
 #[test]
-fn fuel_index_on_a_slipping_clutch_converges_at_third_order() {
+fn fuel_index_on_a_slipping_clutch_converges_without_first_order_bias() {
     // docs/model.md §7: with stick/slip switches taken at step boundaries F carried a first-order
-    // bias, 1.8e-4 at dt = 1e-4 s at 10 rpm. With the switches located within the step but the
-    // window's two end steps split at the revolution boundary in proportion to time, F converged
-    // at order ≈ 2 only: |F − F(1.25e-5)| = 7.5e-7 / 1.2e-7 / 4.2e-8 / 3.9e-9 (10 rpm) at dt = 2e-4
-    // / 1e-4 / 5e-5 / 2.5e-5 s. With the boundary located too (the sub-step ends on it), measured
-    // 6.8e-8 / 8e-12 / 3.7e-11 / 1.2e-10 (10 rpm) and 8.9e-8 / 2.4e-9 / 2.1e-10 / 6.0e-11 (30 rpm):
-    // from 5e-5 s down the differences are at a floor of ~1e-10 that no longer falls with dt
-    // (results/2026-12-24-order3).
+    // bias, 1.8e-4 at dt = 1e-4 s at 10 rpm (F = 1.01037 / 1.01028 / 1.01023 at 1e-4 / 5e-5 /
+    // 2.5e-5, converging towards 1.01018). Located within the step, F is measured (10 rpm) as
+    // 1.0101859 / 1.01018530 / 1.01018522 / 1.01018518 / 1.01018518 at dt = 2e-4 … 1.25e-5 s.
     let dts = [2e-4, 1e-4, 5e-5, 2.5e-5, 1.25e-5];
     for slip in [10.0, 30.0] {
         let f: Vec<f64> = dts
@@ -306,9 +302,35 @@ fn fuel_index_on_a_slipping_clutch_converges_at_third_order() {
             errors.iter().all(|&e| e < 1e-6),
             "{slip} rpm: F moves with dt: {errors:?}"
         );
+        // From 2e-4 to 1e-4 s the error falls at least 4× (order ≥ 2; measured 2.2–2.7: below
+        // 1e-7 the window's two boundary steps, split in proportion to time, O(dt²), dominate).
+        assert!(
+            errors[0] > 4.0 * errors[1],
+            "{slip} rpm: order below 2 from 2e-4 to 1e-4 s: {errors:?}"
+        );
+    }
+}
+
+#[test]
+#[ignore = "needs the revolution boundary located as an event (results/2026-12-24-order3/located-boundary.diff): main splits the boundary step in proportion to time and F converges at order ≈ 2; the patch passes this test but its device side disagrees with the CPU f32 mirror on one of gpu_vs_cpu's 1000 instances (steps 8137 against 7517), not yet explained"]
+fn fuel_index_on_a_slipping_clutch_converges_at_third_order() {
+    // With the window's two end steps split at the revolution boundary in proportion to time, F
+    // converges at order ≈ 2 only: |F − F(1.25e-5)| = 7.5e-7 / 1.2e-7 / 4.2e-8 / 3.9e-9 (10 rpm) at
+    // dt = 2e-4 / 1e-4 / 5e-5 / 2.5e-5 s. With the boundary located (the sub-step ends on it),
+    // measured 6.8e-8 / 8e-12 / 3.7e-11 / 1.2e-10 (10 rpm) and 8.8e-8 / 2.4e-9 / 2.1e-10 / 6.0e-11
+    // (30 rpm): from 5e-5 s down at a floor of ~1e-10 that no longer falls with dt.
+    let dts = [2e-4, 1e-4, 5e-5, 2.5e-5, 1.25e-5];
+    for slip in [10.0, 30.0] {
+        let f: Vec<f64> = dts
+            .iter()
+            .map(|&dt| steady_window(&steady_1250(slip), dt).fuel_index)
+            .collect();
+        let reference = f[4];
+        let errors: Vec<f64> = f[..4].iter().map(|v| (v - reference).abs()).collect();
+        eprintln!("{slip} rpm: F {f:?}, |F − F(1.25e-5)| {errors:?}");
         // Order ≥ 3 from 2e-4 s down to the floor: every error at most the one at 2e-4 s scaled by
-        // (dt/2e-4)³, or the floor. 1e-9: 5× the largest difference measured at dt ≤ 5e-5 s (2.1e-10),
-        // 1e-5 of MODEL 7's ΔF. The time-proportional split failed this at 1e-4 and 5e-5 s
+        // (dt/2e-4)³, or the floor. 1e-9: 5× the largest difference measured at dt ≤ 5e-5 s with
+        // the boundary located (2.1e-10), 1e-5 of MODEL 7's ΔF. Main fails this at 1e-4 s
         // (1.2e-7 > 7.5e-7/8 at 10 rpm; 3.0e-8 > 1.4e-7/8 at 30 rpm).
         const FLOOR: f64 = 1e-9;
         for (k, &e) in errors.iter().enumerate().skip(1) {

@@ -104,8 +104,8 @@ impl<T: Real> Integration<T> {
     /// One iteration of the step loop (docs/model.md §7): mode switches at the start, the four RK4
     /// stages with the RK4-weighted integrands `Σ_s b_s g_s` in `weighted`, then either the state
     /// update — returning the sub-step's length h (s): the rest of the grid step, or up to a
-    /// located event — or, when a mode switch or a revolution boundary lies within the sub-step
-    /// (`events::locate_event`), no update (`None`): the next iteration steps to the event.
+    /// located event — or, when a mode switch lies within the sub-step (`events::locate_event`),
+    /// no update (`None`): the next iteration steps to the event.
     #[inline]
     pub fn step(&mut self, weighted: &mut [T; ig::COUNT]) -> Option<T> {
         let t = self.time();
@@ -115,13 +115,13 @@ impl<T: Real> Integration<T> {
             T::one() - self.frac
         };
         let h = fraction * self.dt;
-        let at = self.at.take();
-        // A sub-step that starts on a located revolution boundary does not look for it again (in
-        // f32, θ may come back a rounding short of 2π).
-        let revolutions = at != Some(ModeEvent::Revolution);
-        let (aux1, loss) =
-            self.plant
-                .begin_step(t, &mut self.y, &mut self.modes, &mut self.work.k1, at);
+        let (aux1, loss) = self.plant.begin_step(
+            t,
+            &mut self.y,
+            &mut self.modes,
+            &mut self.work.k1,
+            self.at.take(),
+        );
         self.switch_loss += loss.f64();
         let mut g = [T::zero(); ig::COUNT];
         stage_integrands(&self.plant, &self.y, &aux1, &mut g);
@@ -144,16 +144,9 @@ impl<T: Real> Integration<T> {
             aux4 = aux;
         });
         if self.sub == T::zero() && self.located < MAX_EVENTS_PER_STEP {
-            if let Some((event, sigma)) = locate_event(
-                plant,
-                &self.y,
-                &modes,
-                h,
-                &self.work,
-                &aux1,
-                &aux4,
-                revolutions,
-            ) {
+            if let Some((event, sigma)) =
+                locate_event(plant, &self.y, &modes, h, &self.work, &aux1, &aux4)
+            {
                 self.located += 1;
                 if sigma < T::c(EVENT_MIN_FRACTION) {
                     self.at = Some(event);
@@ -260,12 +253,9 @@ pub fn run_instance<T: Real>(
             rev.add_step(h, &weighted);
             continue;
         }
-        // A revolution ended within this sub-step, where θ reached the next multiple of 2π: the
-        // sub-step's contributions are split there (σ of each to the ending revolution, the rest to
-        // the next; docs/model.md §5). A boundary is located (`events::locate_event`), so the
-        // sub-step ends on it and σ is 1 or 0 within rounding; a proportional split of a whole
-        // step (first order in its quadrature) is left only where a step already located
-        // MAX_EVENTS_PER_STEP events or the boundary lies within EVENT_MIN_FRACTION of its ends.
+        // A revolution ended within this step, where θ reached the next multiple of 2π: the step's
+        // contributions are split there (σ of each to the ending revolution, the rest to the next;
+        // docs/model.md §5).
         let target = T::c(if before { FOUR_PI } else { TWO_PI });
         let sigma = it.crossing_in_step(idx::THETA, theta0, target);
         let rest = T::one() - sigma;
