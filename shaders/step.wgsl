@@ -158,6 +158,9 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 continue;
             }
             phase = 0u;
+            // A sub-step that starts on a located revolution boundary does not look for it again
+            // (θ may come back a rounding short of 2π; Integration::step).
+            let revolutions = at_event != 5u;
             at_event = 0u;
             k1_from_dy();
             let theta0 = y[I_THETA];
@@ -177,10 +180,11 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
             ys_from_k3(h);
             let a4 = driveline_rhs(t + h, m);
             add_integrands(RK4_B3, a4);
-            // A mode switch within the sub-step (events::locate_event): not taken; the next
-            // iteration steps to the event, or (σ below EVENT_MIN_FRACTION) switches at once.
+            // A mode switch or a revolution boundary within the sub-step (events::locate_event):
+            // not taken; the next iteration steps to the event, or (σ below EVENT_MIN_FRACTION)
+            // switches at once.
             if (sub == 0.0 && located < MAX_EVENTS_PER_STEP) {
-                let ev = locate_event(m, h, a1, a4);
+                let ev = locate_event(m, h, a1, a4, revolutions);
                 if (ev.x > 0.5) {
                     located += 1u;
                     if (ev.y < EVENT_MIN_FRACTION) {
@@ -197,6 +201,11 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
             rk4_combine(h / 6.0);
             if (m.stick) {
                 y[I_W_C] = y[I_W_P];
+            }
+            // A sub-step to a located revolution boundary ends on it: θ set to 2π or 4π, so that
+            // rounding cannot leave the boundary to the next sub-step (Integration::step).
+            if (sub > 0.0 && pending == 5u) {
+                y[I_THETA] = select(TWO_PI, FOUR_PI, before);
             }
             if (y[I_THETA] >= FOUR_PI) {
                 y[I_THETA] -= FOUR_PI;
@@ -218,10 +227,17 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 add_weighted_to_rev(h);
                 continue;
             }
-            // A revolution ended within this step, where θ reached the next multiple of 2π
-            // (cpu::run_instance): σ of the step's contributions close it, the rest starts the next.
-            let sigma = crossing_fraction(theta0, select(TWO_PI, FOUR_PI, before), h,
-                vec4<f32>(k1[I_THETA], k2[I_THETA], k3[I_THETA], dy[I_THETA]));
+            // A revolution ended within this sub-step, where θ reached the next multiple of 2π
+            // (cpu::run_instance): σ of the sub-step's contributions close it, the rest starts the
+            // next. Located (locate_event), the sub-step ends on the boundary and σ is 0 or 1
+            // within rounding.
+            // A sub-step that ended on a located boundary (at_event 5) belongs whole to the
+            // ending revolution.
+            var sigma = 1.0;
+            if (at_event != 5u) {
+                sigma = crossing_fraction(theta0, select(TWO_PI, FOUR_PI, before), h,
+                    vec4<f32>(k1[I_THETA], k2[I_THETA], k3[I_THETA], dy[I_THETA]));
+            }
             let rest = (1.0 - sigma) * h;
             add_weighted_to_rev(sigma * h);
             track_setpoint(a1.s_req, -rest);
@@ -408,8 +424,9 @@ fn crossing_fraction(q0: f32, goal: f32, h: f32, r: vec4<f32>) -> f32 {
 
 // The earliest mode switch within a sub-step of length h (events::locate_event; the stage
 // derivatives in k1, k2, k3 and dy, the first and last stages' quantities a1, a4): (code, σ), code
-// 0 if none (ModeEvent: 1 engage, 2 stator lock, 3 breakaway, 4 stator free).
-fn locate_event(m: Modes, h: f32, a1: Aux, a4: Aux) -> vec2<f32> {
+// 0 if none (ModeEvent: 1 engage, 2 stator lock, 3 breakaway, 4 stator free, 5 revolution
+// boundary, looked for with `revolutions`).
+fn locate_event(m: Modes, h: f32, a1: Aux, a4: Aux, revolutions: bool) -> vec2<f32> {
     var best = vec2<f32>(0.0, 2.0);
     if (P(P_BARE_TANH) < 0.5 && !m.stick && a4.u > 0.0) {
         let d = m.slip_dir;
@@ -447,6 +464,17 @@ fn locate_event(m: Modes, h: f32, a1: Aux, a4: Aux) -> vec2<f32> {
             let s = r0 / (r0 - r4);
             if (best.x == 0.0 || s < best.y) {
                 best = vec2<f32>(4.0, s);
+            }
+        }
+    }
+    if (revolutions) {
+        let r = vec4<f32>(k1[I_THETA], k2[I_THETA], k3[I_THETA], dy[I_THETA]);
+        let th0 = y[I_THETA];
+        let goal = select(TWO_PI, FOUR_PI, th0 >= TWO_PI);
+        if (dense_at(th0, h, r, 1.0).x >= goal) {
+            let s = crossing_fraction(th0, goal, h, r);
+            if (s >= EVENT_MIN_FRACTION && (best.x == 0.0 || s < best.y)) {
+                best = vec2<f32>(5.0, s);
             }
         }
     }

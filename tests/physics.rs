@@ -312,7 +312,6 @@ fn fuel_index_on_a_slipping_clutch_converges_without_first_order_bias() {
 }
 
 #[test]
-#[ignore = "needs the revolution boundary located as an event (results/2026-12-24-order3/located-boundary.diff): main splits the boundary step in proportion to time and F converges at order ≈ 2; the patch passes this test but its device side disagrees with the CPU f32 mirror on one of gpu_vs_cpu's 1000 instances (steps 8137 against 7517), not yet explained"]
 fn fuel_index_on_a_slipping_clutch_converges_at_third_order() {
     // With the window's two end steps split at the revolution boundary in proportion to time, F
     // converges at order ≈ 2 only: |F − F(1.25e-5)| = 7.5e-7 / 1.2e-7 / 4.2e-8 / 3.9e-9 (10 rpm) at

@@ -104,8 +104,8 @@ impl<T: Real> Integration<T> {
     /// One iteration of the step loop (docs/model.md §7): mode switches at the start, the four RK4
     /// stages with the RK4-weighted integrands `Σ_s b_s g_s` in `weighted`, then either the state
     /// update — returning the sub-step's length h (s): the rest of the grid step, or up to a
-    /// located event — or, when a mode switch lies within the sub-step (`events::locate_event`),
-    /// no update (`None`): the next iteration steps to the event.
+    /// located event — or, when a mode switch or a revolution boundary lies within the sub-step
+    /// (`events::locate_event`), no update (`None`): the next iteration steps to the event.
     #[inline]
     pub fn step(&mut self, weighted: &mut [T; ig::COUNT]) -> Option<T> {
         let t = self.time();
@@ -115,13 +115,13 @@ impl<T: Real> Integration<T> {
             T::one() - self.frac
         };
         let h = fraction * self.dt;
-        let (aux1, loss) = self.plant.begin_step(
-            t,
-            &mut self.y,
-            &mut self.modes,
-            &mut self.work.k1,
-            self.at.take(),
-        );
+        let at = self.at.take();
+        // A sub-step that starts on a located revolution boundary does not look for it again (in
+        // f32, θ may come back a rounding short of 2π).
+        let revolutions = at != Some(ModeEvent::Revolution);
+        let (aux1, loss) =
+            self.plant
+                .begin_step(t, &mut self.y, &mut self.modes, &mut self.work.k1, at);
         self.switch_loss += loss.f64();
         let mut g = [T::zero(); ig::COUNT];
         stage_integrands(&self.plant, &self.y, &aux1, &mut g);
@@ -144,9 +144,16 @@ impl<T: Real> Integration<T> {
             aux4 = aux;
         });
         if self.sub == T::zero() && self.located < MAX_EVENTS_PER_STEP {
-            if let Some((event, sigma)) =
-                locate_event(plant, &self.y, &modes, h, &self.work, &aux1, &aux4)
-            {
+            if let Some((event, sigma)) = locate_event(
+                plant,
+                &self.y,
+                &modes,
+                h,
+                &self.work,
+                &aux1,
+                &aux4,
+                revolutions,
+            ) {
                 self.located += 1;
                 if sigma < T::c(EVENT_MIN_FRACTION) {
                     self.at = Some(event);
@@ -157,9 +164,19 @@ impl<T: Real> Integration<T> {
                 return None;
             }
         }
+        let theta0 = self.y[idx::THETA];
         rk4_combine(h, &mut self.y, &mut self.work);
         if self.modes.stick {
             self.y[idx::W_C] = self.y[idx::W_P];
+        }
+        // A sub-step to a located revolution boundary ends on it: θ is set to the boundary (2π or
+        // 4π), from which the RK4 update differs by rounding only. Left a rounding short, the
+        // boundary would close in the next sub-step instead, at the time of the grid step's end,
+        // and whether a revolution closes before or after a time limit (settle_s) would depend on
+        // that rounding: the device and this mirror disagreed by a whole revolution
+        // (results/2026-12-24-order3).
+        if self.sub > T::zero() && self.pending == Some(ModeEvent::Revolution) {
+            self.y[idx::THETA] = T::c(if half_cycle(theta0) { FOUR_PI } else { TWO_PI });
         }
         if self.y[idx::THETA] >= T::c(FOUR_PI) {
             self.y[idx::THETA] -= T::c(FOUR_PI);
@@ -253,11 +270,20 @@ pub fn run_instance<T: Real>(
             rev.add_step(h, &weighted);
             continue;
         }
-        // A revolution ended within this step, where θ reached the next multiple of 2π: the step's
-        // contributions are split there (σ of each to the ending revolution, the rest to the next;
-        // docs/model.md §5).
+        // A revolution ended within this sub-step, where θ reached the next multiple of 2π: the
+        // sub-step's contributions are split there (σ of each to the ending revolution, the rest to
+        // the next; docs/model.md §5). A boundary is located (`events::locate_event`), so the
+        // sub-step ends on it and σ is 1 or 0 within rounding; a proportional split of a whole
+        // step (first order in its quadrature) is left only where a step already located
+        // MAX_EVENTS_PER_STEP events or the boundary lies within EVENT_MIN_FRACTION of its ends.
+        // A sub-step that ended on a located boundary (`it.at`, θ set onto it) belongs whole to
+        // the ending revolution.
         let target = T::c(if before { FOUR_PI } else { TWO_PI });
-        let sigma = it.crossing_in_step(idx::THETA, theta0, target);
+        let sigma = if it.at == Some(ModeEvent::Revolution) {
+            T::one()
+        } else {
+            it.crossing_in_step(idx::THETA, theta0, target)
+        };
         let rest = T::one() - sigma;
         rev.add_step(sigma * h, &weighted);
         rev_setpoint_dt -= rest * setpoint_now * h;

@@ -112,7 +112,7 @@ pub struct Modes<T> {
 }
 
 /// A mode switch located within a step (docs/model.md §7, `integrate::events`): the step is cut
-/// there, and the next sub-step starts by making it (`Plant::begin_step`'s `at`), whatever the sign
+/// there, and the next sub-step starts by making it (a revolution boundary has nothing to make) (`Plant::begin_step`'s `at`), whatever the sign
 /// test at the located point says (within rounding it is on the switching surface). Codes 1–4 are
 /// the device's (`shaders/step.wgsl`, `locate_event`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -125,6 +125,8 @@ pub enum ModeEvent {
     Breakaway = 3,
     /// A locked stator's reaction reaches 0: it frees.
     StatorFree = 4,
+    /// θ reaches a multiple of 2π: a revolution boundary (no switch; the sub-step ends there).
+    Revolution = 5,
 }
 
 /// The engine speed reference of the governor: `ω_ref(t) = ω_0 + rate·min(t, t_ramp)` (rad/s).
