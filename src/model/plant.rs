@@ -113,8 +113,9 @@ pub struct Modes<T> {
 
 /// A mode switch located within a step (docs/model.md §7, `integrate::events`): the step is cut
 /// there, and the next sub-step starts by making it (`Plant::begin_step`'s `at`; a revolution
-/// boundary has nothing to make), whatever the sign test at the located point says (within rounding it is on the switching surface). Codes 1–4 are
-/// the device's (`shaders/step.wgsl`, `locate_event`).
+/// boundary has nothing to make), whatever the sign test at the located point says (within
+/// rounding it is on the switching surface). Codes 1–5 are the device's (`shaders/step.wgsl`,
+/// `locate_event`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ModeEvent {
     /// A slipping clutch's slip reaches 0: it sticks if the command is positive.
