@@ -328,6 +328,38 @@ fn fuel_index_on_a_slipping_clutch_converges_without_first_order_bias() {
 }
 
 #[test]
+fn fuel_index_on_a_slipping_clutch_converges_at_third_order() {
+    // With the window's two end steps split at the revolution boundary in proportion to time, F
+    // converges at order ≈ 2 only: |F − F(1.25e-5)| = 7.5e-7 / 1.2e-7 / 4.2e-8 / 3.9e-9 (10 rpm) at
+    // dt = 2e-4 / 1e-4 / 5e-5 / 2.5e-5 s. With the boundary located (the sub-step ends on it),
+    // measured 6.8e-8 / 8e-12 / 3.7e-11 / 1.2e-10 (10 rpm) and 8.8e-8 / 2.4e-9 / 2.1e-10 / 6.0e-11
+    // (30 rpm): from 5e-5 s down at a floor of ~1e-10 that no longer falls with dt.
+    let dts = [2e-4, 1e-4, 5e-5, 2.5e-5, 1.25e-5];
+    for slip in [10.0, 30.0] {
+        let f: Vec<f64> = dts
+            .iter()
+            .map(|&dt| steady_window(&steady_1250(slip), dt).fuel_index)
+            .collect();
+        let reference = f[4];
+        let errors: Vec<f64> = f[..4].iter().map(|v| (v - reference).abs()).collect();
+        eprintln!("{slip} rpm: F {f:?}, |F − F(1.25e-5)| {errors:?}");
+        // Order ≥ 3 from 2e-4 s down to the floor: every error at most the one at 2e-4 s scaled by
+        // (dt/2e-4)³, or the floor. 1e-9: 5× the largest difference measured at dt ≤ 5e-5 s with
+        // the boundary located (2.1e-10), 1e-5 of MODEL 7's ΔF. Main fails this at 1e-4 s
+        // (1.2e-7 > 7.5e-7/8 at 10 rpm; 3.0e-8 > 1.4e-7/8 at 30 rpm).
+        const FLOOR: f64 = 1e-9;
+        for (k, &e) in errors.iter().enumerate().skip(1) {
+            let third_order = errors[0] * (dts[k] / dts[0]).powi(3);
+            assert!(
+                e <= third_order.max(FLOOR),
+                "{slip} rpm: order below 3 at dt = {}: {errors:?}",
+                dts[k]
+            );
+        }
+    }
+}
+
+#[test]
 fn located_switches_cost_few_extra_iterations() {
     // A located switch costs the iteration that finds it and one more sub-step (docs/model.md §7).
     // At 10 rpm the clutch sticks and slips once per firing (41.7 Hz at 1250 rpm): ≈ 83 switches
