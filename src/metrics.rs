@@ -551,6 +551,9 @@ impl InstanceStatus {
 pub struct InstanceResult {
     pub status: InstanceStatus,
     pub windows: Vec<Option<WindowMetrics>>,
+    /// Common-grid steps begun: the completed steps, plus one when the run ended inside a step, on
+    /// a located event (a revolution boundary ends a window mid-step). Counted as
+    /// [`Settling::steps`] is, so the measuring steps are the difference.
     pub steps: u64,
     /// A steady run's measuring start (`None`: a ramp, or the window never began).
     pub settle: Option<Settling>,

@@ -356,7 +356,7 @@ pub fn run_instance<T: Real>(
                 w.finish(setpoint, alpha_ref, &inst.plant.orders)
             })
             .collect(),
-        steps: it.step,
+        steps: it.step + u64::from(it.frac > T::zero()),
         settle,
     }
 }
