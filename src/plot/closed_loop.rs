@@ -97,7 +97,9 @@ impl ClosedLoop {
     }
 }
 
-const COLOURS: [RGBColor; 4] = [
+/// One colour per setpoint policy (locked, constant, table or map, …), shared with the tip-in
+/// replays' figure.
+pub(super) const COLOURS: [RGBColor; 4] = [
     RGBColor(90, 90, 90),
     RGBColor(210, 30, 40),
     RGBColor(20, 70, 160),

@@ -109,12 +109,8 @@ impl TipIns {
     }
 }
 
-const COLOURS: [RGBColor; 4] = [
-    RGBColor(90, 90, 90),
-    RGBColor(210, 30, 40),
-    RGBColor(20, 70, 160),
-    RGBColor(20, 140, 60),
-];
+/// The policies' colours of the ramp replays' figure, so a policy looks the same in both.
+use super::closed_loop::COLOURS;
 
 /// The figure: peak slip error above, recovery time below, on one axis of cases.
 pub struct TipInFigure<'a> {
