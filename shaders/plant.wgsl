@@ -55,6 +55,16 @@ var<private> y: array<f32, N_STATES>;
 var<private> ys: array<f32, N_STATES>;
 var<private> dy: array<f32, N_STATES>;
 
+// Whether the governor is clamped at the full-load curve at time t in state y (Plant::at_full_load):
+// T_m = T_wot(ω̄_g), the governor's torque as driveline_rhs evaluates it.
+fn at_full_load(t: f32) -> bool {
+    let lag2 = y[I_GOV2];
+    let w_ref = P(P_W0) + P(P_RATE) * min(t, P(P_T_RAMP));
+    let tip = clamp((t - P(P_TIP_T_STEP)) * P(P_TIP_INV_RISE), 0.0, 1.0);
+    let t_wot = wot_torque(lag2);
+    return governor_torque(y[I_XG] + tip * P(P_TIP_D_TORQUE), lag2, w_ref, t_wot).x >= t_wot;
+}
+
 // The right-hand side for fixed modes (Plant::rhs): reads ys, writes dy.
 fn driveline_rhs(t: f32, m: Modes) -> Aux {
     var a: Aux;

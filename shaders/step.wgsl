@@ -137,7 +137,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (phase == 0u) {
                 // Mode counts at a fresh step start (ModeCounts::record), then the stator lock.
                 if (frac == 0.0 && located == 0u) {
-                    record_mode_counts(m);
+                    record_mode_counts(m, t);
                 }
                 stator_lock(&m, at_event == 2u);
             }

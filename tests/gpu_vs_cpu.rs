@@ -198,6 +198,7 @@ fn gpu_matches_the_cpu_reference_on_random_instances() {
                 wc.stator_free_fraction,
             ),
             ("stage 2", wa.stage2_fraction, wc.stage2_fraction),
+            ("full load", wa.full_load_fraction, wc.full_load_fraction),
         ] {
             assert!(
                 (x - y).abs() * window_steps <= 2.0,

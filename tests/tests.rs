@@ -14,6 +14,7 @@ mod design;
 mod end_to_end;
 mod folder_integrity;
 mod fuel;
+mod full_load;
 mod gpu_vs_cpu;
 mod hostile_values;
 mod inputs;

@@ -244,7 +244,7 @@ pub fn run_instance<T: Real>(
             };
         }
         if it.at_fresh_step() {
-            rev.counts.record(&it.plant, &it.y, &it.modes);
+            rev.counts.record(&it.plant, it.time(), &it.y, &it.modes);
         }
         let theta0 = it.y[idx::THETA];
         let before = half_cycle(theta0);

@@ -599,6 +599,15 @@ impl<T: Real> Plant<T> {
             .setpoint_rpm(y[self.layout.governor_lag2()], t_m)
     }
 
+    /// Whether the governor is at full load at time `t` in state `y`: its output is clamped at the
+    /// full-load curve, `T_m = T_wot(ω̄_g)` (docs/model.md §4). There the engine has no torque left
+    /// to hold the speed reference; a steady window measured so is not at its operating point.
+    pub fn at_full_load(&self, t: T, y: &[T]) -> bool {
+        let tip = self.load_step.fraction(t);
+        let (t_m, _) = self.governor_torque(tip, self.speed_ref.at(t), y);
+        t_m >= self.engine.wot(y[self.layout.governor_lag2()])
+    }
+
     /// The governor's mean engine torque T_m and its integrator's rate in state `y` against the
     /// speed reference `w_ref` (rad/s): PI on the lagged speed ω̄_g, clamped by the full-load curve
     /// at ω̄_g (docs/model.md §4); `tip` is the tip-in's progress r(t), whose feedforward

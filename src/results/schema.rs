@@ -70,7 +70,7 @@ pub const METRICS_FRAME: [Column; 6] = [
 
 /// The metric columns of metrics.csv, in the order of [`crate::metrics::METRIC_COLUMNS`]; all
 /// floats (the count `revolutions` too, so that every metric has one dtype).
-pub const METRIC_COLUMNS: [Column; 30] = [
+pub const METRIC_COLUMNS: [Column; 31] = [
     col("revolutions", "1", Float, "whole crank revolutions in the window (a count, written as a float)"),
     col("duration_s", "s", Float, "duration of the window"),
     col("mean_speed_rpm", "rpm", Float, "mean engine (pump) speed over the window"),
@@ -101,6 +101,7 @@ pub const METRIC_COLUMNS: [Column; 30] = [
     col("stator_free_fraction", "1", Float, "fraction of steps with the stator freewheeling"),
     col("stage2_fraction", "1", Float, "fraction of steps with the damper's second stage engaged (|φ| > φ_1)"),
     col("end_stop_fraction", "1", Float, "fraction of steps with the damper on its hard stop (|φ| > φ_2)"),
+    col("full_load_fraction", "1", Float, "fraction of steps with the governor clamped at the full-load curve (above 0: the engine could not hold its speed, the window is not at its operating point)"),
 ];
 
 /// The fuel columns of metrics.csv, after [`METRIC_COLUMNS`], in the order of

@@ -403,6 +403,7 @@ fn merge_locked(
         done_before: seen,
         ran: 0,
         counts: stats.counts,
+        flags: stats.flags,
         backend: None,
         step: None,
         timings: total,

@@ -57,6 +57,7 @@ pub use step::{
     check_size, estimate, human_duration, plan_report, resolve_step, sample_indices, PlanReport,
     StepReport, MAX_INSTANCE_STEPS,
 };
+pub use summary::RowFlags;
 
 /// Instances examined by the automatic step rule (evenly spaced over the plan, plus the fastest).
 pub const STEP_SAMPLE: usize = 64;
@@ -214,6 +215,9 @@ pub struct RunReport {
     /// Finished in this session.
     pub ran: usize,
     pub counts: BTreeMap<String, usize>,
+    /// Completed rows not at their operating point or not settled (counted as metrics.csv is
+    /// written: none for a folder that was already complete, whose summary.md has them).
+    pub flags: RowFlags,
     pub backend: Option<BackendInfo>,
     pub step: Option<StepReport>,
     pub timings: Timings,

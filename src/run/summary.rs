@@ -20,6 +20,38 @@ const SUMMARY_METRICS: &[&str] = &[
     "end_stop_fraction",
 ];
 
+/// Completed rows that are not at their operating point or not settled (metrics.csv flags).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RowFlags {
+    /// Rows with the governor at full load (`full_load_fraction` > 0) and their instances.
+    pub full_load_rows: usize,
+    pub full_load_instances: usize,
+    /// Rows of adaptive settling that reached the `settle_s` bound unsettled (`settled` = false)
+    /// and their instances.
+    pub unsettled_rows: usize,
+    pub unsettled_instances: usize,
+}
+
+impl RowFlags {
+    /// The warning lines of these flags (none when no row is flagged).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if self.full_load_rows > 0 {
+            w.push(format!(
+                "{} rows of {} instances had the governor at full load (full_load_fraction > 0): the engine could not hold their operating point, their metrics drift with the settle, and the slip table leaves them out",
+                self.full_load_rows, self.full_load_instances
+            ));
+        }
+        if self.unsettled_rows > 0 {
+            w.push(format!(
+                "{} rows of {} instances reached the settle_s bound unsettled (settled = false)",
+                self.unsettled_rows, self.unsettled_instances
+            ));
+        }
+        w
+    }
+}
+
 /// Status counts, problems and metric ranges, gathered while metrics.csv is written.
 pub(crate) struct Stats {
     pub(crate) counts: BTreeMap<String, usize>,
@@ -33,6 +65,11 @@ pub(crate) struct Stats {
     /// Instance-steps per instance, and how many instances' records did not carry them.
     work: WorkStats,
     work_missing: usize,
+    pub(crate) flags: RowFlags,
+    /// Columns of `full_load_fraction` and `settled`, and the last instance flagged by each.
+    full_load_col: Option<usize>,
+    settled_col: Option<usize>,
+    last_flagged: [Option<String>; 2],
 }
 
 impl Stats {
@@ -56,6 +93,10 @@ impl Stats {
             cols,
             work: WorkStats::default(),
             work_missing: 0,
+            flags: RowFlags::default(),
+            full_load_col: header.iter().position(|h| h == "full_load_fraction"),
+            settled_col: header.iter().position(|h| h == "settled"),
+            last_flagged: [None, None],
         }
     }
 
@@ -101,6 +142,29 @@ impl Stats {
                 r.0 = r.0.min(x);
                 r.1 = r.1.max(x);
                 r.2 += 1;
+            }
+        }
+        let cell = |c: Option<usize>| c.and_then(|c| cells.get(c)).map(String::as_str);
+        let full_load =
+            matches!(cell(self.full_load_col).map(parse_float), Some(Ok(Some(x))) if x > 0.0);
+        let unsettled = cell(self.settled_col) == Some("false");
+        // A new instance when its id differs from the last flagged one (an instance's rows are
+        // consecutive).
+        let id = cells.first().cloned();
+        let f = &mut self.flags;
+        for (k, (flagged, rows, instances)) in [
+            (full_load, &mut f.full_load_rows, &mut f.full_load_instances),
+            (unsettled, &mut f.unsettled_rows, &mut f.unsettled_instances),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            if flagged {
+                *rows += 1;
+                if self.last_flagged[k] != id {
+                    *instances += 1;
+                    self.last_flagged[k] = id.clone();
+                }
             }
         }
     }
@@ -180,6 +244,13 @@ pub(crate) fn summary_md(m: &Manifest, stats: &Stats) -> String {
             if r.2 > 0 {
                 s.push_str(&format!("| {name} | {:.6} | {:.6} |\n", r.0, r.1));
             }
+        }
+    }
+    let warnings = stats.flags.warnings();
+    if !warnings.is_empty() {
+        s.push_str("\nCompleted, but not at their operating point or not settled:\n\n");
+        for w in warnings {
+            s.push_str(&format!("- {w}.\n"));
         }
     }
     work_section(&mut s, m);

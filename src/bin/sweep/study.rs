@@ -200,6 +200,9 @@ pub(crate) fn run_grid(
                 report.selected,
                 counts_text(&report.counts)
             );
+            for w in report.flags.warnings() {
+                eprintln!("warning: {w}");
+            }
             // A grid with `[table]` gets its fronts, table and closed loop at once (a shard is
             // only part of the study: `sweep table` runs on the merged folder).
             if !format.csv() {
@@ -364,6 +367,9 @@ pub(crate) fn cmd_merge(args: MergeArgs) -> Result<ExitCode> {
         counts_text(&report.counts),
         out.display()
     );
+    for w in report.flags.warnings() {
+        eprintln!("warning: {w}");
+    }
     Ok(ExitCode::from(report.exit_code()))
 }
 

@@ -25,6 +25,14 @@ pub(super) struct Cell {
     pub index: Vec<usize>,
 }
 
+/// The rows of each cell ([`Cells::members`]).
+pub(super) struct Members {
+    /// The candidates of each cell (indices into the rows).
+    pub rows: Vec<Vec<usize>>,
+    /// How many rows of each cell were left out with the governor at full load.
+    pub at_full_load: Vec<usize>,
+}
+
 /// The table's cells.
 #[derive(Clone, Debug)]
 pub(super) struct Cells {
@@ -43,24 +51,32 @@ impl Cells {
         self.dims.iter().map(|&d| self.names[d].clone()).collect()
     }
 
-    /// The rows of each cell among those `keep` accepts.
+    /// The candidate rows of each cell among those `keep` accepts: a row with the governor at full
+    /// load ([`Row::full_load`]) is counted, not a candidate.
     pub fn members(
         &self,
         rows: &[Row],
         keys: &[Vec<String>],
         keep: impl Fn(usize) -> bool,
-    ) -> Vec<Vec<usize>> {
+    ) -> Members {
         let at: BTreeMap<&[String], usize> = self
             .cells
             .iter()
             .enumerate()
             .map(|(i, c)| (c.key_cells.as_slice(), i))
             .collect();
-        let mut out = vec![Vec::new(); self.cells.len()];
+        let mut out = Members {
+            rows: vec![Vec::new(); self.cells.len()],
+            at_full_load: vec![0; self.cells.len()],
+        };
         for (i, k) in keys.iter().enumerate().take(rows.len()) {
             if keep(i) {
                 if let Some(&c) = at.get(k.as_slice()) {
-                    out[c].push(i);
+                    if rows[i].full_load {
+                        out.at_full_load[c] += 1;
+                    } else {
+                        out.rows[c].push(i);
+                    }
                 }
             }
         }

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use super::cells::Cells;
+use super::cells::{Cells, Members};
 use super::read::{parse_num, Row};
 use super::{csv_safe, fmt_opt, hv_convergence, number_cell, Rule, TableError};
 use crate::decide::pareto::{
@@ -49,11 +49,18 @@ pub(super) struct Raw {
 /// The reason of a cell that no usable row reached.
 pub const NO_ROWS: &str = "no completed row with finite objectives in this window";
 
-/// Fronts, the rule's point and the slip line of every cell, from `members[c]` (row indices).
+/// The reason of a cell whose every row had the governor at full load.
+pub fn all_at_full_load(rows: usize) -> String {
+    format!(
+        "the governor was at full load in all {rows} rows of this window (full_load_fraction > 0): the engine cannot hold this operating point"
+    )
+}
+
+/// Fronts, the rule's point and the slip line of every cell, from its candidate rows.
 pub(super) fn window_rows(
     cx: &FrontCtx,
     cells: &Cells,
-    members: &[Vec<usize>],
+    members: &Members,
 ) -> Result<Raw, TableError> {
     let rows = cx.rows;
     let mut out = Raw {
@@ -61,7 +68,12 @@ pub(super) fn window_rows(
         lines: Vec::new(),
         pareto_rows: Vec::new(),
     };
-    for (cell, members) in cells.cells.iter().zip(members) {
+    for ((cell, members), &at_full_load) in cells
+        .cells
+        .iter()
+        .zip(&members.rows)
+        .zip(&members.at_full_load)
+    {
         let key = cell.key.clone();
         let points: Vec<Point> = members
             .iter()
@@ -164,7 +176,9 @@ pub(super) fn window_rows(
                 }
             }
             Err(why) => {
-                w.infeasible = Some(if members.is_empty() {
+                w.infeasible = Some(if members.is_empty() && at_full_load > 0 {
+                    all_at_full_load(at_full_load)
+                } else if members.is_empty() {
                     NO_ROWS.to_string()
                 } else {
                     why.to_string()

@@ -20,6 +20,10 @@ pub(super) struct Row {
     /// The two objectives.
     pub(super) f: f64,
     pub(super) n: f64,
+    /// The governor was at full load in this window (`full_load_fraction` > 0): the engine could
+    /// not hold the operating point, so the row is no candidate ([`super::cells::Cells::members`]).
+    /// Folders written before the column existed read `false`.
+    pub(super) full_load: bool,
 }
 
 /// What the table is computed from.
@@ -76,6 +80,7 @@ pub(super) fn read_study(dir: &std::path::Path) -> Result<Study, TableError> {
     };
     let axes: Vec<String> = header[1..c_window].to_vec();
     let (c_lo, c_hi) = (col("window_lo_rpm"), col("window_hi_rpm"));
+    let c_full_load = col("full_load_fraction");
 
     let objectives = Manifest::objective_pair(manifest.as_ref());
     let (Some(c_f), Some(c_n)) = (col(&objectives[0]), col(&objectives[1])) else {
@@ -145,6 +150,9 @@ pub(super) fn read_study(dir: &std::path::Path) -> Result<Study, TableError> {
             hi: c_hi.and_then(|i| parse_num(csv.cell(i))),
             f,
             n,
+            full_load: c_full_load
+                .and_then(|i| parse_num(csv.cell(i)))
+                .is_some_and(|x| x > 0.0),
         });
     }
     if rows.is_empty() {

@@ -281,7 +281,7 @@ pub fn metric_copies(layout: &DeviceLayout) -> String {
     g
 }
 
-/// `record_mode_counts(m)`: ModeCounts::record at a step start, one line per slot of
+/// `record_mode_counts(m, t)`: ModeCounts::record at a step start, one line per slot of
 /// `MODE_COUNT_SLOTS` (a count whose condition is `true` adds 1.0 unconditionally).
 pub fn mode_counts() -> String {
     let body = MODE_COUNT_SLOTS
@@ -299,7 +299,7 @@ pub fn mode_counts() -> String {
         .join("\n");
     format!(
         "// The occupancy counts at a step start (ModeCounts::record), from metrics::MODE_COUNT_SLOTS.\n{}",
-        function("record_mode_counts(m: Modes)", &format!("    let phi = abs(y[I_PHI]);\n{body}"))
+        function("record_mode_counts(m: Modes, t: f32)", &format!("    let phi = abs(y[I_PHI]);\n{body}"))
     )
 }
 
