@@ -10,6 +10,7 @@
 #
 #   results/2026-12-18-time-to-answer/run.sh                 # REPS=2 alternations, both backends
 #   REPS=3 BACKENDS=gpu SWEEP=/path/to/sweep run.sh
+#   WARMUP=0 run.sh                                          # no untimed first runs
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 REPO=$(cd "$HERE/../.." && pwd)
@@ -17,7 +18,7 @@ SWEEP=${SWEEP:-$REPO/target/release/sweep}
 WORK=${WORK:-/tmp/time-to-answer}
 REPS=${REPS:-2}
 BACKENDS=${BACKENDS:-"gpu cpu"}
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-$USER-time-to-answer}
+export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-${USER:-$(id -un)}-time-to-answer}
 mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
 mkdir -p "$WORK/grids"
 ln -sfn "$REPO/vehicles" "$WORK/vehicles"
@@ -84,6 +85,17 @@ one() { # case variant backend rep
     "$(python3 -c "print($t1 - $t0)")" "$integ" "$(steps "$out")" | tee -a "$WORK/time-to-answer.tsv"
 }
 
+# Untimed first runs (WARMUP=1, the default): every case and variant once on the device, so that
+# Mesa's shader cache holds their pipelines (a cold cache costs tens of seconds of LLVM compilation
+# per pipeline layout on lavapipe, results/2026-12-24-fewlong/) and no side pays it alone.
+if [ "${WARMUP:-1}" = 1 ] && [[ " $BACKENDS " == *" gpu "* ]]; then
+  for case in thesis-ch6 steady-1e4; do
+    for v in before after; do
+      "$SWEEP" run "$WORK/grids/$case-$v.toml" --backend gpu --out "$WORK/runs/warmup-$case-$v" \
+        --format csv -q --no-plots >/dev/null 2>&1 || true
+    done
+  done
+fi
 echo "# $(date -u +%FT%TZ) $("$SWEEP" --version) $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)" | tee -a "$WORK/time-to-answer.tsv"
 for backend in $BACKENDS; do
   for case in thesis-ch6 steady-1e4; do
