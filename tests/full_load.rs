@@ -143,3 +143,82 @@ rule = "knee"
     let t = sweep(&["table", s(&out)]);
     assert_eq!(t.status.code(), Some(2), "{}", text(&t));
 }
+
+/// A search scores a design at full load as one that did not complete (+∞, +∞): the 1000 rpm
+/// window, where every design lugs at 160 N m, has no front; the 1100 rpm window has one, of
+/// designs that are the exhaustive run's rows with the governor below full load.
+#[test]
+fn a_search_keeps_designs_at_full_load_off_its_front() {
+    let dir = scratch_dir("full-load", "search");
+    let grid = dir.join("lug-search.toml");
+    std::fs::write(
+        &grid,
+        r#"[sweep]
+name = "lug-search"
+scenario = "steady"
+search = { method = "nsga2", population = 4, generations = 2, seed = 7 }
+
+[base]
+"operating.torque" = 160
+
+[axes]
+"operating.speed_rpm" = [1000, 1100]
+"damper.k1_nm_per_deg" = [10, 20]
+"controller.slip_rpm" = [0, 10, 20]
+
+[objectives]
+minimise = ["fuel_index", "nvh_index"]
+decision = ["damper.k1_nm_per_deg", "controller.slip_rpm"]
+"#,
+    )
+    .unwrap();
+    let (searched, exhaustive) = (dir.join("search"), dir.join("grid"));
+    for (out, extra) in [(&searched, None), (&exhaustive, Some("--exhaustive"))] {
+        let mut args = vec![
+            "run",
+            s(&grid),
+            "--backend",
+            "cpu",
+            "--out",
+            s(out),
+            "--no-plots",
+            "-q",
+        ];
+        args.extend(extra);
+        let o = sweep(&args);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    }
+    let (mh, mrows) = csv_rows(&exhaustive.join("metrics.csv"));
+    let (m_speed, m_fl) = (
+        col(&mh, "operating.speed_rpm"),
+        col(&mh, "full_load_fraction"),
+    );
+    let lugging = |r: &Vec<String>| r[m_fl].parse::<f64>().unwrap() > 0.0;
+    // The premise: every 1000 rpm row is at full load, no 1100 rpm row is.
+    for r in &mrows {
+        assert_eq!(lugging(r), r[m_speed].starts_with("1000"), "{r:?}");
+    }
+    let (fh, frows) = csv_rows(&searched.join("search/front.csv"));
+    let speed = col(&fh, "operating.speed_rpm");
+    assert!(
+        frows.iter().all(|r| r[speed].starts_with("1100")),
+        "a design at full load on the front: {frows:?}"
+    );
+    assert!(!frows.is_empty(), "the 1100 rpm window has a front");
+    let keys = [
+        "operating.speed_rpm",
+        "damper.k1_nm_per_deg",
+        "controller.slip_rpm",
+        "fuel_index",
+        "nvh_index",
+    ];
+    for r in &frows {
+        assert!(
+            mrows
+                .iter()
+                .any(|m| !lugging(m) && keys.iter().all(|k| m[col(&mh, k)] == r[col(&fh, k)])),
+            "front point {r:?} is no row of the exhaustive run below full load"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -25,7 +25,7 @@ pub const REFERENCE: f64 = 1.1;
 pub struct WindowComparison {
     /// `path=value` of the window axes.
     pub window: String,
-    /// Completed designs of the exhaustive run in this window.
+    /// Completed designs of the exhaustive run in this window, less those at full load.
     pub grid_completed: usize,
     /// Designs (rows) on the exact front.
     pub exact_front_points: usize,
@@ -59,6 +59,13 @@ pub fn against_grid(
         table.col(&problem.objectives[0])?,
         table.col(&problem.objectives[1])?,
     ];
+    // Rows with the governor at full load are not at their window's operating point: the search
+    // scores them (+∞, +∞) (`Problem::evaluate`), so the exact front leaves them out too. A
+    // metrics file written before the column existed has none to leave out.
+    let full_load_col = table.col("full_load_fraction").ok();
+    let at_full_load = |r: &Vec<String>| {
+        full_load_col.is_some_and(|c| matches!(parse_float(&r[c]), Ok(Some(x)) if x > 0.0))
+    };
     let g = problem.gene_paths.len();
     let mut out = Vec::new();
     for (w, values) in problem.windows.iter().enumerate() {
@@ -67,6 +74,7 @@ pub fn against_grid(
             .rows
             .iter()
             .filter(|r| window_cols.iter().zip(&cells).all(|(&c, v)| &r[c] == v))
+            .filter(|r| !at_full_load(r))
             .enumerate()
             .filter_map(|(k, r)| {
                 let f = parse_float(&r[objective_cols[0]]).ok().flatten()?;

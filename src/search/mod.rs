@@ -289,6 +289,11 @@ fn worst_finite(objectives: &[[f64; 2]]) -> [f64; 2] {
     w
 }
 
+/// How designs are scored beyond their objectives, part of the search's identity: a search begun
+/// under another rule (before designs at full load scored (+∞, +∞)) does not resume under this
+/// one, whose fronts would mix the two.
+const SCORING: &str = "incomplete or at full load: (+inf, +inf)";
+
 /// The search's identity: a hash of everything its designs' objectives depend on (the base
 /// parameters, the axes, the scenario, the step, the objectives) and of its settings.
 pub fn search_id(plan: &SweepPlan, dt_s: f64) -> String {
@@ -299,6 +304,7 @@ pub fn search_id(plan: &SweepPlan, dt_s: f64) -> String {
         "step_s": dt_s,
         "objectives": plan.objectives,
         "search": plan.search,
+        "scoring": SCORING,
     });
     crate::run::id_hex(crate::grid::fnv1a64(doc.to_string().as_bytes()))
 }

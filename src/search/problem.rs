@@ -213,7 +213,9 @@ impl Problem {
     }
 
     /// The objectives of each design `(window, genes)`, all in one batch on `backend`; a design
-    /// that does not complete gets (+∞, +∞).
+    /// that does not complete, or that ran with the governor at full load
+    /// (`full_load_fraction` > 0: not at its window's operating point, as the slip table treats
+    /// such rows), gets (+∞, +∞), so that it never reaches a front.
     pub fn evaluate(
         &self,
         plan: &SweepPlan,
@@ -240,6 +242,9 @@ impl Problem {
                 else {
                     return [f64::INFINITY; 2];
                 };
+                if m.full_load_fraction > 0.0 {
+                    return [f64::INFINITY; 2];
+                }
                 let fuel = match fuel_needed {
                     true => self
                         .params(plan, *w, g)
