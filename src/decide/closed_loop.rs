@@ -115,6 +115,24 @@ pub struct ClosedLoopReport {
     pub tip_in: Result<TipInReport, String>,
 }
 
+impl ClosedLoopReport {
+    /// What the ramp means are taken over, as a phrase: the comparison windows, or why there are
+    /// none (a table of one speed point spans one ramp window's width, and a ramp window that is
+    /// not aligned with it lies only partly inside).
+    pub fn means_phrase(&self) -> String {
+        let [lo, hi] = self.span_rpm;
+        let width = self.options.ramp.window_rpm;
+        match self.compared_windows.len() {
+            0 => format!(
+                "no means: no ramp window of {width} rpm lies wholly inside the table's span {lo:.0}-{hi:.0} rpm and was reached by every controller"
+            ),
+            n => format!(
+                "means over {n} windows of {width} rpm in {lo:.0}-{hi:.0} rpm (the table's span)"
+            ),
+        }
+    }
+}
+
 /// Why the closing stage cannot run.
 #[derive(Debug, thiserror::Error)]
 pub enum LoopError {
@@ -616,7 +634,7 @@ pub fn markdown(r: &ClosedLoopReport) -> String {
     }
     s.push_str(&format!(
         "Ramp {}→{} rpm in {} s on grade sin χ = {}, step {} s, setpoint looked up at the governor's \
-         mean engine speed{}. Means over the {} ramp windows of {} rpm in {:.0}–{:.0} rpm (the table's span):\n\n\
+         mean engine speed{}; {}:\n\n\
          | variant | setpoint | status | mean F | mean N |\n|---|---|---|---|---|\n",
         o.ramp.from_rpm,
         o.ramp.to_rpm,
@@ -632,10 +650,7 @@ pub fn markdown(r: &ClosedLoopReport) -> String {
         } else {
             ""
         },
-        r.compared_windows.len(),
-        o.ramp.window_rpm,
-        r.span_rpm[0],
-        r.span_rpm[1],
+        r.means_phrase(),
     ));
     for v in &r.variants {
         s.push_str(&format!(

@@ -388,12 +388,7 @@ pub fn text(r: &TableReport) -> String {
                     .unwrap_or_default()
             ));
         }
-        s.push_str(&format!(
-            "closed-loop ramp, means over {} windows in {:.0}-{:.0} rpm:\n",
-            c.compared_windows.len(),
-            c.span_rpm[0],
-            c.span_rpm[1]
-        ));
+        s.push_str(&format!("closed-loop ramp, {}:\n", c.means_phrase()));
         for v in &c.variants {
             s.push_str(&format!(
                 "  {:<15} F {}  N {}  {}\n",
