@@ -31,8 +31,8 @@ def test_shapes_and_metric_names(tmp_path):
     assert np.all(np.abs(slip - x[:, 0]) < 10.0), slip
     # A ramp has one block of metrics per window.
     ramp = sweep.Batch(BASE, scenario="ramp", paths=PATHS, backend="cpu")
-    # 30 metrics and 16 order levels (4 locations × the default orders 1, 2, 4, 6) per window.
-    assert len(ramp.metric_names) == 70 * 46 and ramp.metric_names[46] == "w1.revolutions"
+    # 31 metrics and 16 order levels (4 locations × the default orders 1, 2, 4, 6) per window.
+    assert len(ramp.metric_names) == 70 * 47 and ramp.metric_names[47] == "w1.revolutions"
 
 
 def test_an_invalid_row_gets_nan_and_a_status_and_the_batch_survives():
@@ -80,6 +80,7 @@ def test_a_batch_of_1000_rows_equals_1000_point_calls():
         if status[k] == "completed":
             # `point` gives the order levels as one list, `Batch` as the columns that follow.
             w = p["windows"][0]
-            assert [w[m] for m in names[:30]] + w["order_levels_db"] == list(y[k]), k
+            scalars = names.index("level_engine_o1_db")  # the metrics before the order levels
+            assert [w[m] for m in names[:scalars]] + w["order_levels_db"] == list(y[k]), k
         else:
             assert np.isnan(y[k]).all(), k

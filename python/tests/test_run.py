@@ -42,8 +42,8 @@ def test_the_frame_has_the_csv_columns_and_the_contract_dtypes(quick_runs):
     assert frame.columns == header
     assert frame.height == len(rows) - 1 == 48
     metrics = header[header.index("status") + 1 :]
-    # The 30 metrics, then a level per location (4) and default engine order (1, 2, 4, 6).
-    assert len(metrics) == 30 + 4 * 4 and metrics[30] == "level_engine_o1_db"
+    # The 31 metrics, then a level per location (4) and default engine order (1, 2, 4, 6).
+    assert len(metrics) == 31 + 4 * 4 and metrics[31] == "level_engine_o1_db"
     for c in metrics + ["window_lo_rpm", "window_hi_rpm", "operating.speed_rpm", "controller.slip_rpm"]:
         assert frame.schema[c] == pl.Float64, c
     assert frame.schema["window"] == pl.Int64
