@@ -55,14 +55,24 @@ var<private> y: array<f32, N_STATES>;
 var<private> ys: array<f32, N_STATES>;
 var<private> dy: array<f32, N_STATES>;
 
+// The governor's speed reference (SpeedReference::at): ω_ref(t) = ω_0 + rate·min(t, t_ramp), rad/s.
+fn speed_reference(t: f32) -> f32 {
+    return P(P_W0) + P(P_RATE) * min(t, P(P_T_RAMP));
+}
+
+// A tip-in's progress (LoadStep::fraction): r(t) = clamp((t − t_step)·inv_rise, 0, 1), feedforward
+// r ΔT on the governor and grade r ΔF on the road (0 outside a tip-in).
+fn load_step_fraction(t: f32) -> f32 {
+    return clamp((t - P(P_TIP_T_STEP)) * P(P_TIP_INV_RISE), 0.0, 1.0);
+}
+
 // Whether the governor is clamped at the full-load curve at time t in state y (Plant::at_full_load):
 // T_m = T_wot(ω̄_g), the governor's torque as driveline_rhs evaluates it.
 fn at_full_load(t: f32) -> bool {
     let lag2 = y[I_GOV2];
-    let w_ref = P(P_W0) + P(P_RATE) * min(t, P(P_T_RAMP));
-    let tip = clamp((t - P(P_TIP_T_STEP)) * P(P_TIP_INV_RISE), 0.0, 1.0);
     let t_wot = wot_torque(lag2);
-    return governor_torque(y[I_XG] + tip * P(P_TIP_D_TORQUE), lag2, w_ref, t_wot).x >= t_wot;
+    let tip = load_step_fraction(t);
+    return governor_torque(y[I_XG] + tip * P(P_TIP_D_TORQUE), lag2, speed_reference(t), t_wot).x >= t_wot;
 }
 
 // The right-hand side for fixed modes (Plant::rhs): reads ys, writes dy.
@@ -77,9 +87,8 @@ fn driveline_rhs(t: f32, m: Modes) -> Aux {
     // Governor (docs/model.md §4).
     let lag1 = ys[I_GOV1];
     let lag2 = ys[I_GOV2];
-    let w_ref = P(P_W0) + P(P_RATE) * min(t, P(P_T_RAMP));
-    // A tip-in's load step r(t) (LoadStep): feedforward on the governor, grade on the road.
-    let tip = clamp((t - P(P_TIP_T_STEP)) * P(P_TIP_INV_RISE), 0.0, 1.0);
+    let w_ref = speed_reference(t);
+    let tip = load_step_fraction(t);
     let gov = governor_torque(ys[I_XG] + tip * P(P_TIP_D_TORQUE), lag2, w_ref, wot_torque(lag2));
     let t_m = gov.x;
     dy[I_GOV1] = (w_p - lag1) * P(P_G_INV_TAU);

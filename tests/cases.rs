@@ -119,6 +119,26 @@ pub fn sweep(args: &[&str]) -> std::process::Output {
         .expect("the sweep binary runs")
 }
 
+/// `sweep run GRID --backend cpu --out OUT --no-plots -q EXTRA…`: the quiet CPU run of a test grid.
+pub fn run_cpu(
+    grid: &std::path::Path,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let mut args = vec![
+        "run",
+        s(grid),
+        "--backend",
+        "cpu",
+        "--out",
+        s(out),
+        "--no-plots",
+        "-q",
+    ];
+    args.extend(extra);
+    sweep(&args)
+}
+
 /// Both output streams of a run, for assertion messages.
 pub fn text(o: &std::process::Output) -> String {
     format!(

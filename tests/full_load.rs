@@ -13,7 +13,9 @@ use sweep::model::engine::Engine;
 use sweep::model::params::DrivelineParams;
 use sweep::scenario::{Instance, Scenario, SteadySettings};
 
-use crate::cases::{col, csv_rows, s, scratch_dir, sweep, text};
+use std::path::{Path, PathBuf};
+
+use crate::cases::{col, csv_rows, run_cpu, s, scratch_dir, sweep, text};
 use crate::gpu_vs_cpu::context;
 
 const DT: f64 = 1e-4;
@@ -26,6 +28,30 @@ fn at_1000_rpm(torque_nm: f64) -> Instance {
     p.controller.slip_rpm = 0.0;
     Instance::prepare(&p, &Scenario::Steady(SteadySettings::default()))
         .expect("the unpulsed equilibrium exists at both torques")
+}
+
+/// `dir/lug.toml`: a steady grid at 160 N m over 1000 and 1100 rpm (full load at 1000 rpm, not at
+/// 1100), with `sweep_extra` in `[sweep]` and `rest` after the speed axis (more axes, sections).
+fn lug_grid(dir: &Path, sweep_extra: &str, rest: &str) -> PathBuf {
+    let grid = dir.join("lug.toml");
+    std::fs::write(
+        &grid,
+        format!(
+            r#"[sweep]
+name = "lug"
+scenario = "steady"
+{sweep_extra}
+
+[base]
+"operating.torque" = 160
+
+[axes]
+"operating.speed_rpm" = [1000, 1100]
+{rest}"#
+        ),
+    )
+    .unwrap();
+    grid
 }
 
 fn window(r: &InstanceResult) -> &WindowMetrics {
@@ -71,36 +97,17 @@ fn a_load_the_pulsed_engine_cannot_hold_has_the_governor_at_full_load() {
 #[test]
 fn a_run_reports_full_load_rows_and_the_table_leaves_them_out() {
     let dir = scratch_dir("full-load", "run");
-    let grid = dir.join("lug.toml");
-    std::fs::write(
-        &grid,
-        r#"[sweep]
-name = "lug"
-scenario = "steady"
-
-[base]
-"operating.torque" = 160
-
-[axes]
-"operating.speed_rpm" = [1000, 1100]
-"controller.slip_rpm" = [0, 20]
+    let grid = lug_grid(
+        &dir,
+        "",
+        r#""controller.slip_rpm" = [0, 20]
 
 [table]
 rule = "knee"
 "#,
-    )
-    .unwrap();
+    );
     let out = dir.join("out");
-    let o = sweep(&[
-        "run",
-        s(&grid),
-        "--backend",
-        "cpu",
-        "--out",
-        s(&out),
-        "--no-plots",
-        "-q",
-    ]);
+    let o = run_cpu(&grid, &out, &[]);
     // Exit 0: every instance completed (the run's exit code counts statuses; a flagged row is a
     // completed one, reported by the warning; `sweep table` on the folder exits 2 for the
     // infeasible window).
@@ -150,42 +157,20 @@ rule = "knee"
 #[test]
 fn a_search_keeps_designs_at_full_load_off_its_front() {
     let dir = scratch_dir("full-load", "search");
-    let grid = dir.join("lug-search.toml");
-    std::fs::write(
-        &grid,
-        r#"[sweep]
-name = "lug-search"
-scenario = "steady"
-search = { method = "nsga2", population = 4, generations = 2, seed = 7 }
-
-[base]
-"operating.torque" = 160
-
-[axes]
-"operating.speed_rpm" = [1000, 1100]
-"damper.k1_nm_per_deg" = [10, 20]
+    let grid = lug_grid(
+        &dir,
+        r#"search = { method = "nsga2", population = 4, generations = 2, seed = 7 }"#,
+        r#""damper.k1_nm_per_deg" = [10, 20]
 "controller.slip_rpm" = [0, 10, 20]
 
 [objectives]
 minimise = ["fuel_index", "nvh_index"]
 decision = ["damper.k1_nm_per_deg", "controller.slip_rpm"]
 "#,
-    )
-    .unwrap();
+    );
     let (searched, exhaustive) = (dir.join("search"), dir.join("grid"));
-    for (out, extra) in [(&searched, None), (&exhaustive, Some("--exhaustive"))] {
-        let mut args = vec![
-            "run",
-            s(&grid),
-            "--backend",
-            "cpu",
-            "--out",
-            s(out),
-            "--no-plots",
-            "-q",
-        ];
-        args.extend(extra);
-        let o = sweep(&args);
+    for (out, extra) in [(&searched, &[][..]), (&exhaustive, &["--exhaustive"][..])] {
+        let o = run_cpu(&grid, out, extra);
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     }
     let (mh, mrows) = csv_rows(&exhaustive.join("metrics.csv"));

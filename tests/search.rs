@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use sweep::grid::SweepPlan;
 
 use crate::cases::s;
-use crate::cases::{col, csv_rows, sweep, text, BIN, ROOT};
+use crate::cases::{col, csv_rows, run_cpu, sweep, text, BIN, ROOT};
 
 fn scratch(name: &str) -> PathBuf {
     crate::cases::scratch_dir("search-cli", name)
@@ -263,18 +263,8 @@ decision = ["damper.k1_nm_per_deg", "controller.slip_rpm"]
     )
     .unwrap();
     let (searched, exhaustive) = (dir.join("search"), dir.join("grid"));
-    for (out, extra) in [(&searched, None), (&exhaustive, Some("--exhaustive"))] {
-        let mut args = vec![
-            "run",
-            s(&grid),
-            "--out",
-            s(out),
-            "--backend",
-            "cpu",
-            "--no-plots",
-        ];
-        args.extend(extra);
-        let o = sweep(&args);
+    for (out, extra) in [(&searched, &[][..]), (&exhaustive, &["--exhaustive"][..])] {
+        let o = run_cpu(&grid, out, extra);
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     }
     let (mh, mrows) = csv_rows(&exhaustive.join("metrics.csv"));

@@ -593,8 +593,7 @@ impl<T: Real> Plant<T> {
     /// The slip setpoint s_req (rpm) at time `t` in state `y`: the controller's, at the governor's
     /// mean engine speed ω̄_g and mean engine torque T_m (as [`Self::rhs`] evaluates it).
     pub fn setpoint_rpm(&self, t: T, y: &[T]) -> T {
-        let tip = self.load_step.fraction(t);
-        let (t_m, _) = self.governor_torque(tip, self.speed_ref.at(t), y);
+        let (t_m, _) = self.governor_at(t, y);
         self.controller
             .setpoint_rpm(y[self.layout.governor_lag2()], t_m)
     }
@@ -603,9 +602,14 @@ impl<T: Real> Plant<T> {
     /// full-load curve, `T_m = T_wot(ω̄_g)` (docs/model.md §4). There the engine has no torque left
     /// to hold the speed reference; a steady window measured so is not at its operating point.
     pub fn at_full_load(&self, t: T, y: &[T]) -> bool {
-        let tip = self.load_step.fraction(t);
-        let (t_m, _) = self.governor_torque(tip, self.speed_ref.at(t), y);
+        let (t_m, _) = self.governor_at(t, y);
         t_m >= self.engine.wot(y[self.layout.governor_lag2()])
+    }
+
+    /// [`Self::governor_torque`] at time `t`: against the speed reference ω_ref(t) and with the
+    /// tip-in's progress r(t), as [`Self::rhs`] evaluates it.
+    fn governor_at(&self, t: T, y: &[T]) -> (T, T) {
+        self.governor_torque(self.load_step.fraction(t), self.speed_ref.at(t), y)
     }
 
     /// The governor's mean engine torque T_m and its integrator's rate in state `y` against the
@@ -628,8 +632,7 @@ impl<T: Real> Plant<T> {
     fn can_transmit(&self, t: T, y: &[T]) -> bool {
         let l = &self.layout;
         let lag2 = y[l.governor_lag2()];
-        let tip = self.load_step.fraction(t);
-        let (t_m, _) = self.governor_torque(tip, self.speed_ref.at(t), y);
+        let (t_m, _) = self.governor_at(t, y);
         let (u, _) = self.controller.command(
             y[l.w_p_filtered()],
             y[l.w_t_filtered()],

@@ -475,6 +475,11 @@ impl DeviceLayout {
     pub fn s_modes(&self) -> usize {
         2 * self.states()
     }
+    /// The fraction of the current grid step done (the shader's `frac`, `S_MODES + 5`): above 0
+    /// when the run ended inside a step, on a located event.
+    pub fn s_step_fraction(&self) -> usize {
+        self.s_modes() + 5
+    }
     pub fn s_rev(&self) -> usize {
         self.s_modes() + MODE_BLOCK
     }

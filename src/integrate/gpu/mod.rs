@@ -448,8 +448,8 @@ fn run_batch(
             status,
             windows,
             // Steps begun (`InstanceResult::steps`): a run that ended inside a step, on a located
-            // event, has a nonzero fraction of it done (the state's `frac`, S_MODES + 5).
-            steps: c[0] as u64 + u64::from(s[layout.s_modes() + 5] > 0.0),
+            // event, has a nonzero fraction of it done.
+            steps: c[0] as u64 + u64::from(s[layout.s_step_fraction()] > 0.0),
             settle: layout.settling(s, adaptive, c[4]),
         });
     }
