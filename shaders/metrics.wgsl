@@ -9,8 +9,8 @@ var<private> weighted: array<f32, N_IG>;
 // stored back at its end: per-step accumulation never touches the storage buffer.
 var<private> rev: array<f32, N_IG>;
 var<private> rev_counts: array<f32, MODE_COUNTS>;
-// The window the revolutions currently close into (layout of a storage window block): loaded when
-// a dispatch starts, swapped between chunks, stored when the dispatch ends.
+// The window a revolution closes into (layout of a storage window block): read from the storage
+// buffer, added to and written back by close_waiting at a chunk's end, dead everywhere else.
 var<private> wsum: array<f32, S_WIN_STRIDE>;
 // A revolution that ended during the chunk, waiting to be closed into its window at the chunk's end
 // (closing it at once would cost its Kahan adds at every step, masked).
@@ -76,13 +76,14 @@ fn close_revolution() {
     wsum[W_ERR_MAX] = max(wsum[W_ERR_MAX], abs(e));
 }
 
-// Closes the revolution waiting in `closed` into window w, first swapping the private slot if it
-// holds another window (never with a single window: N_WIN is a constant of the pipeline).
-fn close_waiting(wins: u32, win: ptr<function, u32>, w: u32) {
-    if (N_WIN > 1u && w != *win) {
-        store_slot(wins + *win * S_WIN_STRIDE);
-        *win = w;
-        load_slot(wins + w * S_WIN_STRIDE);
-    }
+// Closes the revolution waiting in `closed` into window w of the storage block at `wins`: the
+// window's sums read into the private slot, added to, written back. Before, the slot held the
+// current window for the whole dispatch (swapped only when the window changed), which kept its
+// S_WIN_STRIDE values live through the step loop: registers on a hardware GPU (issue 16 item 4).
+// The Kahan adds are the same operations on the same f32 values, so results are bit-identical.
+fn close_waiting(wins: u32, w: u32) {
+    let wb = wins + w * S_WIN_STRIDE;
+    load_slot(wb);
     close_revolution();
+    store_slot(wb);
 }

@@ -50,8 +50,9 @@ var<private> settle_quiet: f32;
 // at the step start, only re-evaluates (see engage, mode_switch), or, when a switch lies within
 // the step it just evaluated, only marks it (locate_event). Iterations run in chunks
 // of job.chunk; an ended revolution waits in `closed` until the chunk ends, where it is closed into
-// its window (swapping the private window slot with the storage buffer if it is another one), the
-// only storage traffic of the loop. A second revolution ending in the same chunk (a chunk is
+// its window (the window's block read from the storage buffer into the private slot and written
+// back: the only storage traffic of the loop, and the slot is dead in between, so the step loop
+// holds no window sums; issue 16 item 4). A second revolution ending in the same chunk (a chunk is
 // shorter than a revolution, so only after a speed excursion) waits, its invocation idle, until then.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -73,7 +74,6 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     m.stick = state[sb + S_MODES + 0u] > 0.5;
     m.slip_dir = state[sb + S_MODES + 1u];
     m.stator_free = state[sb + S_MODES + 2u] > 0.5;
-    var win = u32(state[sb + S_MODES + 3u]);
     // 0: a fresh step; 1 + n: the step start's RHS evaluated, engagement checked, n of begin_step's
     // (at most 2) slip/free switches made.
     var phase = u32(state[sb + S_MODES + 4u]);
@@ -86,7 +86,6 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     var at_event = u32(state[sb + S_MODES + 8u]);
     var located = u32(state[sb + S_MODES + 9u]);
     let wins = sb + S_WIN;
-    load_slot(wins + win * S_WIN_STRIDE);
     var step = control[cb + 0u];
     var status = STATUS_RUNNING;
     var measuring = control[cb + 2u];
@@ -113,7 +112,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     var stalled_rest = 0.0;
     var stalled_s_req = 0.0;
     // Revolutions closed or waiting in window 0 (steady schedule): completion is known at once.
-    var revs = wsum[W_REVS];
+    var revs = state[wins + W_REVS];
     var done = 0u;
     loop {
         if (done >= job.iterations || status != STATUS_RUNNING) {
@@ -310,20 +309,19 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         done += chunk;
         // The chunk's end: close the waiting revolutions, in order.
         if (waiting) {
-            close_waiting(wins, &win, closed_win);
+            close_waiting(wins, closed_win);
             waiting = false;
         }
         if (stalled) {
             rev_to_closed();
             start_rev(stalled_rest, stalled_s_req);
-            close_waiting(wins, &win, stalled_win);
+            close_waiting(wins, stalled_win);
             stalled = false;
             if (!sched && revs >= P(P_REVS)) {
                 status = STATUS_COMPLETED;
             }
         }
     }
-    store_slot(wins + win * S_WIN_STRIDE);
     store_y(sb + S_Y);
     store_carry(sb + S_CARRY);
     store_rev(sb);
@@ -340,7 +338,6 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     state[sb + S_MODES + 0u] = select(0.0, 1.0, m.stick);
     state[sb + S_MODES + 1u] = m.slip_dir;
     state[sb + S_MODES + 2u] = select(0.0, 1.0, m.stator_free);
-    state[sb + S_MODES + 3u] = f32(win);
     state[sb + S_MODES + 4u] = f32(phase);
     state[sb + S_MODES + 5u] = frac;
     state[sb + S_MODES + 6u] = sub;

@@ -114,13 +114,13 @@ rule = "knee"
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
-        stderr.contains("warning: 2 rows of 2 instances had the governor at full load"),
+        stderr.contains("warning: 2 rows (2 instances) had the governor at full load"),
         "{}",
         text(&o)
     );
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(
-        summary.contains("2 rows of 2 instances had the governor at full load"),
+        summary.contains("2 rows (2 instances) had the governor at full load"),
         "{summary}"
     );
     let (h, rows) = csv_rows(&out.join("metrics.csv"));

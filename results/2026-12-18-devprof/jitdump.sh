@@ -3,7 +3,14 @@
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-$USER-$(basename $PWD)}; mkdir -p $XDG_RUNTIME_DIR; chmod 700 $XDG_RUNTIME_DIR
 SWEEP_PROFILE_SHADERS=$1 ${BIN:-target/release/sweep} bench --instances 1e4 --steps 6000 --cpu-max 1 -q >/dev/null 2>&1 &
 pid=$!
-for i in $(seq 60); do sleep 2; awk '$2 ~ /x/ && NF<6' /proc/$pid/maps | awk -F"[- ]" '{ if (strtonum("0x"$2)-strtonum("0x"$1) > 65536) f=1 } END {exit !f}' && break; done
+# Wait for an executable anonymous mapping over 64 KiB (python, not awk: Debian's mawk has no strtonum).
+for i in $(seq 60); do sleep 2; python3 -c 'import sys
+for l in open(f"/proc/{sys.argv[1]}/maps"):
+    f = l.split()
+    if "x" in f[1] and len(f) < 6:
+        a, b = (int(v, 16) for v in f[0].split("-"))
+        if b - a > 65536: sys.exit(0)
+sys.exit(1)' $pid && break; done
 sleep 1
 gdb -p $pid -batch -ex "info proc mappings" 2>/dev/null > $2.maps
 # anonymous executable mappings

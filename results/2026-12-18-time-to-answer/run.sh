@@ -11,6 +11,8 @@
 #   results/2026-12-18-time-to-answer/run.sh                 # REPS=2 alternations, both backends
 #   REPS=3 BACKENDS=gpu SWEEP=/path/to/sweep run.sh
 #   WARMUP=0 run.sh                                          # no untimed first runs
+#   CASES=steady-1e5 BACKENDS=gpu REPS=1 run.sh              # the 10⁵-instance grid (grid1e5.toml)
+#   REP_FROM=2 REPS=2 ... run.sh                            # only the second alternation (after, before)
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 REPO=$(cd "$HERE/../.." && pwd)
@@ -18,6 +20,7 @@ SWEEP=${SWEEP:-$REPO/target/release/sweep}
 WORK=${WORK:-/tmp/time-to-answer}
 REPS=${REPS:-2}
 BACKENDS=${BACKENDS:-"gpu cpu"}
+CASES=${CASES:-"thesis-ch6 steady-1e4"}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-${USER:-$(id -un)}-time-to-answer}
 mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
 mkdir -p "$WORK/grids"
@@ -42,6 +45,7 @@ variant() { # source-grid before|after
 for v in before after; do
   variant "$REPO/grids/thesis-ch6.toml" $v > "$WORK/grids/thesis-ch6-$v.toml"
   variant "$HERE/grid1e4.toml" $v > "$WORK/grids/steady-1e4-$v.toml"
+  variant "$HERE/grid1e5.toml" $v > "$WORK/grids/steady-1e5-$v.toml"
 done
 
 steps() { # folder → total instance-steps: the manifest's counted work if it has it, else Σ(settle + window)/dt
@@ -71,7 +75,7 @@ PY
 one() { # case variant backend rep
   local grid=$WORK/grids/$1-$2.toml out=$WORK/runs/$1-$2-$3-$4 t0 t1 extra=()
   rm -rf "$out"
-  [ "$1" = steady-1e4 ] && extra=(--no-plots)
+  [ "$1" != thesis-ch6 ] && extra=(--no-plots)
   t0=$(date +%s.%N)
   # Exit 2 is a finished run with instances that did not complete (the 10⁴ grid has infeasible
   # operating points beyond full load): a result, not a failure of the measurement.
@@ -89,7 +93,9 @@ one() { # case variant backend rep
 # Mesa's shader cache holds their pipelines (a cold cache costs tens of seconds of LLVM compilation
 # per pipeline layout on lavapipe, results/2026-12-24-fewlong/) and no side pays it alone.
 if [ "${WARMUP:-1}" = 1 ] && [[ " $BACKENDS " == *" gpu "* ]]; then
-  for case in thesis-ch6 steady-1e4; do
+  for case in $CASES; do
+    # The 10⁵ grid's pipelines are the 10⁴ grid's (same scenario and windows): warm with the smaller.
+    [ "$case" = steady-1e5 ] && case=steady-1e4
     for v in before after; do
       "$SWEEP" run "$WORK/grids/$case-$v.toml" --backend gpu --out "$WORK/runs/warmup-$case-$v" \
         --format csv -q --no-plots >/dev/null 2>&1 || true
@@ -98,8 +104,8 @@ if [ "${WARMUP:-1}" = 1 ] && [[ " $BACKENDS " == *" gpu "* ]]; then
 fi
 echo "# $(date -u +%FT%TZ) $("$SWEEP" --version) $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)" | tee -a "$WORK/time-to-answer.tsv"
 for backend in $BACKENDS; do
-  for case in thesis-ch6 steady-1e4; do
-    for rep in $(seq "$REPS"); do
+  for case in $CASES; do
+    for rep in $(seq "${REP_FROM:-1}" "$REPS"); do
       # Alternate which side goes first, so a drift of the machine's speed does not favour one.
       if [ $((rep % 2)) = 1 ]; then order="before after"; else order="after before"; fi
       for v in $order; do one "$case" "$v" "$backend" "$rep"; done

@@ -40,9 +40,12 @@ pub const CONTROL_STRIDE: usize = 5;
 /// no storage and closes nothing: an ended revolution waits for the chunk's end. The host makes a
 /// chunk at most the shortest revolution long (see `gpu::chunk_iterations`).
 pub const CHUNK: usize = 256;
-/// Floats of the persisted mode block: stick, slip direction, stator free, the window held in the
-/// private slot, and the phase of the step in progress (0 fresh; 1 + n after its start RHS with n
-/// slip/free switches made).
+/// Floats of the persisted mode block (`S_MODES + k`, shaders/step.wgsl): 0 stick, 1 slip
+/// direction, 2 stator free, 3 unused (it held the window of the shader's private slot, which no
+/// longer persists between chunks), 4 the phase of the step in progress (0 fresh; 1 + n after its
+/// start RHS with n slip/free switches made), 5 the fraction of the grid step done, 6 the pending
+/// sub-step's fraction, 7 its event code, 8 the event the next sub-step starts on, 9 the events
+/// located in this step.
 pub const MODE_BLOCK: usize = 10;
 /// Floats of the settling block (`S_SETTLE`): the anchor revolution's quantities
 /// (`integrate::settle::QUANTITIES`), the revolutions within the tolerances since it
@@ -630,7 +633,7 @@ impl DeviceLayout {
         s[self.s_modes()] = if inst.modes0.stick { 1.0 } else { 0.0 };
         s[self.s_modes() + 1] = inst.modes0.slip_dir as f32;
         s[self.s_modes() + 2] = if inst.modes0.stator_free { 1.0 } else { 0.0 };
-        // Window 0 in the private slot; a fresh step (phase, sub-step fraction and events 0).
+        // The unused float; a fresh step (phase, sub-step fraction and events 0).
         s[self.s_modes() + 3] = 0.0;
         s[self.s_modes() + 4] = 0.0;
         // Settling: before the first revolution boundary, no measuring start yet.
