@@ -222,23 +222,24 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 status = STATUS_NON_FINITE;
                 break;
             }
-            if ((y[I_THETA] >= TWO_PI) == before) {
-                add_weighted_to_rev(h);
-                continue;
-            }
-            // A revolution ended within this sub-step, where θ reached the next multiple of 2π
-            // (cpu::run_instance): σ of the sub-step's contributions close it, the rest starts the
-            // next. Located (locate_event), the sub-step ends on the boundary and σ is 0 or 1
-            // within rounding.
-            // A sub-step that ended on a located boundary (at_event 5) belongs whole to the
-            // ending revolution.
+            // Whether a revolution ended within this sub-step, where θ reached the next multiple
+            // of 2π (cpu::run_instance): then σ of the sub-step's contributions close it and the
+            // rest starts the next. Located (locate_event), the sub-step ends on the boundary and σ
+            // is 0 or 1 within rounding; a sub-step that ended on a located boundary (at_event 5)
+            // belongs whole to the ending revolution. Without a crossing σ = 1, and the one add
+            // below serves both cases (σh = h exactly): lavapipe executes every branch masked, so
+            // an add on each side would cost both on every step.
+            let crossed = (y[I_THETA] >= TWO_PI) != before;
             var sigma = 1.0;
-            if (at_event != 5u) {
+            if (crossed && at_event != 5u) {
                 sigma = crossing_fraction(theta0, select(TWO_PI, FOUR_PI, before), h,
                     vec4<f32>(k1[I_THETA], k2[I_THETA], k3[I_THETA], dy[I_THETA]));
             }
-            let rest = (1.0 - sigma) * h;
             add_weighted_to_rev(sigma * h);
+            if (!crossed) {
+                continue;
+            }
+            let rest = (1.0 - sigma) * h;
             track_setpoint(a1.s_req, -rest);
             // The ended revolution waits for the chunk's end, or is dropped.
             var keep = false;

@@ -38,7 +38,7 @@ impl RowFlags {
         let mut w = Vec::new();
         if self.full_load_rows > 0 {
             w.push(format!(
-                "{} rows ({} instances) had the governor at full load (full_load_fraction > 0): the engine could not hold their operating point, their metrics drift with the settle, and the slip table leaves them out",
+                "{} rows ({} instances) had the governor at full load (full_load_fraction > 0): the engine could not hold their operating point, their metrics drift with the settle, and a slip table leaves them out",
                 self.full_load_rows, self.full_load_instances
             ));
         }
