@@ -62,7 +62,7 @@ fn add_integrands(b: f32, a: Aux) {
     weighted[IG_LOSS] += b * (abs(ys[I_Q]) * a.pressure_loss);
 }
 
-// Closes the waiting revolution into the window held in the private slot
+// Closes the waiting revolution into the window close_waiting loaded into the private slot
 // (WindowSums::add_revolution; the sums and counts are the generated add_closed_to_slot).
 fn close_revolution() {
     add_closed_to_slot();
@@ -77,10 +77,9 @@ fn close_revolution() {
 }
 
 // Closes the revolution waiting in `closed` into window w of the storage block at `wins`: the
-// window's sums read into the private slot, added to, written back. Before, the slot held the
-// current window for the whole dispatch (swapped only when the window changed), which kept its
-// S_WIN_STRIDE values live through the step loop: registers on a hardware GPU (issue 16 item 4).
-// The Kahan adds are the same operations on the same f32 values, so results are bit-identical.
+// window's sums read into the private slot, added to, written back. The slot is loaded per close,
+// not held for the dispatch, so that its S_WIN_STRIDE values are not live through the step loop
+// (registers on a hardware GPU; results/2026-12-25-window-slot).
 fn close_waiting(wins: u32, w: u32) {
     let wb = wins + w * S_WIN_STRIDE;
     load_slot(wb);

@@ -15,9 +15,10 @@
 // Written for software adapters too. Mesa's lavapipe runs 8 invocations in the lanes of one SIMD
 // register and executes both sides of every branch, masked; only loops really branch (they run
 // while any lane is active), and every storage-buffer access is a per-lane loop. Hence: no
-// storage traffic inside the step loop, branch-free select chains where an if-chain with early
-// returns would do on a GPU, rare work (mode re-evaluations, closing a revolution into its window)
-// moved out of the per-step path. On hardware GPUs these cost nothing extra.
+// storage traffic in the per-step path (only at a chunk's end, where a finished revolution is
+// closed into its window's block), branch-free select chains where an if-chain with early returns
+// would do on a GPU, rare work (mode re-evaluations, closing a revolution) moved out of the
+// per-step path. On hardware GPUs these cost nothing extra.
 //
 // Bindings:
 //   0: params  — per-instance parameters, read only (f32, layout P_*; params.wgsl).

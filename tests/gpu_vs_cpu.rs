@@ -407,9 +407,10 @@ fn shader_variants_give_identical_results() {
 }
 
 /// The ramp schedule on the device: every revolution goes to the window of its mean speed. The
-/// shader holds one window in private memory and swaps it between chunks of iterations (a revolution
-/// for another window waits for the swap), so this checks, window by window, that the swap loses,
-/// duplicates or misfiles no revolution, against the CPU reference in f32 and f64.
+/// shader closes a revolution into its window only at a chunk's end, reading and writing that
+/// window's block in the storage buffer (a second revolution ending in the same chunk waits), so
+/// this checks, window by window, that no revolution is lost, duplicated or misfiled, against the
+/// CPU reference in f32 and f64.
 #[test]
 fn ramp_windows_match_the_cpu_reference() {
     let Some(mut ctx) = context() else { return };
@@ -508,7 +509,7 @@ fn ramp_windows_match_the_cpu_reference() {
 
 /// Steps, mode re-evaluations and waiting revolutions cut across dispatch boundaries (2 or 7
 /// iterations per dispatch, chunks of 1 or 3): the state the shader persists between dispatches
-/// (modes, step phase, window slot, revolution in progress) carries everything, so the results are
+/// (modes, step phase, window sums, revolution in progress) carries everything, so the results are
 /// identical to one long dispatch.
 #[test]
 fn dispatch_and_chunk_boundaries_do_not_change_results() {
