@@ -190,36 +190,49 @@ pub fn linear_orbit(
             f.iter().zip(&mean).map(|(a, b)| a - b).collect()
         })
         .collect();
-    let coefficient = |order: f64| -> DVector<Complex<f64>> {
-        let mut c = DVector::<Complex<f64>>::zeros(n);
-        for (s, row) in pulse.iter().enumerate() {
-            let theta = FOUR_PI * s as f64 / SAMPLES as f64;
-            let e = Complex::from_polar(1.0 / SAMPLES as f64, -order * theta);
-            for (ci, fi) in c.iter_mut().zip(row) {
-                *ci += e * *fi;
-            }
+    // c_p = (1/S) Σ_s F(θ_s) e^{−jpθ_s}, θ_s = 4π s/S, per state; its weights e^{−jpθ_s}/S.
+    let weights = |order: f64| -> Vec<Complex<f64>> {
+        (0..SAMPLES)
+            .map(|s| {
+                let theta = FOUR_PI * s as f64 / SAMPLES as f64;
+                Complex::from_polar(1.0 / SAMPLES as f64, -order * theta)
+            })
+            .collect()
+    };
+    let coefficient_of = |e: &[Complex<f64>], i: usize| -> Complex<f64> {
+        let mut c = Complex::new(0.0, 0.0);
+        for (ek, row) in e.iter().zip(&pulse) {
+            c += *ek * row[i];
         }
-        // θ's row is the speed itself, no pulse.
-        c[idx::THETA] = Complex::new(0.0, 0.0);
         c
     };
     let orders: Vec<f64> = (1..=(2.0 * MAX_ORDER) as usize)
         .map(|m| 0.5 * m as f64)
         .collect();
-    let forcing: Vec<DVector<Complex<f64>>> = orders.iter().map(|&p| coefficient(p)).collect();
+    let order_weights: Vec<Vec<Complex<f64>>> = orders.iter().map(|&p| weights(p)).collect();
     // Every row's pulse is the engine torque's times a fixed column (the coupled block is linear),
-    // so the engine-acceleration row measures each order's size.
-    let largest = forcing
+    // so the engine-acceleration row measures each order's size: it alone decides which orders
+    // are solved, and the other rows are summed only for those (the I4 forces 3 of the 16).
+    let engine_row: Vec<Complex<f64>> = order_weights
         .iter()
-        .map(|c| c[idx::W_P].norm())
-        .fold(0.0, f64::max);
+        .map(|e| coefficient_of(e, idx::W_P))
+        .collect();
+    let largest = engine_row.iter().map(|c| c.norm()).fold(0.0, f64::max);
     // The system without θ: θ is dropped from rows and columns (f̄ does not depend on it).
     let keep: Vec<usize> = (0..n).filter(|&i| i != idx::THETA).collect();
     let mut harmonics = Vec::new();
-    for (&order, c) in orders.iter().zip(&forcing) {
-        if largest == 0.0 || c[idx::W_P].norm() < NEGLIGIBLE * largest {
+    for ((&order, e), c_engine) in orders.iter().zip(&order_weights).zip(&engine_row) {
+        if largest == 0.0 || c_engine.norm() < NEGLIGIBLE * largest {
             continue;
         }
+        // θ's row is the speed itself, no pulse.
+        let c = DVector::<Complex<f64>>::from_fn(n, |i, _| {
+            if i == idx::THETA {
+                Complex::new(0.0, 0.0)
+            } else {
+                coefficient_of(e, i)
+            }
+        });
         let jw = Complex::new(0.0, order * w0);
         let m = DMatrix::<Complex<f64>>::from_fn(keep.len(), keep.len(), |r, k| {
             let d = if r == k { jw } else { Complex::new(0.0, 0.0) };
