@@ -7,7 +7,8 @@
 // generated header (the host/device contract of src/integrate/gpu/contract.rs: struct Job,
 // STATUS_*, MODE_COUNTS, RK4_B*/RK4_C*, the unit constants; the layout of
 // src/integrate/gpu/layout.rs: N_CONN, N_STATES, N_WIN, N_IG, WORKGROUP_SIZE, P_STRIDE, P_PRIVATE,
-// S_STRIDE, C_STRIDE, WOT_POINTS, TABLE_POINTS, the offsets P_*, S_*, W_*, the indices I_*, IG_*)
+// S_STRIDE, C_STRIDE, WOT_POINTS, TABLE_POINTS, the offsets P_*, S_*, W_*, the mode-block slots M_*,
+// the indices I_*, IG_*)
 // and followed by the generated functions of src/integrate/gpu/codegen.rs (unrolled copies,
 // wot_torque, slip_setpoint and the setpoint metrics, block_coeff, chain_rhs, record_mode_counts:
 // every loop inside a step is unrolled there, so private arrays are indexed by constants).
@@ -72,20 +73,20 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     load_carry(sb + S_CARRY);
     load_rev(sb);
     var m: Modes;
-    m.stick = state[sb + S_MODES + 0u] > 0.5;
-    m.slip_dir = state[sb + S_MODES + 1u];
-    m.stator_free = state[sb + S_MODES + 2u] > 0.5;
+    m.stick = state[sb + S_MODES + M_STICK] > 0.5;
+    m.slip_dir = state[sb + S_MODES + M_SLIP_DIR];
+    m.stator_free = state[sb + S_MODES + M_STATOR_FREE] > 0.5;
     // 0: a fresh step; 1 + n: the step start's RHS evaluated, engagement checked, n of begin_step's
     // (at most 2) slip/free switches made.
-    var phase = u32(state[sb + S_MODES + 4u]);
+    var phase = u32(state[sb + S_MODES + M_PHASE]);
     // The sub-steps of a step with a located mode switch (Integration::step): the fraction of the
     // grid step done, the fraction of dt the pending sub-step to the event takes (0: none), that
     // event's code (ModeEvent), the switch the next sub-step starts with, events located so far.
-    var frac = state[sb + S_MODES + 5u];
-    var sub = state[sb + S_MODES + 6u];
-    var pending = u32(state[sb + S_MODES + 7u]);
-    var at_event = u32(state[sb + S_MODES + 8u]);
-    var located = u32(state[sb + S_MODES + 9u]);
+    var frac = state[sb + S_MODES + M_FRAC];
+    var sub = state[sb + S_MODES + M_SUB];
+    var pending = u32(state[sb + S_MODES + M_PENDING]);
+    var at_event = u32(state[sb + S_MODES + M_AT_EVENT]);
+    var located = u32(state[sb + S_MODES + M_LOCATED]);
     let wins = sb + S_WIN;
     var step = control[cb + 0u];
     var status = STATUS_RUNNING;
@@ -337,15 +338,15 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     state[ss + SETTLE_Q] = settle_quiet;
     state[ss + SETTLE_Q + 1u] = settle_time;
     state[ss + SETTLE_Q + 2u] = settle_flag;
-    state[sb + S_MODES + 0u] = select(0.0, 1.0, m.stick);
-    state[sb + S_MODES + 1u] = m.slip_dir;
-    state[sb + S_MODES + 2u] = select(0.0, 1.0, m.stator_free);
-    state[sb + S_MODES + 4u] = f32(phase);
-    state[sb + S_MODES + 5u] = frac;
-    state[sb + S_MODES + 6u] = sub;
-    state[sb + S_MODES + 7u] = f32(pending);
-    state[sb + S_MODES + 8u] = f32(at_event);
-    state[sb + S_MODES + 9u] = f32(located);
+    state[sb + S_MODES + M_STICK] = select(0.0, 1.0, m.stick);
+    state[sb + S_MODES + M_SLIP_DIR] = m.slip_dir;
+    state[sb + S_MODES + M_STATOR_FREE] = select(0.0, 1.0, m.stator_free);
+    state[sb + S_MODES + M_PHASE] = f32(phase);
+    state[sb + S_MODES + M_FRAC] = frac;
+    state[sb + S_MODES + M_SUB] = sub;
+    state[sb + S_MODES + M_PENDING] = f32(pending);
+    state[sb + S_MODES + M_AT_EVENT] = f32(at_event);
+    state[sb + S_MODES + M_LOCATED] = f32(located);
     control[cb + 0u] = step;
     control[cb + 1u] = status;
     control[cb + 2u] = measuring;

@@ -225,20 +225,13 @@ pub fn linear_orbit(
         if largest == 0.0 || c_engine.norm() < NEGLIGIBLE * largest {
             continue;
         }
-        // θ's row is the speed itself, no pulse.
-        let c = DVector::<Complex<f64>>::from_fn(n, |i, _| {
-            if i == idx::THETA {
-                Complex::new(0.0, 0.0)
-            } else {
-                coefficient_of(e, i)
-            }
-        });
         let jw = Complex::new(0.0, order * w0);
         let m = DMatrix::<Complex<f64>>::from_fn(keep.len(), keep.len(), |r, k| {
             let d = if r == k { jw } else { Complex::new(0.0, 0.0) };
             d - Complex::new(a[(keep[r], keep[k])], 0.0)
         });
-        let rhs = DVector::<Complex<f64>>::from_fn(keep.len(), |r, _| c[keep[r]]);
+        // The forcing of the kept rows (θ's row, the speed itself, has no pulse).
+        let rhs = DVector::<Complex<f64>>::from_fn(keep.len(), |r, _| coefficient_of(e, keep[r]));
         let sol = m.lu().solve(&rhs).ok_or(NoOrbit::Singular { order })?;
         let mut x = vec![Complex::new(0.0, 0.0); n];
         for (r, &i) in keep.iter().enumerate() {

@@ -40,13 +40,43 @@ pub const CONTROL_STRIDE: usize = 5;
 /// no storage and closes nothing: an ended revolution waits for the chunk's end. The host makes a
 /// chunk at most the shortest revolution long (see `gpu::chunk_iterations`).
 pub const CHUNK: usize = 256;
-/// Floats of the persisted mode block (`S_MODES + k`, shaders/step.wgsl): 0 stick, 1 slip
-/// direction, 2 stator free, 3 unused (it held the window of the shader's private slot, which no
-/// longer persists between chunks), 4 the phase of the step in progress (0 fresh; 1 + n after its
-/// start RHS with n slip/free switches made), 5 the fraction of the grid step done, 6 the pending
-/// sub-step's fraction, 7 its event code, 8 the event the next sub-step starts on, 9 the events
-/// located in this step.
-pub const MODE_BLOCK: usize = 10;
+/// The persisted mode block (`S_MODES + M_*` in shaders/step.wgsl): the modes and the state of
+/// the step in progress, carried between dispatches.
+pub mod mode_slot {
+    /// Clutch stuck (1) or slipping (0).
+    pub const STICK: usize = 0;
+    /// Slip direction d = ±1.
+    pub const SLIP_DIR: usize = 1;
+    /// Stator free (1) or locked (0).
+    pub const STATOR_FREE: usize = 2;
+    /// Phase of the step in progress: 0 fresh; 1 + n after its start RHS with n slip/free
+    /// switches made.
+    pub const PHASE: usize = 3;
+    /// Fraction of the grid step done (above 0 inside a step split at a located event).
+    pub const FRAC: usize = 4;
+    /// Fraction of dt the pending sub-step to a located event takes (0: none).
+    pub const SUB: usize = 5;
+    /// That event's code (`ModeEvent`).
+    pub const PENDING: usize = 6;
+    /// The event the next sub-step starts on.
+    pub const AT_EVENT: usize = 7;
+    /// Events located in this step.
+    pub const LOCATED: usize = 8;
+    /// WGSL names, in slot order.
+    pub const NAMES: [(&str, usize); 9] = [
+        ("M_STICK", STICK),
+        ("M_SLIP_DIR", SLIP_DIR),
+        ("M_STATOR_FREE", STATOR_FREE),
+        ("M_PHASE", PHASE),
+        ("M_FRAC", FRAC),
+        ("M_SUB", SUB),
+        ("M_PENDING", PENDING),
+        ("M_AT_EVENT", AT_EVENT),
+        ("M_LOCATED", LOCATED),
+    ];
+}
+/// Floats of the persisted mode block ([`mode_slot`]).
+pub const MODE_BLOCK: usize = mode_slot::NAMES.len();
 /// Floats of the settling block (`S_SETTLE`): the anchor revolution's quantities
 /// (`integrate::settle::QUANTITIES`), the revolutions within the tolerances since it
 /// (`SettleDetector::quiet`), the measuring start, s, and whether the instance had settled there
@@ -478,10 +508,10 @@ impl DeviceLayout {
     pub fn s_modes(&self) -> usize {
         2 * self.states()
     }
-    /// The fraction of the current grid step done (the shader's `frac`, `S_MODES + 5`): above 0
-    /// when the run ended inside a step, on a located event.
+    /// The fraction of the current grid step done (the shader's `frac`, `S_MODES + M_FRAC`): above
+    /// 0 when the run ended inside a step, on a located event.
     pub fn s_step_fraction(&self) -> usize {
-        self.s_modes() + 5
+        self.s_modes() + mode_slot::FRAC
     }
     pub fn s_rev(&self) -> usize {
         self.s_modes() + MODE_BLOCK
@@ -618,7 +648,10 @@ impl DeviceLayout {
             ("IG_T_LU", ig::T_LU),
             ("IG_T_M", ig::T_M),
             ("IG_LOSS", ig::LOSS),
-        ] {
+        ]
+        .into_iter()
+        .chain(mode_slot::NAMES)
+        {
             c.push((name.to_string(), v));
         }
         c
@@ -630,12 +663,11 @@ impl DeviceLayout {
         for (k, &v) in inst.y0.iter().enumerate() {
             s[k] = v as f32;
         }
-        s[self.s_modes()] = if inst.modes0.stick { 1.0 } else { 0.0 };
-        s[self.s_modes() + 1] = inst.modes0.slip_dir as f32;
-        s[self.s_modes() + 2] = if inst.modes0.stator_free { 1.0 } else { 0.0 };
-        // The unused float; a fresh step (phase, sub-step fraction and events 0).
-        s[self.s_modes() + 3] = 0.0;
-        s[self.s_modes() + 4] = 0.0;
+        let m = self.s_modes();
+        s[m + mode_slot::STICK] = if inst.modes0.stick { 1.0 } else { 0.0 };
+        s[m + mode_slot::SLIP_DIR] = inst.modes0.slip_dir as f32;
+        s[m + mode_slot::STATOR_FREE] = if inst.modes0.stator_free { 1.0 } else { 0.0 };
+        // A fresh step: phase, sub-step fractions and events 0 (as `s` starts).
         // Settling: before the first revolution boundary, no measuring start yet.
         let q = crate::integrate::settle::QUANTITIES;
         s[self.s_settle() + q] = crate::integrate::settle::BEFORE_FIRST as f32;
